@@ -1,0 +1,83 @@
+//! The sensor modalities of the MMAUD rig and the folder each one lives in.
+
+use std::fmt;
+
+/// One folder of a sequence: a sensor stream or a label stream.
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, serde::Serialize, serde::Deserialize,
+)]
+pub enum Modality {
+    /// Livox Mid-360, peripheral lidar (360 deg x 59 deg), 10 Hz.
+    Lidar360,
+    /// Livox Avia, conic lidar facing the sky (~70 deg), 10 Hz.
+    Avia,
+    /// 77 GHz mmWave radar point cloud, ~15 Hz.
+    Radar,
+    /// Stereo fisheye images, ~30 Hz.
+    Image,
+    /// UAV position from a total station (train only).
+    GroundTruth,
+    /// UAV type label (train only).
+    Class,
+}
+
+impl Modality {
+    pub const ALL: [Modality; 6] = [
+        Modality::Lidar360,
+        Modality::Avia,
+        Modality::Radar,
+        Modality::Image,
+        Modality::GroundTruth,
+        Modality::Class,
+    ];
+
+    /// The point-cloud sensors.
+    pub const POINT_SENSORS: [Modality; 3] = [Modality::Lidar360, Modality::Avia, Modality::Radar];
+
+    /// The folder name the challenge data uses.
+    pub fn folder(self) -> &'static str {
+        match self {
+            Modality::Lidar360 => "lidar_360",
+            Modality::Avia => "livox_avia",
+            Modality::Radar => "radar_enhance_pcl",
+            Modality::Image => "Image",
+            Modality::GroundTruth => "ground_truth",
+            Modality::Class => "class",
+        }
+    }
+
+    /// Other folder names accepted when reading: `gt/` for `ground_truth/`, which some
+    /// tools produced when they renamed folders locally.
+    pub fn aliases(self) -> &'static [&'static str] {
+        match self {
+            Modality::GroundTruth => &["gt"],
+            _ => &[],
+        }
+    }
+
+    /// File extension of one message.
+    pub fn extension(self) -> &'static str {
+        match self {
+            Modality::Image => "png",
+            _ => "npy",
+        }
+    }
+
+    /// Short name for tables and flags.
+    pub fn short(self) -> &'static str {
+        match self {
+            Modality::Lidar360 => "mid360",
+            Modality::Avia => "avia",
+            Modality::Radar => "radar",
+            Modality::Image => "image",
+            Modality::GroundTruth => "truth",
+            Modality::Class => "class",
+        }
+    }
+}
+
+impl fmt::Display for Modality {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.short())
+    }
+}

@@ -1,0 +1,1 @@
+//! Dynamic point analysis: window accumulation, background suppression, DBSCAN clustering, cluster features.

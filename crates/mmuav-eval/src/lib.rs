@@ -1,0 +1,1 @@
+//! Scoring: pose MSE/RMSE and type accuracy of a submission against a truth CSV.

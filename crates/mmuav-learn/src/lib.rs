@@ -1,0 +1,1 @@
+//! Learned parts in candle: attention-LSTM cluster classifier, PointNet centre regressor, polynomial bias model.

@@ -1,0 +1,1 @@
+//! Multi-object tracking after Stone Soup: predictor, updater, hypothesiser, associator, initiator, deleter.
