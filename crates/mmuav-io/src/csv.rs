@@ -1,0 +1,190 @@
+//! The challenge's CSV files: the query file (`test_timestamps.csv`), the truth file (same
+//! four columns, filled in) and the submission (`mmaud_results.csv`).
+//!
+//! Format: header `Sequence,Timestamp,Position,Classification`, rows such as
+//! `seq0001,1706255621.600227,"[x, y, z]",2`. Position and Classification may be empty (the
+//! query file). Timestamps are parsed exactly to microseconds; a third-party file whose stems lost
+//! trailing zeros (`1706255621.71419`) parses to the padded value, and matching against other
+//! rows tolerates a small difference (see `mmuav-eval`). Every malformed row is an error naming
+//! the file and line.
+
+use std::io::Write;
+use std::path::Path;
+
+use mmuav_core::{Point, Timestamp, UavType};
+
+use crate::{atomic, IoError};
+
+/// The header every challenge CSV starts with.
+pub const HEADER: [&str; 4] = ["Sequence", "Timestamp", "Position", "Classification"];
+
+/// One row of a query, truth or submission file.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ResultRow {
+    pub sequence: String,
+    pub t: Timestamp,
+    pub position: Option<Point>,
+    pub class: Option<UavType>,
+}
+
+/// Formats a position as the challenge writes it: `[x, y, z]`. Rust's shortest round-trip
+/// float formatting keeps every digit needed to read the same f64 back.
+pub fn format_position(p: &Point) -> String {
+    format!("[{:?}, {:?}, {:?}]", p.x, p.y, p.z)
+}
+
+/// Parses `[x, y, z]` (brackets optional, commas or whitespace between numbers).
+pub fn parse_position(text: &str) -> Result<Option<Point>, String> {
+    let s = text.trim();
+    if s.is_empty() {
+        return Ok(None);
+    }
+    let inner = s
+        .strip_prefix('[')
+        .and_then(|r| r.strip_suffix(']'))
+        .unwrap_or(s);
+    let parts: Vec<&str> = inner
+        .split(|c: char| c == ',' || c.is_whitespace())
+        .filter(|p| !p.is_empty())
+        .collect();
+    let [x, y, z] = parts.as_slice() else {
+        return Err(format!("position {text:?} does not have three numbers"));
+    };
+    let num = |v: &str| {
+        v.parse::<f64>()
+            .map_err(|_| format!("position {text:?}: {v:?} is not a number"))
+    };
+    let (x, y, z) = (num(x)?, num(y)?, num(z)?);
+    if !(x.is_finite() && y.is_finite() && z.is_finite()) {
+        return Err(format!("position {text:?} is not finite"));
+    }
+    Ok(Some(Point::new(x, y, z)))
+}
+
+/// Reads a query, truth or submission CSV.
+pub fn read_results(path: &Path) -> Result<Vec<ResultRow>, IoError> {
+    let mut rdr = ::csv::ReaderBuilder::new()
+        .has_headers(true)
+        .flexible(true)
+        .trim(::csv::Trim::All)
+        .from_path(path)
+        .map_err(|e| csv_err(path, &e, 1))?;
+    let header = rdr.headers().map_err(|e| csv_err(path, &e, 1))?.clone();
+    let got: Vec<&str> = header
+        .iter()
+        .map(|h| h.trim_start_matches('\u{feff}'))
+        .collect();
+    if got != HEADER {
+        return Err(IoError::Csv {
+            path: path.to_path_buf(),
+            line: 1,
+            reason: format!("header {got:?} is not {HEADER:?}"),
+        });
+    }
+    let mut rows = Vec::new();
+    for rec in rdr.records() {
+        let rec = rec.map_err(|e| csv_err(path, &e, 0))?;
+        let line = rec.position().map_or(0, |p| p.line());
+        let bad = |reason: String| IoError::Csv {
+            path: path.to_path_buf(),
+            line,
+            reason,
+        };
+        if rec.len() != 4 {
+            return Err(bad(format!("{} fields, expected 4", rec.len())));
+        }
+        let field = |i: usize| rec.get(i).unwrap_or_default();
+        let sequence = field(0).to_string();
+        if sequence.is_empty() {
+            return Err(bad("empty Sequence".into()));
+        }
+        let t = Timestamp::parse(field(1)).map_err(|e| bad(e.to_string()))?;
+        let position = parse_position(field(2)).map_err(bad)?;
+        let class = match field(3) {
+            "" => None,
+            c => {
+                let i: i64 = c
+                    .parse()
+                    .map_err(|_| bad(format!("Classification {c:?} is not an integer")))?;
+                Some(UavType::from_index(i).map_err(|e| bad(e.to_string()))?)
+            }
+        };
+        rows.push(ResultRow {
+            sequence,
+            t,
+            position,
+            class,
+        });
+    }
+    Ok(rows)
+}
+
+fn csv_err(path: &Path, e: &::csv::Error, fallback_line: u64) -> IoError {
+    let line = e.position().map_or(fallback_line, |p| p.line());
+    IoError::Csv {
+        path: path.to_path_buf(),
+        line,
+        reason: e.to_string(),
+    }
+}
+
+/// Writes rows in the challenge format, atomically.
+pub fn write_results(path: &Path, rows: &[ResultRow]) -> Result<(), IoError> {
+    atomic::write_atomic(path, |w| {
+        writeln!(w, "{}", HEADER.join(","))?;
+        for r in rows {
+            let pos = r
+                .position
+                .as_ref()
+                .map(|p| format!("\"{}\"", format_position(p)))
+                .unwrap_or_default();
+            let class = r.class.map(|c| c.index().to_string()).unwrap_or_default();
+            writeln!(w, "{},{},{},{}", r.sequence, r.t, pos, class)?;
+        }
+        Ok(())
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn writes_the_challenge_format_and_reads_it_back() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("r.csv");
+        let rows = vec![
+            ResultRow {
+                sequence: "seq0001".into(),
+                t: Timestamp::parse("1706255621.600227").unwrap(),
+                position: Some(Point::new(1.5, -0.25, 3.0)),
+                class: Some(UavType::M300),
+            },
+            ResultRow {
+                sequence: "seq0002".into(),
+                t: Timestamp::from_micros(5),
+                position: None,
+                class: None,
+            },
+        ];
+        write_results(&p, &rows).unwrap();
+        let text = std::fs::read_to_string(&p).unwrap();
+        assert_eq!(
+            text,
+            "Sequence,Timestamp,Position,Classification\nseq0001,1706255621.600227,\"[1.5, -0.25, 3.0]\",2\nseq0002,0.000005,,\n"
+        );
+        assert_eq!(read_results(&p).unwrap(), rows);
+    }
+
+    #[test]
+    fn position_parsing() {
+        assert_eq!(
+            parse_position(" [1, 2.5,-3e-1] ").unwrap(),
+            Some(Point::new(1.0, 2.5, -0.3))
+        );
+        assert_eq!(parse_position("").unwrap(), None);
+        assert!(parse_position("[1, 2]").is_err());
+        assert!(parse_position("[1, x, 2]").is_err());
+        assert!(parse_position("[nan, 1, 2]").is_err());
+    }
+}

@@ -1,0 +1,309 @@
+//! Opening a dataset root, a split or one sequence, and indexing each modality's messages.
+//!
+//! Indexing reads only folder listings: every file stem is parsed exactly into a
+//! [`Timestamp`] and the frames are sorted by time; nothing is loaded until asked for. Files
+//! that are not `<timestamp>.<ext>` (hidden files, other extensions, non-numeric stems) and
+//! duplicate times are skipped and counted in [`Stream::skipped`], never silently.
+//!
+//! Folder aliases: `gt/` is read as `ground_truth/` (some tools renamed it locally); the
+//! canonical name wins where both exist.
+
+use std::collections::BTreeMap;
+use std::fs;
+use std::path::{Path, PathBuf};
+
+use mmuav_core::{Modality, Point, Stamped, Timestamp, UavType};
+
+use crate::npy::{self, CloudNotes};
+use crate::IoError;
+
+/// One message file of a modality.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct FrameRef {
+    pub t: Timestamp,
+    pub path: PathBuf,
+}
+
+/// A file left out of the index, and why.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Skip {
+    pub path: PathBuf,
+    pub reason: String,
+}
+
+/// The time-sorted index of one modality folder.
+#[derive(Debug, Clone, Default)]
+pub struct Stream {
+    pub folder: PathBuf,
+    pub frames: Vec<FrameRef>,
+    pub skipped: Vec<Skip>,
+}
+
+/// One sequence folder (e.g. `val/seq0001`).
+#[derive(Debug, Clone)]
+pub struct Sequence {
+    /// The folder name, as written in the submission (`seq0001`).
+    pub name: String,
+    /// The split it came from, where known (`train`, `val`, `test`).
+    pub split: Option<String>,
+    pub path: PathBuf,
+    streams: BTreeMap<Modality, Stream>,
+}
+
+/// Frames of a point-cloud stream, loaded, with the totals of what loading dropped.
+pub type LoadedClouds = (Vec<Stamped<Vec<Point>>>, CloudNotes);
+
+impl Sequence {
+    /// Indexes a sequence folder. It must exist and hold at least one modality folder.
+    pub fn open(path: &Path) -> Result<Self, IoError> {
+        let meta = fs::metadata(path).map_err(|e| IoError::io(path, e))?;
+        if !meta.is_dir() {
+            return Err(IoError::Layout {
+                path: path.to_path_buf(),
+                reason: "not a folder".into(),
+            });
+        }
+        let mut streams = BTreeMap::new();
+        for m in Modality::ALL {
+            let candidates = std::iter::once(m.folder()).chain(m.aliases().iter().copied());
+            if let Some(folder) = candidates.map(|f| path.join(f)).find(|p| p.is_dir()) {
+                streams.insert(m, index_folder(&folder, m.extension())?);
+            }
+        }
+        if streams.is_empty() {
+            let names: Vec<&str> = Modality::ALL.iter().map(|m| m.folder()).collect();
+            return Err(IoError::Layout {
+                path: path.to_path_buf(),
+                reason: format!("no modality folder ({}) inside", names.join(", ")),
+            });
+        }
+        let name = path
+            .file_name()
+            .map(|n| n.to_string_lossy().into_owned())
+            .unwrap_or_else(|| "seq".into());
+        Ok(Sequence {
+            name,
+            split: None,
+            path: path.to_path_buf(),
+            streams,
+        })
+    }
+
+    /// The index of one modality, if its folder exists.
+    pub fn stream(&self, m: Modality) -> Option<&Stream> {
+        self.streams.get(&m)
+    }
+
+    /// The frames of one modality (empty where its folder is missing).
+    pub fn frames(&self, m: Modality) -> &[FrameRef] {
+        self.streams.get(&m).map_or(&[], |s| s.frames.as_slice())
+    }
+
+    pub fn has(&self, m: Modality) -> bool {
+        self.streams.contains_key(&m)
+    }
+
+    /// All skipped files over all modalities.
+    pub fn skipped(&self) -> impl Iterator<Item = &Skip> {
+        self.streams.values().flat_map(|s| s.skipped.iter())
+    }
+
+    /// Loads every frame of a point-cloud modality (empty where the folder is missing).
+    pub fn load_points(&self, m: Modality) -> Result<LoadedClouds, IoError> {
+        let mut notes = CloudNotes::default();
+        let mut out = Vec::with_capacity(self.frames(m).len());
+        for f in self.frames(m) {
+            let c = npy::read_points(&f.path)?;
+            notes.absorb(&c.notes);
+            out.push(Stamped::new(f.t, c.points));
+        }
+        Ok((out, notes))
+    }
+
+    /// The ground-truth positions (empty where there is no `ground_truth/`).
+    pub fn ground_truth(&self) -> Result<Vec<Stamped<Point>>, IoError> {
+        self.frames(Modality::GroundTruth)
+            .iter()
+            .map(|f| npy::read_position(&f.path).map(|p| Stamped::new(f.t, p)))
+            .collect()
+    }
+
+    /// The sequence's UAV type from `class/`: `None` without labels; an error where the files
+    /// disagree (the challenge has one UAV per sequence).
+    pub fn class(&self) -> Result<Option<UavType>, IoError> {
+        let mut found: Option<(UavType, &Path)> = None;
+        for f in self.frames(Modality::Class) {
+            let c = npy::read_class(&f.path)?;
+            match found {
+                None => found = Some((c, &f.path)),
+                Some((first, first_path)) if first != c => {
+                    return Err(IoError::Value {
+                        path: f.path.clone(),
+                        reason: format!(
+                            "class {} disagrees with {} in {}",
+                            c.index(),
+                            first.index(),
+                            first_path.display()
+                        ),
+                    });
+                }
+                Some(_) => {}
+            }
+        }
+        Ok(found.map(|(c, _)| c))
+    }
+}
+
+fn index_folder(folder: &Path, ext: &str) -> Result<Stream, IoError> {
+    let mut frames = Vec::new();
+    let mut skipped = Vec::new();
+    let entries = fs::read_dir(folder).map_err(|e| IoError::io(folder, e))?;
+    for entry in entries {
+        let entry = entry.map_err(|e| IoError::io(folder, e))?;
+        let path = entry.path();
+        let name = entry.file_name().to_string_lossy().into_owned();
+        let skip = |reason: String| Skip {
+            path: path.clone(),
+            reason,
+        };
+        if name.starts_with('.') {
+            skipped.push(skip("hidden file".into()));
+            continue;
+        }
+        let Some(stem) = name.strip_suffix(&format!(".{ext}")) else {
+            skipped.push(skip(format!("not a .{ext} file")));
+            continue;
+        };
+        match Timestamp::parse(stem) {
+            Ok(t) => frames.push(FrameRef { t, path }),
+            Err(e) => skipped.push(skip(format!("file stem is not a timestamp: {e}"))),
+        }
+    }
+    frames.sort_by(|a, b| a.t.cmp(&b.t).then_with(|| a.path.cmp(&b.path)));
+    let mut unique: Vec<FrameRef> = Vec::with_capacity(frames.len());
+    for f in frames {
+        match unique.last() {
+            Some(prev) if prev.t == f.t => skipped.push(Skip {
+                reason: format!("same time as {}", prev.path.display()),
+                path: f.path,
+            }),
+            _ => unique.push(f),
+        }
+    }
+    skipped.sort_by(|a, b| a.path.cmp(&b.path));
+    Ok(Stream {
+        folder: folder.to_path_buf(),
+        frames: unique,
+        skipped,
+    })
+}
+
+/// What a path given on the command line turned out to be.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum DatasetKind {
+    /// A root with split folders (`train/`, `val/`, `test/`).
+    Root,
+    /// A split folder of sequence folders.
+    Split,
+    /// One sequence folder.
+    Sequence,
+}
+
+/// The sequences under a root, a split or one sequence folder, sorted by split and name.
+#[derive(Debug, Clone)]
+pub struct Dataset {
+    pub path: PathBuf,
+    pub kind: DatasetKind,
+    pub sequences: Vec<Sequence>,
+}
+
+/// The split folder names looked for under a dataset root.
+pub const SPLITS: [&str; 3] = ["train", "val", "test"];
+
+impl Dataset {
+    pub fn open(path: &Path) -> Result<Self, IoError> {
+        let meta = fs::metadata(path).map_err(|e| IoError::io(path, e))?;
+        if !meta.is_dir() {
+            return Err(IoError::Layout {
+                path: path.to_path_buf(),
+                reason: "not a folder".into(),
+            });
+        }
+        if is_sequence_dir(path) {
+            let mut seq = Sequence::open(path)?;
+            seq.split = split_name(path.parent());
+            return Ok(Dataset {
+                path: path.to_path_buf(),
+                kind: DatasetKind::Sequence,
+                sequences: vec![seq],
+            });
+        }
+        let splits: Vec<PathBuf> = SPLITS
+            .iter()
+            .map(|s| path.join(s))
+            .filter(|p| p.is_dir())
+            .collect();
+        if !splits.is_empty() {
+            let mut sequences = Vec::new();
+            for s in &splits {
+                sequences.extend(open_split(s)?);
+            }
+            return Ok(Dataset {
+                path: path.to_path_buf(),
+                kind: DatasetKind::Root,
+                sequences,
+            });
+        }
+        let sequences = open_split(path)?;
+        if sequences.is_empty() {
+            return Err(IoError::Layout {
+                path: path.to_path_buf(),
+                reason: "no sequence folders (with lidar_360/, livox_avia/, ... inside) and no train/val/test folders".into(),
+            });
+        }
+        Ok(Dataset {
+            path: path.to_path_buf(),
+            kind: DatasetKind::Split,
+            sequences,
+        })
+    }
+
+    /// The sequences of one split (all of them for a split or sequence path).
+    pub fn split<'a>(&'a self, name: &'a str) -> impl Iterator<Item = &'a Sequence> + 'a {
+        self.sequences
+            .iter()
+            .filter(move |s| self.kind != DatasetKind::Root || s.split.as_deref() == Some(name))
+    }
+}
+
+fn split_name(dir: Option<&Path>) -> Option<String> {
+    dir.and_then(|d| d.file_name())
+        .map(|n| n.to_string_lossy().into_owned())
+        .filter(|n| SPLITS.contains(&n.as_str()))
+}
+
+fn is_sequence_dir(path: &Path) -> bool {
+    Modality::ALL
+        .iter()
+        .flat_map(|m| std::iter::once(m.folder()).chain(m.aliases().iter().copied()))
+        .any(|f| path.join(f).is_dir())
+}
+
+fn open_split(dir: &Path) -> Result<Vec<Sequence>, IoError> {
+    let mut dirs = Vec::new();
+    for entry in fs::read_dir(dir).map_err(|e| IoError::io(dir, e))? {
+        let p = entry.map_err(|e| IoError::io(dir, e))?.path();
+        if p.is_dir() && is_sequence_dir(&p) {
+            dirs.push(p);
+        }
+    }
+    dirs.sort();
+    let split = split_name(Some(dir));
+    dirs.iter()
+        .map(|d| {
+            let mut s = Sequence::open(d)?;
+            s.split = split.clone();
+            Ok(s)
+        })
+        .collect()
+}

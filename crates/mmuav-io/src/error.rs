@@ -1,0 +1,46 @@
+//! The error type of the data layer. Every variant names the file it is about.
+
+use std::path::PathBuf;
+
+#[derive(Debug, thiserror::Error)]
+pub enum IoError {
+    #[error("{path}: {source}")]
+    Io {
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+    #[error("{path}: not a valid .npy file: {reason}")]
+    NpyFormat { path: PathBuf, reason: String },
+    #[error("{path}: unsupported .npy dtype {dtype} ({wanted})")]
+    NpyDtype {
+        path: PathBuf,
+        dtype: String,
+        wanted: &'static str,
+    },
+    #[error("{path}: wrong array shape {shape:?}: expected {expected}")]
+    Shape {
+        path: PathBuf,
+        shape: Vec<u64>,
+        expected: &'static str,
+    },
+    #[error("{path}: {reason}")]
+    Value { path: PathBuf, reason: String },
+    #[error("{path}: not a dataset, split or sequence folder: {reason}")]
+    Layout { path: PathBuf, reason: String },
+    #[error("{path}, line {line}: {reason}")]
+    Csv {
+        path: PathBuf,
+        line: u64,
+        reason: String,
+    },
+}
+
+impl IoError {
+    pub(crate) fn io(path: impl Into<PathBuf>, source: std::io::Error) -> Self {
+        IoError::Io {
+            path: path.into(),
+            source,
+        }
+    }
+}

@@ -1,0 +1,415 @@
+//! Reading and writing the dataset's `.npy` files.
+//!
+//! npyz parses the header (magic, version, dtype, shape, order); the data block is then
+//! converted in bulk from the file's bytes, which is what makes loading a whole sequence take
+//! milliseconds. What the readers accept:
+//!
+//! - point clouds: float64 or float32, either byte order, C or Fortran order, shape `(N,3)`;
+//!   `(N,k>3)` keeps the first three columns (x, y, z) and notes it; `(0,)` and `(0,3)` are empty
+//!   frames. Exact `(0,0,0)` rows are the sensor driver's padding and are dropped; rows with a
+//!   NaN or infinite coordinate are dropped. Both are counted in [`CloudNotes`].
+//! - a position (`ground_truth/`): shape `(3,)` or `(1,3)`, float, finite.
+//! - a class (`class/`): exactly one element of any integer dtype.
+//!
+//! Anything else is an [`IoError`] naming the file and what is wrong with it.
+
+use std::path::Path;
+
+use mmuav_core::{Point, UavType};
+use npyz::{DType, Endianness, NpyHeader, Order, TypeChar};
+
+use crate::{atomic, IoError};
+
+/// What loading a point cloud dropped or converted.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct CloudNotes {
+    /// Exact `(0,0,0)` padding rows dropped.
+    pub padding_rows: usize,
+    /// Rows with a non-finite coordinate dropped.
+    pub non_finite_rows: usize,
+    /// Rows stored (real + padding + non-finite).
+    pub stored_rows: usize,
+    /// The file held float32 values.
+    pub float32: bool,
+    /// Columns beyond x, y, z that were ignored.
+    pub extra_columns: usize,
+}
+
+impl CloudNotes {
+    /// Adds another frame's notes (for per-stream totals).
+    pub fn absorb(&mut self, other: &CloudNotes) {
+        self.padding_rows += other.padding_rows;
+        self.non_finite_rows += other.non_finite_rows;
+        self.stored_rows += other.stored_rows;
+        self.float32 |= other.float32;
+        self.extra_columns = self.extra_columns.max(other.extra_columns);
+    }
+}
+
+/// A loaded point cloud: the real points and what was dropped.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct PointCloud {
+    pub points: Vec<Point>,
+    pub notes: CloudNotes,
+}
+
+/// A parsed array: shape, order and values widened to f64 (or i64 for integer dtypes).
+struct RawArray {
+    shape: Vec<u64>,
+    order: Order,
+    values: Values,
+    float32: bool,
+}
+
+enum Values {
+    Float(Vec<f64>),
+    Int(Vec<i64>),
+}
+
+fn read_raw(path: &Path) -> Result<RawArray, IoError> {
+    let bytes = std::fs::read(path).map_err(|e| IoError::io(path, e))?;
+    parse_raw(path, &bytes)
+}
+
+fn parse_raw(path: &Path, bytes: &[u8]) -> Result<RawArray, IoError> {
+    let fmt = |reason: String| IoError::NpyFormat {
+        path: path.to_path_buf(),
+        reason,
+    };
+    let mut rest: &[u8] = bytes;
+    let header = NpyHeader::from_reader(&mut rest).map_err(|e| fmt(e.to_string()))?;
+    let shape = header.shape().to_vec();
+    let order = header.order();
+    let DType::Plain(ts) = header.dtype() else {
+        return Err(IoError::NpyDtype {
+            path: path.to_path_buf(),
+            dtype: header.dtype().descr(),
+            wanted: "a plain numeric dtype",
+        });
+    };
+    let supported = matches!(
+        (ts.type_char(), ts.size_field()),
+        (TypeChar::Float, 4 | 8)
+            | (TypeChar::Int | TypeChar::Uint, 1 | 2 | 4 | 8)
+            | (TypeChar::Bool, 1)
+    );
+    if !supported {
+        return Err(IoError::NpyDtype {
+            path: path.to_path_buf(),
+            dtype: ts.to_string(),
+            wanted: "float32/64 or an integer type",
+        });
+    }
+    let n = shape
+        .iter()
+        .try_fold(1u64, |a, &d| a.checked_mul(d))
+        .ok_or_else(|| fmt("shape too large".into()))?;
+    let size = ts.size_field();
+    let big = matches!(ts.endianness(), Endianness::Big);
+    let need = n
+        .checked_mul(size)
+        .ok_or_else(|| fmt("shape too large".into()))?;
+    if (rest.len() as u64) < need {
+        return Err(fmt(format!(
+            "truncated: the header promises {n} values ({need} bytes) but {} bytes follow it",
+            rest.len()
+        )));
+    }
+    if (rest.len() as u64) > need {
+        return Err(fmt(format!(
+            "{} unexpected bytes after the data",
+            rest.len() as u64 - need
+        )));
+    }
+    let dtype_err = || IoError::NpyDtype {
+        path: path.to_path_buf(),
+        dtype: ts.to_string(),
+        wanted: "float32/64 or an integer type",
+    };
+    let values = match (ts.type_char(), size) {
+        (TypeChar::Float, 8) => Values::Float(convert::<8, f64>(
+            rest,
+            big,
+            f64::from_le_bytes,
+            f64::from_be_bytes,
+        )),
+        (TypeChar::Float, 4) => Values::Float(convert::<4, f64>(
+            rest,
+            big,
+            |b| f64::from(f32::from_le_bytes(b)),
+            |b| f64::from(f32::from_be_bytes(b)),
+        )),
+        (TypeChar::Int, 1) => Values::Int(rest.iter().map(|&b| i64::from(b as i8)).collect()),
+        (TypeChar::Uint, 1) | (TypeChar::Bool, 1) => {
+            Values::Int(rest.iter().map(|&b| i64::from(b)).collect())
+        }
+        (TypeChar::Int, 2) => Values::Int(convert::<2, i64>(
+            rest,
+            big,
+            |b| i64::from(i16::from_le_bytes(b)),
+            |b| i64::from(i16::from_be_bytes(b)),
+        )),
+        (TypeChar::Uint, 2) => Values::Int(convert::<2, i64>(
+            rest,
+            big,
+            |b| i64::from(u16::from_le_bytes(b)),
+            |b| i64::from(u16::from_be_bytes(b)),
+        )),
+        (TypeChar::Int, 4) => Values::Int(convert::<4, i64>(
+            rest,
+            big,
+            |b| i64::from(i32::from_le_bytes(b)),
+            |b| i64::from(i32::from_be_bytes(b)),
+        )),
+        (TypeChar::Uint, 4) => Values::Int(convert::<4, i64>(
+            rest,
+            big,
+            |b| i64::from(u32::from_le_bytes(b)),
+            |b| i64::from(u32::from_be_bytes(b)),
+        )),
+        (TypeChar::Int, 8) => Values::Int(convert::<8, i64>(
+            rest,
+            big,
+            i64::from_le_bytes,
+            i64::from_be_bytes,
+        )),
+        (TypeChar::Uint, 8) => {
+            let v = convert::<8, u64>(rest, big, u64::from_le_bytes, u64::from_be_bytes);
+            Values::Int(
+                v.into_iter()
+                    .map(|x| i64::try_from(x).unwrap_or(i64::MAX))
+                    .collect(),
+            )
+        }
+        _ => return Err(dtype_err()),
+    };
+    Ok(RawArray {
+        shape,
+        order,
+        values,
+        float32: matches!(ts.type_char(), TypeChar::Float) && size == 4,
+    })
+}
+
+fn convert<const W: usize, T>(
+    bytes: &[u8],
+    big: bool,
+    le: fn([u8; W]) -> T,
+    be: fn([u8; W]) -> T,
+) -> Vec<T> {
+    let f = if big { be } else { le };
+    bytes
+        .chunks_exact(W)
+        .map(|c| {
+            let mut a = [0u8; W];
+            a.copy_from_slice(c);
+            f(a)
+        })
+        .collect()
+}
+
+/// Reads a point cloud file (see the module docs for what is accepted).
+pub fn read_points(path: &Path) -> Result<PointCloud, IoError> {
+    let raw = read_raw(path)?;
+    let Values::Float(v) = raw.values else {
+        return Err(IoError::NpyDtype {
+            path: path.to_path_buf(),
+            dtype: "integer".into(),
+            wanted: "float32 or float64 points",
+        });
+    };
+    let (rows, cols) = match raw.shape.as_slice() {
+        [0] => (0, 3),
+        [r, c] if *c >= 3 || *r == 0 => (*r as usize, *c as usize),
+        _ => {
+            return Err(IoError::Shape {
+                path: path.to_path_buf(),
+                shape: raw.shape,
+                expected: "(N,3), (N,k>3) or (0,)",
+            });
+        }
+    };
+    let mut notes = CloudNotes {
+        stored_rows: rows,
+        float32: raw.float32,
+        extra_columns: cols.saturating_sub(3),
+        ..CloudNotes::default()
+    };
+    let mut points = Vec::with_capacity(rows);
+    let at = |r: usize, c: usize| -> f64 {
+        let i = match raw.order {
+            Order::C => r * cols + c,
+            Order::Fortran => c * rows + r,
+        };
+        v.get(i).copied().unwrap_or(f64::NAN)
+    };
+    for r in 0..rows {
+        let (x, y, z) = (at(r, 0), at(r, 1), at(r, 2));
+        if x == 0.0 && y == 0.0 && z == 0.0 {
+            notes.padding_rows += 1;
+        } else if !(x.is_finite() && y.is_finite() && z.is_finite()) {
+            notes.non_finite_rows += 1;
+        } else {
+            points.push(Point::new(x, y, z));
+        }
+    }
+    Ok(PointCloud { points, notes })
+}
+
+/// Reads a ground-truth position: shape `(3,)` or `(1,3)`, finite.
+pub fn read_position(path: &Path) -> Result<Point, IoError> {
+    let raw = read_raw(path)?;
+    let Values::Float(v) = raw.values else {
+        return Err(IoError::NpyDtype {
+            path: path.to_path_buf(),
+            dtype: "integer".into(),
+            wanted: "a float position",
+        });
+    };
+    match (raw.shape.as_slice(), v.as_slice()) {
+        ([3] | [1, 3], &[x, y, z]) => {
+            if x.is_finite() && y.is_finite() && z.is_finite() {
+                Ok(Point::new(x, y, z))
+            } else {
+                Err(IoError::Value {
+                    path: path.to_path_buf(),
+                    reason: format!("non-finite position [{x}, {y}, {z}]"),
+                })
+            }
+        }
+        _ => Err(IoError::Shape {
+            path: path.to_path_buf(),
+            shape: raw.shape,
+            expected: "(3,) or (1,3)",
+        }),
+    }
+}
+
+/// Reads a class label: exactly one integer, 0..=3.
+pub fn read_class(path: &Path) -> Result<UavType, IoError> {
+    let raw = read_raw(path)?;
+    let Values::Int(v) = raw.values else {
+        return Err(IoError::NpyDtype {
+            path: path.to_path_buf(),
+            dtype: "float".into(),
+            wanted: "an integer class",
+        });
+    };
+    match v.as_slice() {
+        [c] => UavType::from_index(*c).map_err(|e| IoError::Value {
+            path: path.to_path_buf(),
+            reason: e.to_string(),
+        }),
+        _ => Err(IoError::Shape {
+            path: path.to_path_buf(),
+            shape: raw.shape,
+            expected: "one element",
+        }),
+    }
+}
+
+fn header_bytes(descr: &str, shape: &[usize]) -> Vec<u8> {
+    let shape_txt = match shape {
+        [one] => format!("({one},)"),
+        _ => format!(
+            "({})",
+            shape
+                .iter()
+                .map(|d| d.to_string())
+                .collect::<Vec<_>>()
+                .join(", ")
+        ),
+    };
+    let mut dict =
+        format!("{{'descr': '{descr}', 'fortran_order': False, 'shape': {shape_txt}, }}");
+    // magic (6) + version (2) + header length (2) + dict + padding + '\n', a multiple of 64.
+    let unpadded = 10 + dict.len() + 1;
+    let pad = (64 - unpadded % 64) % 64;
+    dict.extend(std::iter::repeat_n(' ', pad));
+    dict.push('\n');
+    let mut out = Vec::with_capacity(10 + dict.len());
+    out.extend_from_slice(b"\x93NUMPY\x01\x00");
+    out.extend_from_slice(&(dict.len() as u16).to_le_bytes());
+    out.extend_from_slice(dict.as_bytes());
+    out
+}
+
+fn check_len(path: &Path, len: usize, shape: &[usize]) -> Result<(), IoError> {
+    let n: usize = shape.iter().product();
+    if n == len {
+        Ok(())
+    } else {
+        Err(IoError::Value {
+            path: path.to_path_buf(),
+            reason: format!("{len} values do not fill shape {shape:?}"),
+        })
+    }
+}
+
+/// Writes little-endian float64, C order, atomically (numpy's own header layout, version 1.0).
+pub fn write_f64(path: &Path, data: &[f64], shape: &[usize]) -> Result<(), IoError> {
+    check_len(path, data.len(), shape)?;
+    let mut bytes = header_bytes("<f8", shape);
+    bytes.reserve(data.len() * 8);
+    for v in data {
+        bytes.extend_from_slice(&v.to_le_bytes());
+    }
+    atomic::write_bytes(path, &bytes)
+}
+
+/// Writes little-endian int64, C order, atomically.
+pub fn write_i64(path: &Path, data: &[i64], shape: &[usize]) -> Result<(), IoError> {
+    check_len(path, data.len(), shape)?;
+    let mut bytes = header_bytes("<i8", shape);
+    for v in data {
+        bytes.extend_from_slice(&v.to_le_bytes());
+    }
+    atomic::write_bytes(path, &bytes)
+}
+
+/// Writes a point cloud as `(N,3)` float64, zero-padded to `pad_to` rows when that is larger;
+/// an empty cloud without padding is written as shape `(0,)`, like the radar driver does.
+pub fn write_points(path: &Path, points: &[Point], pad_to: usize) -> Result<(), IoError> {
+    let rows = points.len().max(pad_to);
+    if rows == 0 {
+        return write_f64(path, &[], &[0]);
+    }
+    let mut data = Vec::with_capacity(rows * 3);
+    for p in points {
+        data.extend_from_slice(&[p.x, p.y, p.z]);
+    }
+    data.resize(rows * 3, 0.0);
+    write_f64(path, &data, &[rows, 3])
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn header_is_numpy_aligned() {
+        let h = header_bytes("<f8", &[20064, 3]);
+        assert_eq!(h.len() % 64, 0);
+        assert_eq!(&h[..8], b"\x93NUMPY\x01\x00");
+        assert_eq!(*h.last().unwrap(), b'\n');
+        let txt = String::from_utf8_lossy(&h[10..]);
+        assert!(txt.starts_with("{'descr': '<f8', 'fortran_order': False, 'shape': (20064, 3), }"));
+        assert!(String::from_utf8_lossy(&header_bytes("<f8", &[0])).contains("'shape': (0,)"));
+    }
+
+    #[test]
+    fn round_trip_points_with_padding() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("1.000000.npy");
+        let pts = vec![Point::new(1.0, -2.0, 3.5), Point::new(0.0, 0.0, 1e-9)];
+        write_points(&p, &pts, 10).unwrap();
+        let c = read_points(&p).unwrap();
+        assert_eq!(c.points, pts);
+        assert_eq!(c.notes.padding_rows, 8);
+        assert_eq!(c.notes.stored_rows, 10);
+        write_points(&p, &[], 0).unwrap();
+        let c = read_points(&p).unwrap();
+        assert!(c.points.is_empty());
+        assert_eq!(c.notes.stored_rows, 0);
+    }
+}
