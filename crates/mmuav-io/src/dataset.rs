@@ -112,8 +112,9 @@ impl Sequence {
     pub fn load_points(&self, m: Modality) -> Result<LoadedClouds, IoError> {
         let mut notes = CloudNotes::default();
         let mut out = Vec::with_capacity(self.frames(m).len());
+        let mut buf = Vec::new();
         for f in self.frames(m) {
-            let c = npy::read_points(&f.path)?;
+            let c = npy::read_points_with(&f.path, &mut buf)?;
             notes.absorb(&c.notes);
             out.push(Stamped::new(f.t, c.points));
         }

@@ -53,12 +53,10 @@ pub struct PointCloud {
     pub notes: CloudNotes,
 }
 
-/// A parsed array: shape, order and values widened to f64 (or i64 for integer dtypes).
+/// A small parsed array (a position or a class): shape and values widened to f64 (or i64 for integer dtypes).
 struct RawArray {
     shape: Vec<u64>,
-    order: Order,
     values: Values,
-    float32: bool,
 }
 
 enum Values {
@@ -68,10 +66,80 @@ enum Values {
 
 fn read_raw(path: &Path) -> Result<RawArray, IoError> {
     let bytes = std::fs::read(path).map_err(|e| IoError::io(path, e))?;
-    parse_raw(path, &bytes)
+    let (h, data) = parse_header(path, &bytes)?;
+    let ts = &h.ts;
+    let big = h.big;
+    let values = match (ts.type_char(), ts.size_field()) {
+        (TypeChar::Float, 8) => Values::Float(convert::<8, f64>(
+            data,
+            big,
+            f64::from_le_bytes,
+            f64::from_be_bytes,
+        )),
+        (TypeChar::Float, _) => Values::Float(convert::<4, f64>(
+            data,
+            big,
+            |b| f64::from(f32::from_le_bytes(b)),
+            |b| f64::from(f32::from_be_bytes(b)),
+        )),
+        (TypeChar::Int, 1) => Values::Int(data.iter().map(|&b| i64::from(b as i8)).collect()),
+        (_, 1) => Values::Int(data.iter().map(|&b| i64::from(b)).collect()),
+        (TypeChar::Int, 2) => Values::Int(convert::<2, i64>(
+            data,
+            big,
+            |b| i64::from(i16::from_le_bytes(b)),
+            |b| i64::from(i16::from_be_bytes(b)),
+        )),
+        (_, 2) => Values::Int(convert::<2, i64>(
+            data,
+            big,
+            |b| i64::from(u16::from_le_bytes(b)),
+            |b| i64::from(u16::from_be_bytes(b)),
+        )),
+        (TypeChar::Int, 4) => Values::Int(convert::<4, i64>(
+            data,
+            big,
+            |b| i64::from(i32::from_le_bytes(b)),
+            |b| i64::from(i32::from_be_bytes(b)),
+        )),
+        (_, 4) => Values::Int(convert::<4, i64>(
+            data,
+            big,
+            |b| i64::from(u32::from_le_bytes(b)),
+            |b| i64::from(u32::from_be_bytes(b)),
+        )),
+        (TypeChar::Int, _) => Values::Int(convert::<8, i64>(
+            data,
+            big,
+            i64::from_le_bytes,
+            i64::from_be_bytes,
+        )),
+        _ => {
+            let v = convert::<8, u64>(data, big, u64::from_le_bytes, u64::from_be_bytes);
+            Values::Int(
+                v.into_iter()
+                    .map(|x| i64::try_from(x).unwrap_or(i64::MAX))
+                    .collect(),
+            )
+        }
+    };
+    Ok(RawArray {
+        shape: h.shape,
+        values,
+    })
 }
 
-fn parse_raw(path: &Path, bytes: &[u8]) -> Result<RawArray, IoError> {
+/// A checked header: the dtype is one of the supported numeric ones and the data block that
+/// follows it has exactly the promised size.
+struct Header {
+    shape: Vec<u64>,
+    order: Order,
+    ts: npyz::TypeStr,
+    big: bool,
+    float32: bool,
+}
+
+fn parse_header<'b>(path: &Path, bytes: &'b [u8]) -> Result<(Header, &'b [u8]), IoError> {
     let fmt = |reason: String| IoError::NpyFormat {
         path: path.to_path_buf(),
         reason,
@@ -105,7 +173,6 @@ fn parse_raw(path: &Path, bytes: &[u8]) -> Result<RawArray, IoError> {
         .try_fold(1u64, |a, &d| a.checked_mul(d))
         .ok_or_else(|| fmt("shape too large".into()))?;
     let size = ts.size_field();
-    let big = matches!(ts.endianness(), Endianness::Big);
     let need = n
         .checked_mul(size)
         .ok_or_else(|| fmt("shape too large".into()))?;
@@ -121,74 +188,18 @@ fn parse_raw(path: &Path, bytes: &[u8]) -> Result<RawArray, IoError> {
             rest.len() as u64 - need
         )));
     }
-    let dtype_err = || IoError::NpyDtype {
-        path: path.to_path_buf(),
-        dtype: ts.to_string(),
-        wanted: "float32/64 or an integer type",
-    };
-    let values = match (ts.type_char(), size) {
-        (TypeChar::Float, 8) => Values::Float(convert::<8, f64>(
-            rest,
+    let big = matches!(ts.endianness(), Endianness::Big);
+    let float32 = matches!(ts.type_char(), TypeChar::Float) && size == 4;
+    Ok((
+        Header {
+            shape,
+            order,
+            ts,
             big,
-            f64::from_le_bytes,
-            f64::from_be_bytes,
-        )),
-        (TypeChar::Float, 4) => Values::Float(convert::<4, f64>(
-            rest,
-            big,
-            |b| f64::from(f32::from_le_bytes(b)),
-            |b| f64::from(f32::from_be_bytes(b)),
-        )),
-        (TypeChar::Int, 1) => Values::Int(rest.iter().map(|&b| i64::from(b as i8)).collect()),
-        (TypeChar::Uint, 1) | (TypeChar::Bool, 1) => {
-            Values::Int(rest.iter().map(|&b| i64::from(b)).collect())
-        }
-        (TypeChar::Int, 2) => Values::Int(convert::<2, i64>(
-            rest,
-            big,
-            |b| i64::from(i16::from_le_bytes(b)),
-            |b| i64::from(i16::from_be_bytes(b)),
-        )),
-        (TypeChar::Uint, 2) => Values::Int(convert::<2, i64>(
-            rest,
-            big,
-            |b| i64::from(u16::from_le_bytes(b)),
-            |b| i64::from(u16::from_be_bytes(b)),
-        )),
-        (TypeChar::Int, 4) => Values::Int(convert::<4, i64>(
-            rest,
-            big,
-            |b| i64::from(i32::from_le_bytes(b)),
-            |b| i64::from(i32::from_be_bytes(b)),
-        )),
-        (TypeChar::Uint, 4) => Values::Int(convert::<4, i64>(
-            rest,
-            big,
-            |b| i64::from(u32::from_le_bytes(b)),
-            |b| i64::from(u32::from_be_bytes(b)),
-        )),
-        (TypeChar::Int, 8) => Values::Int(convert::<8, i64>(
-            rest,
-            big,
-            i64::from_le_bytes,
-            i64::from_be_bytes,
-        )),
-        (TypeChar::Uint, 8) => {
-            let v = convert::<8, u64>(rest, big, u64::from_le_bytes, u64::from_be_bytes);
-            Values::Int(
-                v.into_iter()
-                    .map(|x| i64::try_from(x).unwrap_or(i64::MAX))
-                    .collect(),
-            )
-        }
-        _ => return Err(dtype_err()),
-    };
-    Ok(RawArray {
-        shape,
-        order,
-        values,
-        float32: matches!(ts.type_char(), TypeChar::Float) && size == 4,
-    })
+            float32,
+        },
+        rest,
+    ))
 }
 
 fn convert<const W: usize, T>(
@@ -210,39 +221,58 @@ fn convert<const W: usize, T>(
 
 /// Reads a point cloud file (see the module docs for what is accepted).
 pub fn read_points(path: &Path) -> Result<PointCloud, IoError> {
-    let raw = read_raw(path)?;
-    let Values::Float(v) = raw.values else {
+    read_points_with(path, &mut Vec::new())
+}
+
+/// [`read_points`] reading the file through `buf`, which is reused across calls (loading a
+/// stream this way avoids a fresh large allocation, and its page faults, per frame).
+pub fn read_points_with(path: &Path, buf: &mut Vec<u8>) -> Result<PointCloud, IoError> {
+    buf.clear();
+    std::fs::File::open(path)
+        .and_then(|mut f| std::io::Read::read_to_end(&mut f, buf))
+        .map_err(|e| IoError::io(path, e))?;
+    let (h, data) = parse_header(path, buf)?;
+    if !matches!(h.ts.type_char(), TypeChar::Float) {
         return Err(IoError::NpyDtype {
             path: path.to_path_buf(),
-            dtype: "integer".into(),
+            dtype: h.ts.to_string(),
             wanted: "float32 or float64 points",
         });
-    };
-    let (rows, cols) = match raw.shape.as_slice() {
+    }
+    let (rows, cols) = match h.shape.as_slice() {
         [0] => (0, 3),
         [r, c] if *c >= 3 || *r == 0 => (*r as usize, *c as usize),
         _ => {
             return Err(IoError::Shape {
                 path: path.to_path_buf(),
-                shape: raw.shape,
+                shape: h.shape,
                 expected: "(N,3), (N,k>3) or (0,)",
             });
         }
     };
     let mut notes = CloudNotes {
         stored_rows: rows,
-        float32: raw.float32,
+        float32: h.float32,
         extra_columns: cols.saturating_sub(3),
         ..CloudNotes::default()
     };
-    let mut points = Vec::with_capacity(rows);
-    let at = |r: usize, c: usize| -> f64 {
-        let i = match raw.order {
-            Order::C => r * cols + c,
-            Order::Fortran => c * rows + r,
+    let width = if h.float32 { 4 } else { 8 };
+    let value = |i: usize| -> f64 {
+        let Some(b) = data.get(i * width..(i + 1) * width) else {
+            return f64::NAN;
         };
-        v.get(i).copied().unwrap_or(f64::NAN)
+        match (h.float32, h.big) {
+            (false, false) => f64::from_le_bytes(b.try_into().unwrap_or([0xff; 8])),
+            (false, true) => f64::from_be_bytes(b.try_into().unwrap_or([0xff; 8])),
+            (true, false) => f64::from(f32::from_le_bytes(b.try_into().unwrap_or([0xff; 4]))),
+            (true, true) => f64::from(f32::from_be_bytes(b.try_into().unwrap_or([0xff; 4]))),
+        }
     };
+    let at = |r: usize, c: usize| match h.order {
+        Order::C => value(r * cols + c),
+        Order::Fortran => value(c * rows + r),
+    };
+    let mut points = Vec::with_capacity(rows.min(8192));
     for r in 0..rows {
         let (x, y, z) = (at(r, 0), at(r, 1), at(r, 2));
         if x == 0.0 && y == 0.0 && z == 0.0 {
