@@ -1,0 +1,104 @@
+//! The scorer against a case computed by hand, read from CSV text as a user would give it.
+
+use std::path::Path;
+
+use mmuav_eval::{evaluate, EvalConfig, MissingPolicy};
+use mmuav_io::csv::read_results;
+
+fn write(dir: &Path, name: &str, text: &str) -> std::path::PathBuf {
+    let p = dir.join(name);
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
+const TRUTH: &str = "Sequence,Timestamp,Position,Classification
+seq0001,1706255621.600227,\"[1.0, 2.0, 3.0]\",2
+seq0001,1706255621.714190,\"[0.0, 0.0, 10.0]\",2
+seq0001,1706255621.800000,\"[5.0, 5.0, 5.0]\",2
+seq0002,1706255700.100000,\"[0.0, 3.0, 4.0]\",0
+";
+
+// Row 2's stem lost its trailing zero; row 3's is one microsecond off; seq0002 is missing.
+const PRED: &str = "Sequence,Timestamp,Position,Classification
+seq0001,1706255621.600227,\"[2.0, 2.0, 3.0]\",2
+seq0001,1706255621.71419,\"[0.0, 3.0, 6.0]\",1
+seq0001,1706255621.800001,\"[5.0, 5.0, 5.0]\",2
+seq0003,1706255621.800001,\"[5.0, 5.0, 5.0]\",2
+";
+
+#[test]
+fn matches_a_hand_computed_case() {
+    let d = tempfile::tempdir().unwrap();
+    let truth = read_results(&write(d.path(), "t.csv", TRUTH)).unwrap();
+    let pred = read_results(&write(d.path(), "p.csv", PRED)).unwrap();
+    let r = evaluate(&pred, &truth, EvalConfig::default()).unwrap();
+    // Squared errors: 1, 3²+4² = 25, 0, and the missing seq0002 row scored at the origin: 3²+4² = 25.
+    assert_eq!(r.rows, 4);
+    assert_eq!(r.mse, (1.0 + 25.0 + 0.0 + 25.0) / 4.0);
+    assert_eq!(r.rmse, (51.0f64 / 4.0).sqrt());
+    // Classes: right, wrong, right, missing (wrong).
+    assert_eq!(r.accuracy, 0.5);
+    assert_eq!(
+        r.inexact_matches, 1,
+        "only the microsecond-off row is inexact; the lost zero parses exactly"
+    );
+    assert_eq!(r.missing.len(), 1);
+    assert_eq!(r.missing[0].sequence, "seq0002");
+    assert_eq!(r.extra_rows, 1);
+    let s1 = &r.per_sequence[0];
+    assert_eq!(
+        (s1.sequence.as_str(), s1.rows, s1.missing),
+        ("seq0001", 3, 0)
+    );
+    assert_eq!(s1.mse, 26.0 / 3.0);
+    assert_eq!(s1.max_error, 5.0);
+    assert!((s1.accuracy - 2.0 / 3.0).abs() < 1e-15);
+
+    let ex = evaluate(
+        &pred,
+        &truth,
+        EvalConfig {
+            missing: MissingPolicy::Exclude,
+            ..EvalConfig::default()
+        },
+    )
+    .unwrap();
+    assert_eq!(ex.scored_rows, 3);
+    assert_eq!(ex.mse, 26.0 / 3.0);
+    assert!((ex.accuracy - 2.0 / 3.0).abs() < 1e-15);
+    assert_eq!(ex.missing.len(), 1, "excluded rows are still listed");
+}
+
+#[test]
+fn tolerance_is_respected() {
+    let d = tempfile::tempdir().unwrap();
+    let truth = read_results(&write(d.path(), "t.csv", TRUTH)).unwrap();
+    let late = PRED.replace("1706255621.800001", "1706255621.802000");
+    let pred = read_results(&write(d.path(), "p.csv", &late)).unwrap();
+    let r = evaluate(&pred, &truth, EvalConfig::default()).unwrap();
+    assert_eq!(r.missing.len(), 2, "2 ms off is beyond the 1 ms tolerance");
+    let r = evaluate(
+        &pred,
+        &truth,
+        EvalConfig {
+            tolerance_us: 5_000,
+            ..EvalConfig::default()
+        },
+    )
+    .unwrap();
+    assert_eq!(r.missing.len(), 1);
+}
+
+#[test]
+fn perfect_prediction_scores_zero_and_duplicates_are_counted() {
+    let d = tempfile::tempdir().unwrap();
+    let truth = read_results(&write(d.path(), "t.csv", TRUTH)).unwrap();
+    let mut twice = truth.clone();
+    twice.push(truth[0].clone());
+    let r = evaluate(&twice, &truth, EvalConfig::default()).unwrap();
+    assert_eq!(
+        (r.mse, r.accuracy, r.missing.len(), r.duplicate_rows),
+        (0.0, 1.0, 0, 1)
+    );
+    assert!(r.to_table().contains("seq0002"));
+}
