@@ -165,8 +165,9 @@ pub fn format_table(all: &[SequenceStats]) -> String {
     let w = 26;
     let _ = write!(s, "{:<28}", "");
     for st in all {
-        let label = if st.path.len() > w {
-            format!("…{}", &st.path[st.path.len() - (w - 1)..])
+        let n = st.path.chars().count();
+        let label = if n > w {
+            format!("…{}", st.path.chars().skip(n + 1 - w).collect::<String>())
         } else {
             st.path.clone()
         };
