@@ -1,1 +1,56 @@
-//! Multi-object tracking after Stone Soup: predictor, updater, hypothesiser, associator, initiator, deleter.
+//! Multi-object tracking after Stone Soup: one trait per tracking concept so that parts swap.
+//!
+//! * [`Predictor`] ([`KalmanPredictor`]): constant-velocity prediction with white-noise
+//!   acceleration;
+//! * [`Updater`] ([`KalmanUpdater`]): Kalman update, returning the innovation;
+//! * [`MeasurementModel`] ([`SensorNoiseConfig`]): measurement noise per sensor (Cartesian
+//!   for the lidars, range/angle for the radar);
+//! * [`Hypothesiser`] ([`GatingHypothesiser`]): chi-square or Euclidean gating;
+//! * [`DataAssociator`] ([`GnnAssociator`]): global nearest neighbour by a hand-written
+//!   Hungarian algorithm ([`hungarian`]);
+//! * [`Initiator`] ([`MOfNInitiator`]): single-point initiation, M-of-N confirmation;
+//! * [`Deleter`] ([`CompositeDeleter`]): covariance trace, consecutive misses, coast time;
+//! * [`Smoother`] ([`RtsSmoother`]): fixed-interval Rauch–Tung–Striebel;
+//! * [`Tracker`]: scans, association, the track lifecycle; [`best_track`], [`stitch`] and
+//!   [`best_trajectory`] pick and assemble the UAV's trajectory.
+//!
+//! [`TrackerConfig::default`] is the cluttered-data configuration,
+//! [`TrackerConfig::original`] the UG2+ 2024 winner's.
+
+pub mod associator;
+pub mod config;
+pub mod deleter;
+pub mod error;
+pub mod hungarian;
+pub mod hypothesiser;
+pub mod initiator;
+pub mod models;
+pub mod predictor;
+pub mod selection;
+pub mod smoother;
+pub mod track;
+pub mod tracker;
+pub mod updater;
+
+pub use associator::{DataAssociator, GnnAssociator};
+pub use config::{
+    DeletionConfig, InitiationConfig, ScanPolicy, ScoreConfig, SelectionConfig, StitchConfig,
+    TrackerConfig,
+};
+pub use deleter::{CompositeDeleter, Deleter, TracePart};
+pub use error::TrackError;
+pub use hungarian::{Hungarian, HungarianError};
+pub use hypothesiser::{Gate, GatingHypothesiser, Hypothesis, Hypothesiser, PairScore};
+pub use initiator::{Confirmation, Initiator, MOfNInitiator};
+pub use models::{
+    ConstantVelocity, GaussianState, MeasMatrix, MeasVector, MeasurementModel, SensorNoise,
+    SensorNoiseConfig, SensorSet, StateMatrix, StateVector,
+};
+pub use predictor::{KalmanPredictor, Predictor};
+pub use selection::{best_track, best_trajectory, stitch, Stitched};
+pub use smoother::{RtsSmoother, Smoother};
+pub use track::{
+    DeleteReason, Deletion, PointKind, StepKind, Track, TrackId, TrackPoint, TrackStatus, TrackStep,
+};
+pub use tracker::{track_detections, Tracker, TrackerStats};
+pub use updater::{Innovation, KalmanUpdater, Updater};

@@ -1,0 +1,271 @@
+//! The `DataAssociator` concept: chooses at most one detection per track and at most one track
+//! per detection from the gated hypotheses. `GnnAssociator` is global nearest neighbour: the
+//! assignment of minimum total cost, where leaving a track unassigned costs the hypothesiser's
+//! miss cost, solved exactly with the Hungarian algorithm on each connected cluster of
+//! tracks and detections (clusters are independent, so this is exact and keeps the matrices
+//! small when clutter is far from the tracks).
+
+use crate::error::TrackError;
+use crate::hungarian::Hungarian;
+use crate::hypothesiser::Hypothesis;
+
+/// Picks hypotheses (Stone Soup's `DataAssociator`).
+pub trait DataAssociator: Send {
+    /// `hypotheses` may be in any order, but each (track, detection) pair at most once.
+    /// Writes into `out` (resized to `n_tracks`) the index into `hypotheses` chosen for each
+    /// track, or `None` when the track is left without detection. A miss costs `miss_cost`.
+    fn associate(
+        &mut self,
+        n_tracks: usize,
+        n_detections: usize,
+        hypotheses: &[Hypothesis],
+        miss_cost: f64,
+        out: &mut Vec<Option<usize>>,
+    ) -> Result<(), TrackError>;
+}
+
+/// Global nearest neighbour by Hungarian assignment, cluster by cluster.
+#[derive(Debug, Clone, Default)]
+pub struct GnnAssociator {
+    hungarian: Hungarian,
+    parent: Vec<usize>,
+    order: Vec<usize>,
+    track_local: Vec<usize>,
+    det_local: Vec<usize>,
+    tracks: Vec<usize>,
+    dets: Vec<usize>,
+    cost: Vec<f64>,
+    solution: Vec<Option<usize>>,
+    hyp_of: Vec<Option<usize>>,
+    roots: Vec<usize>,
+}
+
+impl GnnAssociator {
+    pub fn new() -> Self {
+        Self::default()
+    }
+}
+
+fn find(parent: &mut [usize], mut x: usize) -> usize {
+    while parent[x] != x {
+        parent[x] = parent[parent[x]];
+        x = parent[x];
+    }
+    x
+}
+
+impl DataAssociator for GnnAssociator {
+    fn associate(
+        &mut self,
+        n_tracks: usize,
+        n_detections: usize,
+        hypotheses: &[Hypothesis],
+        miss_cost: f64,
+        out: &mut Vec<Option<usize>>,
+    ) -> Result<(), TrackError> {
+        out.clear();
+        out.resize(n_tracks, None);
+        if hypotheses.is_empty() {
+            return Ok(());
+        }
+        // Union-find over nodes: tracks 0..n_tracks, detections n_tracks.. .
+        let n = n_tracks + n_detections;
+        self.parent.clear();
+        self.parent.extend(0..n);
+        for h in hypotheses {
+            if h.track >= n_tracks || h.detection >= n_detections {
+                return Err(TrackError::BadHistory("hypothesis index out of range"));
+            }
+            let a = find(&mut self.parent, h.track);
+            let b = find(&mut self.parent, n_tracks + h.detection);
+            if a != b {
+                // Smaller root wins: deterministic.
+                let (lo, hi) = if a < b { (a, b) } else { (b, a) };
+                self.parent[hi] = lo;
+            }
+        }
+        // Hypotheses grouped by cluster root, then by track, then by detection.
+        self.order.clear();
+        self.order.extend(0..hypotheses.len());
+        self.roots.clear();
+        for h in hypotheses {
+            let r = find(&mut self.parent, h.track);
+            self.roots.push(r);
+        }
+        let roots = &self.roots;
+        self.order.sort_unstable_by_key(|&i| {
+            let h = &hypotheses[i];
+            (roots[i], h.track, h.detection)
+        });
+        self.track_local.clear();
+        self.track_local.resize(n_tracks, usize::MAX);
+        self.det_local.clear();
+        self.det_local.resize(n_detections, usize::MAX);
+
+        let mut start = 0;
+        while start < self.order.len() {
+            let root = self.roots[self.order[start]];
+            let mut end = start;
+            while end < self.order.len() && self.roots[self.order[end]] == root {
+                end += 1;
+            }
+            // Local indices of the cluster's tracks and detections (ascending global order).
+            self.tracks.clear();
+            self.dets.clear();
+            for &hi in &self.order[start..end] {
+                let h = &hypotheses[hi];
+                if self.track_local[h.track] == usize::MAX {
+                    self.track_local[h.track] = self.tracks.len();
+                    self.tracks.push(h.track);
+                }
+                self.dets.push(h.detection);
+            }
+            self.dets.sort_unstable();
+            self.dets.dedup();
+            for (k, &d) in self.dets.iter().enumerate() {
+                self.det_local[d] = k;
+            }
+            let nt = self.tracks.len();
+            let nd = self.dets.len();
+            let cols = nd + nt;
+            // Columns: detections, then one private "miss" column per track.
+            self.cost.clear();
+            self.cost.resize(nt * cols, f64::INFINITY);
+            self.hyp_of.clear();
+            self.hyp_of.resize(nt * nd, None);
+            for &hi in &self.order[start..end] {
+                let h = &hypotheses[hi];
+                let r = self.track_local[h.track];
+                let c = self.det_local[h.detection];
+                self.cost[r * cols + c] = h.cost;
+                self.hyp_of[r * nd + c] = Some(hi);
+            }
+            for r in 0..nt {
+                self.cost[r * cols + nd + r] = miss_cost;
+            }
+            self.hungarian
+                .solve_into(&self.cost, nt, cols, &mut self.solution)?;
+            for (r, sol) in self.solution.iter().enumerate() {
+                if let Some(c) = *sol {
+                    if c < nd {
+                        out[self.tracks[r]] = self.hyp_of[r * nd + c];
+                    }
+                }
+            }
+            for &t in &self.tracks {
+                self.track_local[t] = usize::MAX;
+            }
+            for &d in &self.dets {
+                self.det_local[d] = usize::MAX;
+            }
+            start = end;
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    /// Minimum over all partial matchings of sum(costs) + miss_cost * unassigned tracks.
+    fn oracle(nt: usize, nd: usize, hyps: &[Hypothesis], miss: f64) -> f64 {
+        fn rec(
+            t: usize,
+            nt: usize,
+            used: &mut Vec<bool>,
+            hyps: &[Hypothesis],
+            miss: f64,
+            acc: f64,
+            best: &mut f64,
+        ) {
+            if t == nt {
+                *best = best.min(acc);
+                return;
+            }
+            rec(t + 1, nt, used, hyps, miss, acc + miss, best);
+            for h in hyps.iter().filter(|h| h.track == t) {
+                if !used[h.detection] {
+                    used[h.detection] = true;
+                    rec(t + 1, nt, used, hyps, miss, acc + h.cost, best);
+                    used[h.detection] = false;
+                }
+            }
+        }
+        let mut best = f64::INFINITY;
+        rec(0, nt, &mut vec![false; nd], hyps, miss, 0.0, &mut best);
+        best
+    }
+
+    #[test]
+    fn gnn_matches_oracle_with_gated_out_pairs() {
+        let mut rng = ChaCha8Rng::seed_from_u64(11);
+        let mut a = GnnAssociator::new();
+        let mut out = Vec::new();
+        for case in 0..2000 {
+            let nt = rng.random_range(0..=6);
+            let nd = rng.random_range(0..=6);
+            let miss = 5.0;
+            let mut hyps = Vec::new();
+            for t in 0..nt {
+                for d in 0..nd {
+                    if rng.random_bool(0.45) {
+                        let cost = rng.random_range(0.0..miss);
+                        hyps.push(Hypothesis {
+                            track: t,
+                            detection: d,
+                            cost,
+                            mahalanobis_sq: cost,
+                            distance: cost,
+                        });
+                    }
+                }
+            }
+            // Any input order.
+            if case % 2 == 1 {
+                hyps.reverse();
+            }
+            a.associate(nt, nd, &hyps, miss, &mut out).unwrap();
+            assert_eq!(out.len(), nt);
+            let mut used = vec![false; nd];
+            let mut total = 0.0;
+            for (t, o) in out.iter().enumerate() {
+                match o {
+                    Some(hi) => {
+                        let h = &hyps[*hi];
+                        assert_eq!(h.track, t);
+                        assert!(!used[h.detection], "detection assigned twice");
+                        used[h.detection] = true;
+                        total += h.cost;
+                    }
+                    None => total += miss,
+                }
+            }
+            let best = oracle(nt, nd, &hyps, miss);
+            assert!(
+                (total - best).abs() < 1e-9,
+                "case {case}: {total} vs {best}"
+            );
+        }
+    }
+
+    #[test]
+    fn prefers_global_over_greedy() {
+        // Greedy would give track 0 detection 0 (cost 1) and leave track 1 with a miss.
+        let h = |track, detection, cost| Hypothesis {
+            track,
+            detection,
+            cost,
+            mahalanobis_sq: cost,
+            distance: cost,
+        };
+        let hyps = [h(0, 0, 1.0), h(0, 1, 2.0), h(1, 0, 1.5)];
+        let mut out = Vec::new();
+        GnnAssociator::new()
+            .associate(2, 2, &hyps, 10.0, &mut out)
+            .unwrap();
+        assert_eq!(out, vec![Some(1), Some(2)]);
+    }
+}

@@ -1,0 +1,72 @@
+//! The `Deleter` concept: ends tracks whose covariance trace exceeds a threshold (the
+//! original's rule), that missed K counted scans in a row, or that went without hit for
+//! longer than a coast time; any combination of the three.
+
+use mmuav_core::Timestamp;
+use serde::{Deserialize, Serialize};
+
+use crate::models::StateMatrix;
+use crate::track::{DeleteReason, Track};
+
+/// Which part of the covariance the trace rule looks at.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum TracePart {
+    /// All six diagonal entries (m^2 and (m/s)^2 summed, as Stone Soup's
+    /// `CovarianceBasedDeleter` does).
+    Full,
+    /// The three position variances only (m^2).
+    Position,
+}
+
+/// Decides deletion (Stone Soup's `Deleter`).
+pub trait Deleter: Send + Sync {
+    /// `covariance` is the track's covariance at the scan time `now` (posterior after a hit,
+    /// prediction otherwise). `Some` when the track must go.
+    fn check(
+        &self,
+        track: &Track,
+        covariance: &StateMatrix,
+        now: Timestamp,
+    ) -> Option<DeleteReason>;
+}
+
+/// The three deletion rules; `None` disables a rule.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct CompositeDeleter {
+    pub max_covariance_trace: Option<f64>,
+    pub trace_part: TracePart,
+    pub max_consecutive_misses: Option<u32>,
+    /// Seconds without hit.
+    pub max_coast_s: Option<f64>,
+}
+
+impl Deleter for CompositeDeleter {
+    fn check(
+        &self,
+        track: &Track,
+        covariance: &StateMatrix,
+        now: Timestamp,
+    ) -> Option<DeleteReason> {
+        if let Some(max) = self.max_covariance_trace {
+            let tr = match self.trace_part {
+                TracePart::Full => covariance.trace(),
+                TracePart::Position => covariance[(0, 0)] + covariance[(1, 1)] + covariance[(2, 2)],
+            };
+            // A NaN covariance is deleted too.
+            if tr.is_nan() || tr > max {
+                return Some(DeleteReason::CovarianceTrace);
+            }
+        }
+        if let Some(k) = self.max_consecutive_misses {
+            if track.consecutive_misses >= k {
+                return Some(DeleteReason::ConsecutiveMisses);
+            }
+        }
+        if let Some(coast) = self.max_coast_s {
+            if now.secs_since(track.last_hit) > coast {
+                return Some(DeleteReason::CoastTime);
+            }
+        }
+        None
+    }
+}

@@ -1,0 +1,54 @@
+//! The `Smoother` concept: fixed-interval smoothing of a track's stored history.
+//! `RtsSmoother` is the Rauch–Tung–Striebel backward pass over the filtered and predicted
+//! states the tracker stores per step; it is the model-based alternative to the B-spline
+//! smoothing of `mmuav-smooth`.
+
+use nalgebra::Cholesky;
+
+use crate::error::TrackError;
+use crate::models::{symmetrise, ConstantVelocity, GaussianState};
+use crate::track::TrackStep;
+
+/// Smooths a track history (Stone Soup's `Smoother`).
+pub trait Smoother: Send + Sync {
+    /// One smoothed state per step, same times.
+    fn smooth(&self, steps: &[TrackStep]) -> Result<Vec<GaussianState>, TrackError>;
+}
+
+/// Rauch–Tung–Striebel smoother for the constant-velocity model the track was filtered with.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RtsSmoother {
+    pub model: ConstantVelocity,
+}
+
+impl RtsSmoother {
+    pub fn new(q: f64) -> Self {
+        Self {
+            model: ConstantVelocity::new(q),
+        }
+    }
+}
+
+impl Smoother for RtsSmoother {
+    fn smooth(&self, steps: &[TrackStep]) -> Result<Vec<GaussianState>, TrackError> {
+        let mut out: Vec<GaussianState> = steps.iter().map(|s| s.filtered.clone()).collect();
+        // Backward: x_s[k] = x_f[k] + C (x_s[k+1] - x_p[k+1]),
+        // P_s[k] = P_f[k] + C (P_s[k+1] - P_p[k+1]) C^T, C = P_f[k] F^T P_p[k+1]^-1.
+        for k in (0..steps.len().saturating_sub(1)).rev() {
+            let next = &steps[k + 1];
+            let pred = next.predicted.as_ref().ok_or(TrackError::BadHistory(
+                "step without prediction after the first",
+            ))?;
+            let filt = &steps[k].filtered;
+            let f = self.model.transition(next.t.secs_since(steps[k].t));
+            let chol = Cholesky::new(pred.covariance)
+                .ok_or(TrackError::NotPositiveDefinite("predicted covariance"))?;
+            let c = chol.solve(&(f * filt.covariance)).transpose();
+            let (xs1, ps1) = (out[k + 1].mean, out[k + 1].covariance);
+            let mean = filt.mean + c * (xs1 - pred.mean);
+            let cov = filt.covariance + c * (ps1 - pred.covariance) * c.transpose();
+            out[k] = GaussianState::new(filt.t, mean, symmetrise(&cov));
+        }
+        Ok(out)
+    }
+}

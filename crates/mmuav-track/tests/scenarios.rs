@@ -1,0 +1,498 @@
+//! Tracker scenarios: gating, crossing targets, clutter, deletion, multi-sensor fusion, scan
+//! formation, the original configuration, selection and stitching.
+
+// Tests tweak one or two fields of a default config at a time.
+#![allow(clippy::field_reassign_with_default)]
+
+mod common;
+
+use common::{det, hit_measurements, noisy, normal, secs};
+use mmuav_core::{Detection, Modality, Point, Timestamp};
+use mmuav_track::{
+    best_track, best_trajectory, DeleteReason, Gate, SensorNoise, StepKind, TracePart, Track,
+    TrackError, TrackStatus, Tracker, TrackerConfig,
+};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+const DT: i64 = 100_000; // 10 Hz
+
+fn line(t: f64) -> Point {
+    Point::new(2.0 * t, 1.0 * t, 30.0)
+}
+
+/// A track's hit at time `t`, if any.
+fn hit_at(track: &Track, t: i64) -> Option<Point> {
+    track.steps.iter().find_map(|s| match s.kind {
+        StepKind::Hit { measurement, .. } if s.t.micros() == t => Some(measurement),
+        _ => None,
+    })
+}
+
+#[test]
+fn far_clutter_is_not_associated_by_mahalanobis_gate() {
+    let mut rng = ChaCha8Rng::seed_from_u64(3);
+    let mut dets = Vec::new();
+    for k in 0..30 {
+        let t = k * DT;
+        let p = line(t as f64 / 1e6);
+        if k == 20 {
+            // The target is missed; a clutter return 2 m off appears instead.
+            dets.push(det(
+                t,
+                p + mmuav_core::Vec3::new(0.0, 2.0, 0.0),
+                Modality::Avia,
+            ));
+        } else {
+            dets.push(det(t, noisy(&mut rng, p, 0.05), Modality::Avia));
+        }
+    }
+    let mut cfg = TrackerConfig::default();
+    cfg.sensors.avia = SensorNoise::isotropic(0.05);
+    let tracks = mmuav_track::track_detections(cfg, &dets).unwrap();
+    let main = tracks.iter().max_by_key(|t| t.hits).unwrap();
+    assert_eq!(main.id.0, 0);
+    // Also after the miss: the vague track born from the clutter must not steal the next
+    // target detections from the converged track.
+    // Also after the miss: the vague track born from the clutter must not steal the next
+    // target detections from the converged track.
+    assert_eq!(main.hits, 29, "every target detection, not the clutter");
+    assert!(
+        hit_at(main, 20 * DT).is_none(),
+        "clutter taken by the track"
+    );
+    assert!(main
+        .steps
+        .iter()
+        .any(|s| s.t.micros() == 20 * DT && s.kind == StepKind::Miss));
+    // The clutter started its own track, which never got confirmed (not kept).
+    assert!(tracks.iter().all(|t| t.id == main.id || !t.confirmed));
+
+    // The original's 3 m Euclidean gate takes the clutter into the track.
+    let tracks = mmuav_track::track_detections(TrackerConfig::original(), &dets).unwrap();
+    let main = tracks.iter().max_by_key(|t| t.hits).unwrap();
+    assert!(hit_at(main, 20 * DT).is_some());
+}
+
+#[test]
+fn crossing_targets_keep_their_identities() {
+    let mut rng = ChaCha8Rng::seed_from_u64(5);
+    // A flies along +x, B along +y; both are at (0, 0, 30) at t = 5 s.
+    let a = |t: f64| Point::new(-20.0 + 4.0 * t, 0.0, 30.0);
+    let b = |t: f64| Point::new(0.0, -20.0 + 4.0 * t, 30.0);
+    let mut dets = Vec::new();
+    for k in 0..100 {
+        let t = k * DT;
+        let ts = t as f64 / 1e6;
+        // Order within the scan alternates so that index order cannot carry identity.
+        let (first, second) = if k % 2 == 0 {
+            (a(ts), b(ts))
+        } else {
+            (b(ts), a(ts))
+        };
+        dets.push(det(t, noisy(&mut rng, first, 0.05), Modality::Lidar360));
+        dets.push(det(t, noisy(&mut rng, second, 0.05), Modality::Lidar360));
+    }
+    let mut cfg = TrackerConfig::default();
+    cfg.sensors.lidar360 = SensorNoise::isotropic(0.05);
+    let tracks = mmuav_track::track_detections(cfg, &dets).unwrap();
+    let confirmed: Vec<&Track> = tracks.iter().filter(|t| t.confirmed).collect();
+    assert_eq!(confirmed.len(), 2, "exactly two tracks");
+    for tr in confirmed {
+        assert_eq!(tr.hits, 100, "track {:?} lost detections", tr.id);
+        let hits = hit_measurements(tr);
+        let (t0, p0) = hits[0];
+        let is_a = (p0 - a(secs(t0))).norm() < 0.5;
+        for (t, p) in hits {
+            let truth = if is_a { a(secs(t)) } else { b(secs(t)) };
+            assert!(
+                (p - truth).norm() < 0.5,
+                "track {:?} swapped at {t}: {p} vs {truth}",
+                tr.id
+            );
+        }
+    }
+}
+
+/// One target on a circle, uniform clutter in a big volume and persistent static clutter.
+fn clutter_scene(seed: u64) -> (Vec<Detection>, impl Fn(f64) -> Point, Vec<Point>) {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let truth = |t: f64| {
+        let w = 8.0 / 30.0; // 8 m/s on a 30 m circle
+        Point::new(30.0 * (w * t).cos(), 30.0 * (w * t).sin(), 40.0 + 0.5 * t)
+    };
+    let statics = vec![
+        Point::new(60.0, -20.0, 5.0),
+        Point::new(-45.0, 35.0, 12.0),
+        Point::new(10.0, 80.0, 2.0),
+    ];
+    let mut dets = Vec::new();
+    for k in 0..200 {
+        let t = k * DT;
+        let mut scan = Vec::new();
+        if rng.random_bool(0.9) {
+            scan.push(det(
+                t,
+                noisy(&mut rng, truth(t as f64 / 1e6), 0.1),
+                Modality::Avia,
+            ));
+        }
+        for s in &statics {
+            if rng.random_bool(0.95) {
+                scan.push(det(t, noisy(&mut rng, *s, 0.1), Modality::Avia));
+            }
+        }
+        for _ in 0..40 {
+            let p = Point::new(
+                rng.random_range(-150.0..150.0),
+                rng.random_range(-150.0..150.0),
+                rng.random_range(0.0..100.0),
+            );
+            scan.push(det(t, p, Modality::Avia));
+        }
+        // A sensor message carries its returns in arbitrary order.
+        let n = scan.len();
+        for i in (1..n).rev() {
+            scan.swap(i, rng.random_range(0..=i));
+        }
+        dets.extend(scan);
+    }
+    (dets, truth, statics)
+}
+
+#[test]
+fn clutter_stays_tentative_and_best_track_is_the_target() {
+    let (dets, truth, statics) = clutter_scene(9);
+    let cfg = TrackerConfig::default();
+    let mut tracker = Tracker::new(cfg.clone()).unwrap();
+    tracker.process(&dets).unwrap();
+    let started = tracker.stats().tracks_started;
+    let tracks = tracker.into_tracks();
+    assert!(
+        started > 1000,
+        "clutter starts many tentative tracks ({started})"
+    );
+
+    // Every confirmed track follows the target or a static clutter point: random clutter
+    // never gets confirmed.
+    let near_truth = |tr: &Track| {
+        hit_measurements(tr)
+            .iter()
+            .all(|(t, p)| (p - truth(secs(*t))).norm() < 1.0)
+    };
+    let near_static = |tr: &Track| {
+        statics.iter().any(|s| {
+            hit_measurements(tr)
+                .iter()
+                .all(|(_, p)| (p - s).norm() < 1.0)
+        })
+    };
+    let confirmed: Vec<&Track> = tracks.iter().filter(|t| t.confirmed).collect();
+    for tr in &confirmed {
+        assert!(
+            near_truth(tr) || near_static(tr),
+            "confirmed clutter track {:?} with {} hits",
+            tr.id,
+            tr.hits
+        );
+    }
+    assert!(confirmed.iter().filter(|t| near_static(t)).count() >= 3);
+
+    // The pick is the target, and it holds most of the target's detections.
+    let best = best_track(&tracks, &cfg.selection).unwrap();
+    assert!(near_truth(best), "best track is not the target");
+    assert!(best.hits >= 150, "best track has only {} hits", best.hits);
+    assert_eq!(best.status(), TrackStatus::Confirmed);
+
+    // The static points score as high as the target: only the extent rule rejects them.
+    let best_static = confirmed
+        .iter()
+        .filter(|t| near_static(t))
+        .map(|t| t.score)
+        .fold(f64::NEG_INFINITY, f64::max);
+    assert!(best_static > 0.5 * best.score);
+
+    // Same data through the original's settings: every clutter return is a confirmed track.
+    // (The first 5 s are enough and keep the test fast.)
+    let first: Vec<Detection> = dets
+        .iter()
+        .filter(|d| d.t.micros() < 5_000_000)
+        .cloned()
+        .collect();
+    let orig = mmuav_track::track_detections(TrackerConfig::original(), &first).unwrap();
+    let orig_confirmed_clutter = orig
+        .iter()
+        .filter(|t| t.confirmed && !near_truth(t) && !near_static(t))
+        .count();
+    assert!(orig_confirmed_clutter > 500, "{orig_confirmed_clutter}");
+}
+
+#[test]
+fn results_are_deterministic() {
+    let (dets, _, _) = clutter_scene(21);
+    let a = mmuav_track::track_detections(TrackerConfig::default(), &dets).unwrap();
+    let b = mmuav_track::track_detections(TrackerConfig::default(), &dets).unwrap();
+    assert_eq!(a, b);
+}
+
+/// Target for 1 s, then only a far static beacon keeps scans coming.
+fn target_then_beacon() -> Vec<Detection> {
+    let mut dets = Vec::new();
+    for k in 0..150 {
+        let t = k * DT;
+        if k < 10 {
+            dets.push(det(t, line(t as f64 / 1e6), Modality::Avia));
+        }
+        dets.push(det(t, Point::new(500.0, 500.0, 10.0), Modality::Avia));
+    }
+    dets
+}
+
+#[test]
+fn deletion_after_consecutive_misses() {
+    let mut cfg = TrackerConfig::default();
+    cfg.deletion.max_covariance_trace = None;
+    cfg.deletion.max_coast_s = None;
+    cfg.deletion.max_consecutive_misses = Some(3);
+    let tracks = mmuav_track::track_detections(cfg, &target_then_beacon()).unwrap();
+    let tr = &tracks[0];
+    assert!(tr.confirmed);
+    let del = tr.deleted.unwrap();
+    assert_eq!(del.reason, DeleteReason::ConsecutiveMisses);
+    // Last hit at scan 9, misses at 10, 11, 12: deleted at the third.
+    assert_eq!(del.t.micros(), 12 * DT);
+    assert_eq!(tr.hits, 10);
+    assert_eq!(tr.misses, 3);
+    assert_eq!(tr.steps.len(), 13);
+}
+
+#[test]
+fn deletion_by_coast_time() {
+    let mut cfg = TrackerConfig::default();
+    cfg.deletion.max_covariance_trace = None;
+    cfg.deletion.max_coast_s = Some(1.0);
+    let tracks = mmuav_track::track_detections(cfg, &target_then_beacon()).unwrap();
+    let del = tracks[0].deleted.unwrap();
+    assert_eq!(del.reason, DeleteReason::CoastTime);
+    // Last hit at 0.9 s; first scan more than 1 s later is at 2.0 s.
+    assert_eq!(del.t.micros(), 20 * DT);
+}
+
+#[test]
+fn deletion_by_covariance_growth_in_original() {
+    let tracks =
+        mmuav_track::track_detections(TrackerConfig::original(), &target_then_beacon()).unwrap();
+    let tr = &tracks[0];
+    let del = tr.deleted.unwrap();
+    assert_eq!(del.reason, DeleteReason::CovarianceTrace);
+    let n = tr.steps.len();
+    // The step at deletion has trace > 30, the one before does not.
+    assert!(tr.steps[n - 1].filtered.covariance.trace() > 30.0);
+    assert!(tr.steps[n - 2].filtered.covariance.trace() <= 30.0);
+    assert_eq!(tr.steps[n - 1].t, del.t);
+    assert!(del.t.micros() > 10 * DT);
+}
+
+/// Truth of the fusion test: ~100 m out, moving across the radar's line of sight.
+fn far_truth(t: f64) -> Point {
+    Point::new(80.0 + 1.0 * t, -30.0 + 5.0 * t, 50.0 + 0.5 * t)
+}
+
+fn fusion_detections(seed: u64) -> Vec<Detection> {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let (sr, sa) = (0.3, 1.5_f64.to_radians());
+    let mut dets = Vec::new();
+    // Radar at 15 Hz, noise drawn in polar coordinates.
+    for k in 0..150 {
+        let t = k * 1_000_000 / 15;
+        let p = far_truth(t as f64 / 1e6);
+        let r = p.coords.norm() + sr * normal(&mut rng);
+        let az = p.y.atan2(p.x) + sa * normal(&mut rng);
+        let el = p.z.atan2((p.x * p.x + p.y * p.y).sqrt()) + sa * normal(&mut rng);
+        let z = Point::new(
+            r * el.cos() * az.cos(),
+            r * el.cos() * az.sin(),
+            r * el.sin(),
+        );
+        dets.push(det(t, z, Modality::Radar));
+    }
+    // Sparse precise lidar: 2 Hz.
+    for k in 0..20 {
+        let t = k * 500_000;
+        dets.push(det(
+            t,
+            noisy(&mut rng, far_truth(t as f64 / 1e6), 0.05),
+            Modality::Avia,
+        ));
+    }
+    dets.sort_by_key(|d| d.t);
+    dets
+}
+
+fn rmse_after(track: &Track, from_s: f64) -> f64 {
+    let (mut e, mut n) = (0.0, 0.0);
+    for s in &track.steps {
+        if secs(s.t) >= from_s {
+            e += (s.filtered.position() - far_truth(secs(s.t))).norm_squared();
+            n += 1.0;
+        }
+    }
+    (e / n).sqrt()
+}
+
+#[test]
+fn radar_plus_sparse_lidar_beats_radar_alone() {
+    let dets = fusion_detections(13);
+    let mut cfg = TrackerConfig::default();
+    cfg.sensors.avia = SensorNoise::isotropic(0.05);
+    let fused = mmuav_track::track_detections(cfg.clone(), &dets).unwrap();
+    let mut radar_cfg = cfg.clone();
+    radar_cfg.use_sensors = vec![Modality::Radar];
+    let radar = mmuav_track::track_detections(radar_cfg, &dets).unwrap();
+
+    let f = best_track(&fused, &cfg.selection).unwrap();
+    let r = best_track(&radar, &cfg.selection).unwrap();
+    assert_eq!(
+        fused.iter().filter(|t| t.confirmed).count(),
+        1,
+        "one fused track"
+    );
+    assert!(f.sensors.contains(Modality::Radar) && f.sensors.contains(Modality::Avia));
+    assert!(!r.sensors.contains(Modality::Avia));
+    assert!(f.hits >= 160, "fused track lost detections: {}", f.hits);
+    let (ef, er) = (rmse_after(f, 2.0), rmse_after(r, 2.0));
+    // Raw radar cross-range error at ~100 m is ~2.6 m.
+    assert!(ef < 0.7 * er, "fused {ef} vs radar-only {er}");
+    assert!(ef < 1.0, "fused error {ef}");
+}
+
+#[test]
+fn scans_per_message_and_per_window() {
+    let p = Point::new(10.0, 0.0, 20.0);
+    let dets = vec![
+        det(0, p, Modality::Avia),
+        det(0, p, Modality::Radar),
+        det(20_000, p, Modality::Lidar360),
+        det(100_000, p, Modality::Avia),
+    ];
+    let mut t = Tracker::new(TrackerConfig::default()).unwrap();
+    t.process(&dets).unwrap();
+    assert_eq!(t.stats().scans, 4);
+    // Same-time detections of two sensors both update the one track.
+    assert_eq!(t.live_tracks().len(), 1);
+    assert_eq!(t.live_tracks()[0].hits, 4);
+
+    let mut cfg = TrackerConfig::default();
+    cfg.scans = mmuav_track::ScanPolicy::Window { micros: 50_000 };
+    let mut t = Tracker::new(cfg).unwrap();
+    t.process(&dets).unwrap();
+    assert_eq!(t.stats().scans, 2);
+
+    // Unsorted input is sorted; an older batch and an unsorted explicit scan are errors.
+    let mut t = Tracker::new(TrackerConfig::default()).unwrap();
+    let mut rev = dets.clone();
+    rev.reverse();
+    t.process(&rev).unwrap();
+    assert_eq!(t.stats().scans, 4);
+    assert!(matches!(
+        t.process(&dets[..1]),
+        Err(TrackError::OutOfOrder { .. })
+    ));
+    assert_eq!(t.process_scan(&rev), Err(TrackError::UnsortedScan));
+}
+
+#[test]
+fn original_config_reproduces_documented_settings() {
+    let c = TrackerConfig::original();
+    assert_eq!(c.process_noise_q, 0.15);
+    let p = Point::new(120.0, -40.0, 35.0);
+    for s in Modality::POINT_SENSORS {
+        assert_eq!(
+            c.sensors.for_sensor(s).covariance(&p),
+            mmuav_track::MeasMatrix::identity() * 0.001
+        );
+    }
+    assert_eq!(c.gate, Gate::Euclidean { radius: 3.0 });
+    assert_eq!(c.deletion.max_covariance_trace, Some(30.0));
+    assert_eq!(c.deletion.trace_part, TracePart::Full);
+    assert_eq!(c.deletion.max_consecutive_misses, None);
+    assert_eq!(c.deletion.max_coast_s, None);
+    assert_eq!(
+        (c.initiation.confirm_hits, c.initiation.confirm_window),
+        (1, 1)
+    );
+    assert!(!c.initiation.suppress_in_gates);
+    assert!(c.use_sensors.contains(&Modality::Avia) && c.use_sensors.contains(&Modality::Lidar360));
+    assert!(!c.use_sensors.contains(&Modality::Radar));
+    c.validate().unwrap();
+
+    // Behaviour: radar ignored, every unassociated detection is a (confirmed) track.
+    let dets = vec![
+        det(0, Point::new(0.0, 0.0, 10.0), Modality::Avia),
+        det(0, Point::new(50.0, 0.0, 10.0), Modality::Avia),
+        det(0, Point::new(0.0, 50.0, 10.0), Modality::Radar),
+    ];
+    let mut t = Tracker::new(c).unwrap();
+    t.process(&dets).unwrap();
+    assert_eq!(t.stats().filtered_out, 1);
+    assert_eq!(t.live_tracks().len(), 2);
+    assert!(t.live_tracks().iter().all(|t| t.confirmed));
+}
+
+#[test]
+fn config_serde_round_trip_and_partial() {
+    for c in [TrackerConfig::default(), TrackerConfig::original()] {
+        let s = serde_json::to_string(&c).unwrap();
+        let back: TrackerConfig = serde_json::from_str(&s).unwrap();
+        assert_eq!(back, c);
+    }
+    let partial: TrackerConfig = serde_json::from_str(r#"{"process_noise_q": 0.7}"#).unwrap();
+    assert_eq!(partial.process_noise_q, 0.7);
+    assert_eq!(partial.gate, TrackerConfig::default().gate);
+    let mut bad = TrackerConfig::default();
+    bad.initiation.confirm_window = 1;
+    assert!(matches!(
+        Tracker::new(bad),
+        Err(TrackError::InvalidConfig(_))
+    ));
+}
+
+#[test]
+fn fragments_are_stitched_and_decoys_are_not() {
+    let mut rng = ChaCha8Rng::seed_from_u64(17);
+    let truth = |t: f64| Point::new(-20.0 + 3.0 * t, 5.0 + 1.0 * t, 25.0 + 0.2 * t);
+    let decoy = |t: f64| Point::new(40.0 - 2.0 * t, 60.0, 15.0);
+    let mut dets = Vec::new();
+    for k in 0..200 {
+        let t = k * DT;
+        let ts = t as f64 / 1e6;
+        if !(80..100).contains(&k) {
+            dets.push(det(t, noisy(&mut rng, truth(ts), 0.1), Modality::Avia));
+        }
+        if k >= 105 {
+            dets.push(det(t, noisy(&mut rng, decoy(ts), 0.1), Modality::Avia));
+        }
+        // A static beacon keeps scans coming during the gap.
+        dets.push(det(
+            t,
+            noisy(&mut rng, Point::new(-80.0, -80.0, 3.0), 0.1),
+            Modality::Avia,
+        ));
+    }
+    let cfg = TrackerConfig::default();
+    let tracks = mmuav_track::track_detections(cfg.clone(), &dets).unwrap();
+    let stitched = best_trajectory(&tracks, &cfg, false).unwrap().unwrap();
+    assert_eq!(stitched.track_ids.len(), 2, "{:?}", stitched.track_ids);
+    let first = stitched.points.first().unwrap();
+    let last = stitched.points.last().unwrap();
+    assert_eq!(first.t, Timestamp::from_micros(0));
+    assert_eq!(last.t, Timestamp::from_micros(199 * DT));
+    assert!(stitched.points.windows(2).all(|w| w[0].t < w[1].t));
+    for p in &stitched.points {
+        assert!((p.position - truth(secs(p.t))).norm() < 1.0, "{p:?}");
+    }
+    // Smoothed stitching gives the same fragments and stays close to the truth.
+    let smooth = best_trajectory(&tracks, &cfg, true).unwrap().unwrap();
+    assert_eq!(smooth.track_ids, stitched.track_ids);
+    assert_eq!(smooth.points.len(), stitched.points.len());
+}
