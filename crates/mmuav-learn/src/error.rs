@@ -1,0 +1,49 @@
+//! The crate's error type: candle failures wrapped, and loading/saving errors that name the file.
+
+use std::path::PathBuf;
+
+/// Everything that can go wrong in training, inference, saving and loading.
+#[derive(Debug, thiserror::Error)]
+pub enum LearnError {
+    /// A tensor operation failed.
+    #[error("candle: {0}")]
+    Candle(#[from] candle_core::Error),
+    /// Reading or writing a file failed.
+    #[error("{}: {source}", path.display())]
+    Io {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+    /// A JSON config could not be parsed or written.
+    #[error("{}: bad JSON: {source}", path.display())]
+    Json {
+        path: PathBuf,
+        source: serde_json::Error,
+    },
+    /// A weights file is not valid safetensors.
+    #[error("{}: bad safetensors file: {msg}", path.display())]
+    Safetensors { path: PathBuf, msg: String },
+    /// A weights file lacks a tensor the config asks for.
+    #[error("{}: missing tensor {name:?}", path.display())]
+    MissingTensor { path: PathBuf, name: String },
+    /// A tensor in a weights file has the wrong shape or type for the config.
+    #[error("{}: tensor {name:?} has shape {found:?}, expected {expected:?} (f32)", path.display())]
+    BadTensor {
+        path: PathBuf,
+        name: String,
+        found: Vec<usize>,
+        expected: Vec<usize>,
+    },
+    /// A config (from JSON or from the caller) is inconsistent.
+    #[error("invalid config: {0}")]
+    Config(String),
+    /// The training data cannot be used (empty, one class only, non-finite values).
+    #[error("invalid training data: {0}")]
+    Data(String),
+    /// The bias regression could not be solved.
+    #[error("bias model: {0}")]
+    Solve(String),
+}
+
+/// Result with [`LearnError`].
+pub type Result<T> = std::result::Result<T, LearnError>;
