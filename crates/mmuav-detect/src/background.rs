@@ -1,0 +1,717 @@
+//! Static-background suppression: a voxel model of what is always there, and the ground.
+//!
+//! The rig stands still and the scene is fixed; the UAV moves through (mostly) clear sky. A
+//! [`BackgroundModel`] is built from a set of frames (a whole sequence offline, or a sliding
+//! history online) and then says of any point whether it is background.
+//!
+//! # The rule
+//!
+//! 1. **Voxels and presence.** Points are binned into cubic voxels (`voxel_m`, hashed integer
+//!    keys, fixed hasher, so the model is the same on every run). The frames are cut into time
+//!    blocks of `block_frames` frames (at most 32 blocks; at least 4 where the frames allow), and
+//!    each voxel records in which blocks it was hit. A Livox Mid-360 scans non-repetitively, so a
+//!    wall voxel is hit in only a fraction of the frames, but it is hit again and again over
+//!    time: its *presence* (share of blocks with a hit) is high even where its per-frame hit
+//!    rate is low. A voxel is *persistent* when its presence is at least `min_presence`.
+//!    A UAV crossing a voxel touches one block; one that hovers for 3 s of an 8.7 s sequence
+//!    touches about a third of the blocks: both stay below the default 0.6.
+//! 2. **Free-floating objects are not background.** A UAV that hovers for most of the history
+//!    looks persistent. It differs from structure in shape and surroundings: persistent voxels
+//!    are grouped into 26-connected components; a component is *free-floating* when it is
+//!    small (`free_max_extent_m` on every axis), clear of the ground (its lowest voxel at least
+//!    `free_min_height_m` above the ground estimate, and no part of it touches a ground voxel
+//!    or a persistent voxel below that height), and surrounded by empty space (no persistent
+//!    voxel, nor one at half the presence threshold, in a shell `free_clearance_m` wide
+//!    around it). Walls, trees, poles and buildings are large or reach the ground, so their
+//!    components never qualify. With `keep_free_objects` (default) free-floating components are
+//!    kept as foreground: a hovering UAV is never suppressed; a genuinely fixed floating object
+//!    (rare) is left for the classifier, which sees it never move.
+//! 3. **Static voxels and their neighbours** (the 26 around each) are suppressed: "next to" a
+//!    static voxel catches the sparse fringe of structure that falls into rarely hit voxels.
+//! 4. **Ground.** Per `ground_cell_m` xy cell, the ground height is a low percentile
+//!    (`ground_cell_percentile`) of the points' heights within `[g - ground_below_m,
+//!    g + ground_max_rise_m]` of the global ground level `g` (the `ground_percentile` of all
+//!    heights), from voxels of that height band, accepted only where the cell has at least
+//!    `ground_min_points` such points and the chosen layer is persistent. Cells without a valid
+//!    estimate take the mean of their valid neighbours, else `g`. Points below the ground height
+//!    plus `ground_band_m` are background. A hovering UAV above a cell without ground returns
+//!    (the Mid-360 sees no ground within ~8 m of the rig) cannot become "ground": it is far above
+//!    `g + ground_max_rise_m`, and a lower one is not persistent unless it stays for most of the
+//!    history.
+//!
+//! Building costs one hash look-up per point (with a one-entry cache: consecutive Livox points
+//! are close), then work per voxel; classifying a point costs one or two look-ups. No per-point
+//! allocation.
+
+use mmuav_core::Point;
+use serde::{Deserialize, Serialize};
+
+use crate::error::{fraction, non_negative, positive, DetectError};
+use crate::voxel::{cell_of, is_real, key_map, pack, shifted, unpack, KeyMap, NEIGHBOURS_26};
+
+/// Settings of the background model. See the module doc for the rule.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct BackgroundConfig {
+    /// Voxel side, metres.
+    pub voxel_m: f64,
+    /// Frames per time block (presence is counted in blocks).
+    pub block_frames: usize,
+    /// Share of time blocks a voxel must be hit in to be persistent.
+    pub min_presence: f64,
+    /// Suppress points in the 26 voxels around a static voxel too.
+    pub dilate: bool,
+    /// Keep small free-floating persistent components (a hovering UAV) as foreground.
+    pub keep_free_objects: bool,
+    /// Largest extent of a free-floating component on any axis, metres.
+    pub free_max_extent_m: f64,
+    /// Empty space required around a free-floating component, metres.
+    pub free_clearance_m: f64,
+    /// Least height of a free-floating component's bottom above the ground, metres.
+    pub free_min_height_m: f64,
+    /// Estimate the ground from these frames (off for a sky-facing sensor; give it another
+    /// sensor's ground instead).
+    pub estimate_ground: bool,
+    /// Ground cell side, metres.
+    pub ground_cell_m: f64,
+    /// Points up to this height above the ground are ground, metres.
+    pub ground_band_m: f64,
+    /// Percentile (0..=1) of all heights taken as the global ground level.
+    pub ground_percentile: f64,
+    /// Percentile (0..=1) of a cell's heights taken as its ground.
+    pub ground_cell_percentile: f64,
+    /// Highest a cell's ground may be above the global level, metres.
+    pub ground_max_rise_m: f64,
+    /// Lowest a cell's ground may be below the global level, metres.
+    pub ground_below_m: f64,
+    /// Least points (over all frames) for a cell's own ground estimate.
+    pub ground_min_points: usize,
+}
+
+impl Default for BackgroundConfig {
+    fn default() -> Self {
+        Self {
+            voxel_m: 0.4,
+            block_frames: 10,
+            min_presence: 0.6,
+            dilate: true,
+            keep_free_objects: true,
+            free_max_extent_m: 1.6,
+            free_clearance_m: 1.2,
+            free_min_height_m: 0.8,
+            estimate_ground: true,
+            ground_cell_m: 2.0,
+            ground_band_m: 0.3,
+            ground_percentile: 0.02,
+            ground_cell_percentile: 0.1,
+            ground_max_rise_m: 1.5,
+            ground_below_m: 1.0,
+            ground_min_points: 20,
+        }
+    }
+}
+
+impl BackgroundConfig {
+    /// Checks every field's range.
+    pub fn validate(&self) -> Result<(), DetectError> {
+        positive("voxel_m", self.voxel_m)?;
+        if self.block_frames == 0 {
+            return Err(DetectError::config("block_frames", 0, "must be >= 1"));
+        }
+        fraction("min_presence", self.min_presence)?;
+        non_negative("free_max_extent_m", self.free_max_extent_m)?;
+        non_negative("free_clearance_m", self.free_clearance_m)?;
+        non_negative("free_min_height_m", self.free_min_height_m)?;
+        positive("ground_cell_m", self.ground_cell_m)?;
+        non_negative("ground_band_m", self.ground_band_m)?;
+        fraction("ground_percentile", self.ground_percentile)?;
+        fraction("ground_cell_percentile", self.ground_cell_percentile)?;
+        non_negative("ground_max_rise_m", self.ground_max_rise_m)?;
+        non_negative("ground_below_m", self.ground_below_m)?;
+        Ok(())
+    }
+}
+
+/// Ground height over the xy plane: per cell where known, a global level elsewhere.
+#[derive(Debug, Clone, PartialEq)]
+pub struct GroundMap {
+    inv_cell: f64,
+    global_z: f64,
+    cells: KeyMap<f64>,
+}
+
+impl GroundMap {
+    /// A flat ground at height `z`.
+    pub fn flat(z: f64) -> Self {
+        Self {
+            inv_cell: 1.0,
+            global_z: z,
+            cells: key_map(0),
+        }
+    }
+
+    /// The global ground level.
+    pub fn global_z(&self) -> f64 {
+        self.global_z
+    }
+
+    /// Number of cells with an estimate of their own (or of their neighbours').
+    pub fn n_cells(&self) -> usize {
+        self.cells.len()
+    }
+
+    /// Ground height below `(x, y)`.
+    pub fn height_at(&self, x: f64, y: f64) -> f64 {
+        let key = cell_of(&Point::new(x, y, 0.0), self.inv_cell).map(pack);
+        key.and_then(|k| self.cells.get(&k).copied())
+            .unwrap_or(self.global_z)
+    }
+}
+
+/// Per-voxel accumulator while building.
+#[derive(Debug, Clone, Copy)]
+struct VoxelAcc {
+    last_frame: u32,
+    blocks: u32,
+    points: u32,
+    sum_z: f64,
+}
+
+const STATIC: u8 = 1;
+const SUPPRESS: u8 = 2;
+const GROUND: u8 = 4;
+const FREE: u8 = 8;
+
+/// Counts of what a model found.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+pub struct BackgroundStats {
+    pub frames: usize,
+    pub blocks: usize,
+    pub points: usize,
+    pub voxels: usize,
+    pub static_voxels: usize,
+    pub ground_voxels: usize,
+    pub free_objects: usize,
+    pub free_voxels: usize,
+    pub ground_cells: usize,
+}
+
+/// The static background of a set of frames. See the module doc.
+#[derive(Debug, Clone)]
+pub struct BackgroundModel {
+    inv_voxel: f64,
+    voxel_m: f64,
+    band: f64,
+    dilate: bool,
+    index: KeyMap<u32>,
+    flags: Vec<u8>,
+    /// Per voxel: the ground height below its centre (saves a look-up per point).
+    voxel_ground: Vec<f32>,
+    ground: Option<GroundMap>,
+    stats: BackgroundStats,
+}
+
+impl BackgroundModel {
+    /// Builds the model from `frames` (NaN and `(0,0,0)` padding points are skipped). With
+    /// `ground` given, that ground is used; otherwise it is estimated from the frames when
+    /// `cfg.estimate_ground` is set, and there is no ground suppression when it is not.
+    pub fn build<'a, I>(
+        frames: I,
+        cfg: &BackgroundConfig,
+        ground: Option<&GroundMap>,
+    ) -> Result<Self, DetectError>
+    where
+        I: IntoIterator<Item = &'a [Point]>,
+    {
+        cfg.validate()?;
+        let frames: Vec<&[Point]> = frames.into_iter().collect();
+        let n_frames = frames.len();
+        // Block length: the configured one, shorter where that leaves fewer than 4 blocks,
+        // longer where it would need more than 32.
+        let block_len = cfg
+            .block_frames
+            .min(n_frames / 4)
+            .max(n_frames.div_ceil(32))
+            .max(1);
+        let n_blocks = n_frames.div_ceil(block_len);
+        let inv_voxel = 1.0 / cfg.voxel_m;
+
+        // Pass 1: per point, one voxel update.
+        let mut index: KeyMap<u32> = key_map(4096);
+        let mut keys: Vec<u64> = Vec::new();
+        let mut accs: Vec<VoxelAcc> = Vec::new();
+        let mut z_sample: Vec<f64> = Vec::new();
+        let mut n_points = 0usize;
+        for (f, frame) in frames.iter().enumerate() {
+            let block_bit = 1u32 << ((f / block_len).min(31));
+            let mut cache: Option<(u64, usize)> = None;
+            for p in frame.iter() {
+                if !is_real(p) {
+                    continue;
+                }
+                let Some(c) = cell_of(p, inv_voxel) else {
+                    continue;
+                };
+                let key = pack(c);
+                let slot = match cache {
+                    Some((k, s)) if k == key => s,
+                    _ => {
+                        let next = accs.len();
+                        let s = *index.entry(key).or_insert(next as u32) as usize;
+                        if s == next {
+                            keys.push(key);
+                            accs.push(VoxelAcc {
+                                last_frame: u32::MAX,
+                                blocks: 0,
+                                points: 0,
+                                sum_z: 0.0,
+                            });
+                        }
+                        cache = Some((key, s));
+                        s
+                    }
+                };
+                if let Some(a) = accs.get_mut(slot) {
+                    if a.last_frame != f as u32 {
+                        a.last_frame = f as u32;
+                        a.blocks |= block_bit;
+                    }
+                    a.points += 1;
+                    a.sum_z += p.z;
+                }
+                if n_points.is_multiple_of(4) {
+                    z_sample.push(p.z);
+                }
+                n_points += 1;
+            }
+        }
+
+        // Presence threshold in blocks; fewer than 2 blocks cannot tell static from moving.
+        let need = if n_blocks >= 2 {
+            ((cfg.min_presence * n_blocks as f64).ceil() as u32).max(1)
+        } else {
+            u32::MAX
+        };
+        // Ground.
+        let ground = match ground {
+            Some(g) => Some(g.clone()),
+            None if cfg.estimate_ground => estimate_ground(
+                &keys,
+                &accs,
+                &mut z_sample,
+                cfg,
+                need,
+                inv_voxel,
+                cfg.voxel_m,
+            ),
+            None => None,
+        };
+
+        let mut flags = vec![0u8; accs.len()];
+        let mut stats = BackgroundStats {
+            frames: n_frames,
+            blocks: n_blocks,
+            points: n_points,
+            voxels: accs.len(),
+            ground_cells: ground.as_ref().map_or(0, GroundMap::n_cells),
+            ..Default::default()
+        };
+        // Ground voxels.
+        for ((key, a), fl) in keys.iter().zip(&accs).zip(flags.iter_mut()) {
+            if let Some(g) = &ground {
+                let c = unpack(*key);
+                let (cx, cy) = centre_xy(c, cfg.voxel_m);
+                let mean_z = a.sum_z / f64::from(a.points.max(1));
+                if mean_z < g.height_at(cx, cy) + cfg.ground_band_m {
+                    *fl |= GROUND;
+                    stats.ground_voxels += 1;
+                }
+            }
+        }
+        // Presence counts the voxel together with its 26 neighbours: vegetation and far
+        // surfaces scatter their returns over several voxels, each rarely hit.
+        let nmask: Vec<u32> = keys
+            .iter()
+            .zip(&accs)
+            .map(|(key, a)| {
+                let c = unpack(*key);
+                let mut m = a.blocks;
+                for d in NEIGHBOURS_26 {
+                    if let Some(&j) = shifted(c, d).and_then(|k| index.get(&k)) {
+                        // Ground voxels do not lend their presence: a walker's legs next
+                        // to the ground would look persistent.
+                        if flags.get(j as usize).is_some_and(|f| f & GROUND == 0) {
+                            m |= accs.get(j as usize).map_or(0, |b| b.blocks);
+                        }
+                    }
+                }
+                m
+            })
+            .collect();
+
+        for (fl, m) in flags.iter_mut().zip(&nmask) {
+            if m.count_ones() >= need && *fl & GROUND == 0 {
+                *fl |= STATIC;
+            }
+        }
+
+        // Free-floating components.
+        if cfg.keep_free_objects && need != u32::MAX {
+            let (objects, voxels) =
+                free_floating(&keys, &accs, &index, &mut flags, ground.as_ref(), cfg, need);
+            stats.free_objects = objects;
+            stats.free_voxels = voxels;
+        }
+
+        // Suppression flags: static voxels and, dilated, their neighbours.
+        for i in 0..keys.len() {
+            let (Some(&key), Some(&fl)) = (keys.get(i), flags.get(i)) else {
+                continue;
+            };
+            if fl & STATIC == 0 {
+                continue;
+            }
+            stats.static_voxels += 1;
+            if let Some(f) = flags.get_mut(i) {
+                *f |= SUPPRESS;
+            }
+            if cfg.dilate {
+                let c = unpack(key);
+                for d in NEIGHBOURS_26 {
+                    let Some(nk) = shifted(c, d) else { continue };
+                    if let Some(&j) = index.get(&nk) {
+                        if let Some(f) = flags.get_mut(j as usize) {
+                            if *f & FREE == 0 {
+                                *f |= SUPPRESS;
+                            }
+                        }
+                    }
+                }
+            }
+        }
+
+        let voxel_ground: Vec<f32> = match &ground {
+            Some(g) => keys
+                .iter()
+                .map(|k| {
+                    let (cx, cy) = centre_xy(unpack(*k), cfg.voxel_m);
+                    g.height_at(cx, cy) as f32
+                })
+                .collect(),
+            None => Vec::new(),
+        };
+        Ok(Self {
+            inv_voxel,
+            voxel_m: cfg.voxel_m,
+            band: cfg.ground_band_m,
+            dilate: cfg.dilate,
+            index,
+            flags,
+            voxel_ground,
+            ground,
+            stats,
+        })
+    }
+
+    /// The ground in use, if any.
+    pub fn ground(&self) -> Option<&GroundMap> {
+        self.ground.as_ref()
+    }
+
+    /// What the model found.
+    pub fn stats(&self) -> BackgroundStats {
+        self.stats
+    }
+
+    /// Voxel side, metres.
+    pub fn voxel_m(&self) -> f64 {
+        self.voxel_m
+    }
+
+    /// Whether `p` is background: ground, in or next to a static voxel, or not a real point.
+    pub fn is_background(&self, p: &Point) -> bool {
+        if !is_real(p) {
+            return true;
+        }
+        let Some(c) = cell_of(p, self.inv_voxel) else {
+            return true;
+        };
+        match self.index.get(&pack(c)) {
+            Some(&i) => {
+                let i = i as usize;
+                if let Some(&gz) = self.voxel_ground.get(i) {
+                    // The ground cell of the voxel's centre; a voxel lies within one cell
+                    // when the cell side is a multiple of the voxel side, else nearly.
+                    if p.z < f64::from(gz) + self.band {
+                        return true;
+                    }
+                }
+                self.flags.get(i).is_some_and(|f| f & SUPPRESS != 0)
+            }
+            // A voxel the model never saw (online use): ground, or next to static voxels.
+            None => {
+                self.is_ground(p)
+                    || (self.dilate
+                        && NEIGHBOURS_26.iter().any(|d| {
+                            shifted(c, *d)
+                                .and_then(|k| self.index.get(&k))
+                                .and_then(|&i| self.flags.get(i as usize))
+                                .is_some_and(|f| f & STATIC != 0)
+                        }))
+            }
+        }
+    }
+
+    /// Whether `p` is below the ground band (ground or below it).
+    pub fn is_ground(&self, p: &Point) -> bool {
+        self.ground
+            .as_ref()
+            .is_some_and(|g| p.z < g.height_at(p.x, p.y) + self.band)
+    }
+
+    /// Appends the foreground (non-background, real) points of `frame` to `out`; returns how
+    /// many were appended.
+    pub fn foreground_into(&self, frame: &[Point], out: &mut Vec<Point>) -> usize {
+        let before = out.len();
+        out.extend(frame.iter().filter(|p| !self.is_background(p)));
+        out.len() - before
+    }
+}
+
+fn centre_xy(c: [i64; 3], size: f64) -> (f64, f64) {
+    ((c[0] as f64 + 0.5) * size, (c[1] as f64 + 0.5) * size)
+}
+
+/// Number of height layers a ground cell tracks.
+const LAYERS: usize = 32;
+
+#[derive(Clone, Copy)]
+struct CellAcc {
+    n: [u32; LAYERS],
+    sz: [f64; LAYERS],
+    mask: [u32; LAYERS],
+}
+
+/// Estimates the ground from the voxel accumulators; `None` where there are no points.
+fn estimate_ground(
+    keys: &[u64],
+    accs: &[VoxelAcc],
+    z_sample: &mut [f64],
+    cfg: &BackgroundConfig,
+    need: u32,
+    inv_voxel: f64,
+    voxel_m: f64,
+) -> Option<GroundMap> {
+    if z_sample.is_empty() {
+        return None;
+    }
+    let q = ((z_sample.len() - 1) as f64 * cfg.ground_percentile).round() as usize;
+    let q = q.min(z_sample.len() - 1);
+    let (_, g, _) = z_sample.select_nth_unstable_by(q, f64::total_cmp);
+    let g = *g;
+    let lo_k = ((g - cfg.ground_below_m) * inv_voxel).floor() as i64;
+    let hi_k = ((g + cfg.ground_max_rise_m) * inv_voxel).floor() as i64;
+    let hi_k = hi_k.min(lo_k + LAYERS as i64 - 1);
+    let inv_cell = 1.0 / cfg.ground_cell_m;
+
+    let mut cell_index: KeyMap<u32> = key_map(1024);
+    let mut cell_keys: Vec<u64> = Vec::new();
+    let mut cells: Vec<CellAcc> = Vec::new();
+    for (key, a) in keys.iter().zip(accs) {
+        let c = unpack(*key);
+        if c[2] < lo_k || c[2] > hi_k {
+            continue;
+        }
+        let (cx, cy) = centre_xy(c, voxel_m);
+        let Some(cc) = cell_of(&Point::new(cx, cy, 0.0), inv_cell) else {
+            continue;
+        };
+        let ck = pack(cc);
+        let next = cells.len();
+        let s = *cell_index.entry(ck).or_insert(next as u32) as usize;
+        if s == next {
+            cell_keys.push(ck);
+            cells.push(CellAcc {
+                n: [0; LAYERS],
+                sz: [0.0; LAYERS],
+                mask: [0; LAYERS],
+            });
+        }
+        let layer = (c[2] - lo_k) as usize;
+        if let Some(cell) = cells.get_mut(s) {
+            if let (Some(n), Some(sz), Some(m)) = (
+                cell.n.get_mut(layer),
+                cell.sz.get_mut(layer),
+                cell.mask.get_mut(layer),
+            ) {
+                *n += a.points;
+                *sz += a.sum_z;
+                *m |= a.blocks;
+            }
+        }
+    }
+
+    // Each cell's own estimate.
+    let mut own: KeyMap<f64> = key_map(cells.len());
+    for (ck, cell) in cell_keys.iter().zip(&cells) {
+        let total: u64 = cell.n.iter().map(|&n| u64::from(n)).sum();
+        if total < cfg.ground_min_points as u64 || total == 0 {
+            continue;
+        }
+        let want = ((total as f64 * cfg.ground_cell_percentile).ceil() as u64).max(1);
+        let mut cum = 0u64;
+        for l in 0..LAYERS {
+            let (Some(&n), Some(&sz), Some(&m)) = (cell.n.get(l), cell.sz.get(l), cell.mask.get(l))
+            else {
+                break;
+            };
+            cum += u64::from(n);
+            if cum >= want {
+                // The layer must be there for most of the history (ground is), counting the
+                // layer above too (ground straddling a layer boundary).
+                let above = cell.mask.get(l + 1).copied().unwrap_or(0);
+                if (m | above).count_ones() >= need && n > 0 {
+                    own.insert(*ck, sz / f64::from(n));
+                }
+                break;
+            }
+        }
+    }
+    // Cells without an estimate of their own take the mean of their valid neighbours.
+    let mut out = own.clone();
+    for ck in &cell_keys {
+        if own.contains_key(ck) {
+            continue;
+        }
+        let c = unpack(*ck);
+        let (mut s, mut n) = (0.0, 0u32);
+        for dx in -1..=1 {
+            for dy in -1..=1 {
+                if let Some(v) = shifted(c, [dx, dy, 0]).and_then(|k| own.get(&k)) {
+                    s += v;
+                    n += 1;
+                }
+            }
+        }
+        if n > 0 {
+            out.insert(*ck, s / f64::from(n));
+        }
+    }
+    Some(GroundMap {
+        inv_cell,
+        global_z: g,
+        cells: out,
+    })
+}
+
+/// Finds the free-floating persistent components, clears their STATIC flag and sets FREE.
+/// Returns (components, voxels) freed.
+fn free_floating(
+    keys: &[u64],
+    accs: &[VoxelAcc],
+    index: &KeyMap<u32>,
+    flags: &mut [u8],
+    ground: Option<&GroundMap>,
+    cfg: &BackgroundConfig,
+    need: u32,
+) -> (usize, usize) {
+    let size = cfg.voxel_m;
+    let max_cells = (cfg.free_max_extent_m / size).floor() as i64;
+    let margin = (cfg.free_clearance_m / size).ceil() as i64;
+    let shell_need = need.div_ceil(2).max(1);
+    let elevated = |c: [i64; 3]| -> bool {
+        let (cx, cy) = centre_xy(c, size);
+        let bottom = c[2] as f64 * size;
+        let gz = ground.map_or(f64::NEG_INFINITY, |g| g.height_at(cx, cy));
+        bottom >= gz + cfg.free_min_height_m
+    };
+    let mut visited = vec![false; keys.len()];
+    let mut comp: Vec<usize> = Vec::new();
+    let mut stack: Vec<usize> = Vec::new();
+    let (mut n_obj, mut n_vox) = (0usize, 0usize);
+    for start in 0..keys.len() {
+        if visited.get(start).copied().unwrap_or(true)
+            || flags.get(start).is_none_or(|f| f & STATIC == 0)
+        {
+            continue;
+        }
+        comp.clear();
+        stack.clear();
+        stack.push(start);
+        if let Some(v) = visited.get_mut(start) {
+            *v = true;
+        }
+        let mut grounded = false;
+        let mut lo = [i64::MAX; 3];
+        let mut hi = [i64::MIN; 3];
+        while let Some(i) = stack.pop() {
+            comp.push(i);
+            let Some(&key) = keys.get(i) else { continue };
+            let c = unpack(key);
+            for a in 0..3 {
+                lo[a] = lo[a].min(c[a]);
+                hi[a] = hi[a].max(c[a]);
+            }
+            if !elevated(c) {
+                grounded = true;
+            }
+            for d in NEIGHBOURS_26 {
+                let Some(nk) = shifted(c, d) else { continue };
+                let Some(&j) = index.get(&nk) else { continue };
+                let j = j as usize;
+                let fl = flags.get(j).copied().unwrap_or(0);
+                if fl & GROUND != 0 {
+                    grounded = true;
+                }
+                if fl & STATIC != 0 && !visited.get(j).copied().unwrap_or(true) {
+                    if let Some(v) = visited.get_mut(j) {
+                        *v = true;
+                    }
+                    stack.push(j);
+                }
+            }
+        }
+        if grounded || (0..3).any(|a| hi[a] - lo[a] + 1 > max_cells.max(1)) {
+            continue;
+        }
+        // Clear shell: no (half-)persistent voxel between the component's skin and the margin.
+        let mut clear = true;
+        'shell: for x in lo[0] - margin..=hi[0] + margin {
+            for y in lo[1] - margin..=hi[1] + margin {
+                for z in lo[2] - margin..=hi[2] + margin {
+                    let inner = x >= lo[0] - 1
+                        && x <= hi[0] + 1
+                        && y >= lo[1] - 1
+                        && y <= hi[1] + 1
+                        && z >= lo[2] - 1
+                        && z <= hi[2] + 1;
+                    if inner {
+                        continue;
+                    }
+                    let Some(k) = shifted([x, y, z], [0, 0, 0]) else {
+                        continue;
+                    };
+                    let Some(&j) = index.get(&k) else { continue };
+                    if accs
+                        .get(j as usize)
+                        .is_some_and(|a| a.blocks.count_ones() >= shell_need)
+                    {
+                        clear = false;
+                        break 'shell;
+                    }
+                }
+            }
+        }
+        if !clear {
+            continue;
+        }
+        n_obj += 1;
+        for &i in &comp {
+            if let Some(f) = flags.get_mut(i) {
+                *f = (*f & !STATIC) | FREE;
+                n_vox += 1;
+            }
+        }
+    }
+    (n_obj, n_vox)
+}

@@ -1,0 +1,237 @@
+//! Radar point clouds to candidate detections.
+//!
+//! A radar frame holds at most ~20 points, noisy (~0.3 m in range, ~1.5 deg in angle), with
+//! clutter and ground multipath ghosts (mirror images of a target below the ground plane).
+//! Per frame:
+//!
+//! 1. **Repeats** are dropped: the radar driver re-publishes its last cloud, unchanged, until a
+//!    new one comes (in the real sample 132 messages hold ~20 distinct clouds). A repeat is not
+//!    a new measurement: it would fake persistence in the static map and give the tracker
+//!    stale positions at new times. A cloud bit-for-bit equal to the previous one is skipped;
+//!    the candidate keeps the time the cloud first came.
+//! 2. **Ghosts** below the ground (`ghost_margin_m` under the ground height) are dropped.
+//! 3. Points in the radar's **static background** are dropped (optional): a
+//!    [`BackgroundModel`] over the distinct clouds, with each cloud its own time block, no
+//!    free-floating exemption (radar clutter is point-like too) and a high presence threshold.
+//! 4. The rest are **merged**: points within `merge_radius_m` of each other (transitively) form
+//!    one candidate at their mean.
+//!
+//! Each candidate's [`ClusterSeq`] spans `seq_half_frames` distinct clouds either side, holding
+//! the surviving points within `seq_radius_m` of the candidate's centroid in each.
+
+use mmuav_core::{Modality, Point, Stamped, Timestamp};
+use serde::{Deserialize, Serialize};
+
+use crate::background::{BackgroundConfig, BackgroundModel, GroundMap};
+use crate::dbscan::Dbscan;
+use crate::error::{non_negative, positive, DetectError};
+use crate::features::{mean, ClusterSeq};
+use crate::voxel::is_real;
+use crate::window::Candidate;
+
+/// Settings of the radar stage.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct RadarConfig {
+    /// Points within this distance (transitively) merge into one candidate, metres.
+    pub merge_radius_m: f64,
+    /// Points more than this below the ground are multipath ghosts, metres.
+    pub ghost_margin_m: f64,
+    /// Ground height when no ground map is given, metres.
+    pub ground_z: f64,
+    /// Skip clouds equal to the previous one.
+    pub drop_repeats: bool,
+    pub min_range: f64,
+    pub max_range: f64,
+    /// Static-clutter suppression; `None` keeps everything.
+    pub static_map: Option<BackgroundConfig>,
+    /// Distinct clouds either side in a candidate's sequence.
+    pub seq_half_frames: usize,
+    /// Radius around the centroid gathered into the sequence, metres.
+    pub seq_radius_m: f64,
+}
+
+impl Default for RadarConfig {
+    fn default() -> Self {
+        Self {
+            merge_radius_m: 0.8,
+            ghost_margin_m: 0.3,
+            ground_z: -1.6,
+            drop_repeats: true,
+            min_range: 0.3,
+            max_range: 350.0,
+            static_map: Some(Self::default_static_map()),
+            seq_half_frames: 3,
+            seq_radius_m: 2.0,
+        }
+    }
+}
+
+impl RadarConfig {
+    /// The static map's settings: 1 m voxels with their neighbours, present in 80% of clouds.
+    pub fn default_static_map() -> BackgroundConfig {
+        BackgroundConfig {
+            voxel_m: 1.0,
+            block_frames: 1,
+            min_presence: 0.8,
+            dilate: true,
+            keep_free_objects: false,
+            estimate_ground: false,
+            ..BackgroundConfig::default()
+        }
+    }
+
+    pub fn validate(&self) -> Result<(), DetectError> {
+        positive("merge_radius_m", self.merge_radius_m)?;
+        non_negative("ghost_margin_m", self.ghost_margin_m)?;
+        if !self.ground_z.is_finite() {
+            return Err(DetectError::config(
+                "ground_z",
+                self.ground_z,
+                "must be finite",
+            ));
+        }
+        non_negative("min_range", self.min_range)?;
+        if self.max_range.is_nan() || self.max_range < self.min_range {
+            return Err(DetectError::config(
+                "max_range",
+                self.max_range,
+                "must be >= min_range",
+            ));
+        }
+        positive("seq_radius_m", self.seq_radius_m)?;
+        if let Some(s) = &self.static_map {
+            s.validate()?;
+        }
+        Ok(())
+    }
+}
+
+/// Counts of the radar stage.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+pub struct RadarStats {
+    pub frames: usize,
+    /// Clouds left after dropping repeats.
+    pub distinct_frames: usize,
+    pub points_in: usize,
+    pub ghosts: usize,
+    pub static_points: usize,
+    pub candidates: usize,
+}
+
+/// Turns radar clouds (times ascending) into candidates, in time order. `ground` is the ground
+/// map of a lidar if there is one (else a flat ground at `cfg.ground_z`).
+pub fn radar_candidates(
+    frames: &[Stamped<Vec<Point>>],
+    cfg: &RadarConfig,
+    ground: Option<&GroundMap>,
+) -> Result<(Vec<Candidate>, RadarStats), DetectError> {
+    cfg.validate()?;
+    let flat = GroundMap::flat(cfg.ground_z);
+    let ground = ground.unwrap_or(&flat);
+    let mut stats = RadarStats {
+        frames: frames.len(),
+        ..Default::default()
+    };
+    let (r0sq, r1sq) = (cfg.min_range.powi(2), cfg.max_range.powi(2));
+
+    // Distinct clouds, cleaned of invalid points, out-of-range points and ghosts.
+    let mut times: Vec<Timestamp> = Vec::new();
+    let mut clouds: Vec<Vec<Point>> = Vec::new();
+    let mut prev: Option<&Vec<Point>> = None;
+    for fr in frames {
+        if cfg.drop_repeats && prev.is_some_and(|p| same_cloud(p, &fr.value)) {
+            continue;
+        }
+        prev = Some(&fr.value);
+        let mut pts = Vec::with_capacity(fr.value.len());
+        for p in &fr.value {
+            if !is_real(p) {
+                continue;
+            }
+            stats.points_in += 1;
+            let r2 = p.coords.norm_squared();
+            if r2 < r0sq || r2 > r1sq {
+                continue;
+            }
+            if p.z < ground.height_at(p.x, p.y) - cfg.ghost_margin_m {
+                stats.ghosts += 1;
+                continue;
+            }
+            pts.push(*p);
+        }
+        times.push(fr.t);
+        clouds.push(pts);
+    }
+    stats.distinct_frames = clouds.len();
+
+    // Static clutter.
+    if let Some(sc) = &cfg.static_map {
+        let model = BackgroundModel::build(clouds.iter().map(Vec::as_slice), sc, None)?;
+        for c in clouds.iter_mut() {
+            let before = c.len();
+            c.retain(|p| !model.is_background(p));
+            stats.static_points += before - c.len();
+        }
+    }
+
+    // Merge and emit.
+    let mut db = Dbscan::new(cfg.merge_radius_m, 1)?;
+    let mut out = Vec::new();
+    let r2 = cfg.seq_radius_m * cfg.seq_radius_m;
+    let h = cfg.seq_half_frames;
+    for (i, (t, cloud)) in times.iter().zip(&clouds).enumerate() {
+        if cloud.is_empty() {
+            continue;
+        }
+        let cl = db.run(cloud);
+        for members in cl.members() {
+            let points: Vec<Point> = members
+                .iter()
+                .filter_map(|&j| cloud.get(j))
+                .copied()
+                .collect();
+            let Some(centroid) = mean(points.iter()) else {
+                continue;
+            };
+            let lo = i.saturating_sub(h);
+            let hi = (i + h + 1).min(clouds.len());
+            let mut seq = ClusterSeq::default();
+            for k in lo..hi {
+                let (Some(tk), Some(ck)) = (times.get(k), clouds.get(k)) else {
+                    continue;
+                };
+                seq.times.push(*tk);
+                if k == i {
+                    seq.frames.push(points.clone());
+                } else {
+                    seq.frames.push(
+                        ck.iter()
+                            .filter(|p| (*p - centroid).norm_squared() <= r2)
+                            .copied()
+                            .collect(),
+                    );
+                }
+            }
+            out.push(Candidate {
+                t: *t,
+                sensor: Modality::Radar,
+                seq,
+                points,
+                centroid,
+            });
+        }
+    }
+    stats.candidates = out.len();
+    Ok((out, stats))
+}
+
+/// Bit-for-bit equal clouds (NaN-safe: compares bits, not values).
+fn same_cloud(a: &[Point], b: &[Point]) -> bool {
+    a.len() == b.len()
+        && a.iter().zip(b).all(|(p, q)| {
+            p.x.to_bits() == q.x.to_bits()
+                && p.y.to_bits() == q.y.to_bits()
+                && p.z.to_bits() == q.z.to_bits()
+        })
+}

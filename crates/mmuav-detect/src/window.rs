@@ -1,0 +1,436 @@
+//! Windowed clustering of one lidar's frames into candidate detections.
+//!
+//! Frames are first cleaned once each (NaN and padding rows dropped, range limits, background
+//! suppressed) into one flat buffer of *dynamic* points, frame after frame. A window of
+//! consecutive frames is then a contiguous slice of that buffer: DBSCAN runs on it directly,
+//! with no copying, and each cluster is split back into its frames.
+//!
+//! Two ways to emit candidates ([`Emit`]):
+//!
+//! * [`Emit::PerFrame`] (the improved mode): for each frame `k`, a window of `frames` frames
+//!   centred on it (offline; clipped at the ends of the sequence) is clustered, and every
+//!   cluster with at least `min_frame_points` points in frame `k` becomes a candidate at frame
+//!   `k`'s time, with the centroid of its frame-`k` points. With `stride > 1`, one window serves
+//!   `stride` consecutive frames (it then spans `frames + stride - 1` frames), trading
+//!   resolution of the window's centre for speed.
+//! * [`Emit::WindowCentre`] (the original code's mode): windows of `frames` frames every
+//!   `stride` frames (non-overlapping when `stride == frames`), one candidate per cluster at the
+//!   midpoint of the window's first and last frame times, with the centroid of all its points.
+
+use mmuav_core::{Modality, Point, Stamped, Timestamp};
+use serde::{Deserialize, Serialize};
+
+use crate::background::{BackgroundConfig, BackgroundModel, GroundMap};
+use crate::dbscan::{Clustering, Dbscan};
+use crate::error::{non_negative, positive, DetectError};
+use crate::features::{mean, ClusterSeq};
+use crate::voxel::is_real;
+
+/// One candidate detection: a cluster at one time, for the classifier and the tracker.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Candidate {
+    /// Time of the frame it stands for.
+    pub t: Timestamp,
+    pub sensor: Modality,
+    /// The cluster's points split by frame over the window it was found in.
+    pub seq: ClusterSeq,
+    /// Its points at `t` (the whole window's for [`Emit::WindowCentre`]).
+    pub points: Vec<Point>,
+    /// Mean of `points`.
+    pub centroid: Point,
+}
+
+/// How windows turn into candidates. See the module doc.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Emit {
+    PerFrame,
+    WindowCentre,
+}
+
+/// Settings of the windowed clustering of one sensor.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct WindowConfig {
+    /// Frames per window.
+    pub frames: usize,
+    /// Frames between window starts (`WindowCentre`) or frames served per window
+    /// (`PerFrame`); 0 means `frames` for `WindowCentre` and 1 for `PerFrame`.
+    pub stride: usize,
+    /// DBSCAN radius, metres.
+    pub eps: f64,
+    /// DBSCAN core threshold over the window's points (the point itself counts).
+    pub min_points: usize,
+    pub emit: Emit,
+    /// Largest bounding-box side of a candidate's points, metres (cars, walls, crowds fail).
+    pub max_extent: Option<f64>,
+    /// Least points a cluster must have in frame `k` to be a candidate there (`PerFrame`).
+    pub min_frame_points: usize,
+    /// Points nearer than this to the sensor origin are dropped (rig self-returns), metres.
+    pub min_range: f64,
+    /// Points farther than this are dropped (spurious far returns), metres.
+    pub max_range: f64,
+    /// Background suppression; `None` clusters every point (the original code).
+    pub background: Option<BackgroundConfig>,
+}
+
+impl Default for WindowConfig {
+    fn default() -> Self {
+        Self::mid360()
+    }
+}
+
+impl WindowConfig {
+    /// The original code's clustering: 20-frame non-overlapping windows, DBSCAN eps 2 m with 10
+    /// points, no background suppression, one candidate per cluster at the window centre.
+    pub fn original() -> Self {
+        Self {
+            frames: 20,
+            stride: 20,
+            eps: 2.0,
+            min_points: 10,
+            emit: Emit::WindowCentre,
+            max_extent: None,
+            min_frame_points: 1,
+            min_range: 0.0,
+            max_range: f64::MAX,
+            background: None,
+        }
+    }
+
+    /// Improved defaults for the Livox Mid-360: 2 s windows around each group of 4 frames
+    /// (stride 4: a quarter of the clustering work; every emitted frame still has 10 frames
+    /// of context either side),
+    /// background suppressed, eps 1 m with 6 points (a UAV at 30-50 m leaves 1-3 points a
+    /// frame, which chain over a window), candidates at most 2.5 m across.
+    pub fn mid360() -> Self {
+        Self {
+            frames: 20,
+            stride: 4,
+            eps: 1.0,
+            min_points: 6,
+            emit: Emit::PerFrame,
+            max_extent: Some(2.5),
+            min_frame_points: 1,
+            min_range: 0.3,
+            max_range: 150.0,
+            background: Some(BackgroundConfig::default()),
+        }
+    }
+
+    /// Improved defaults for the sky-facing Livox Avia: nearly empty frames, so sparse clusters
+    /// (3 points over 2 s, eps 2 m: one point a frame chains at up to ~20 m/s); returns past
+    /// 350 m are spurious; no ground estimate of its own (it sees none; the Mid-360's is used).
+    pub fn avia() -> Self {
+        Self {
+            frames: 20,
+            stride: 1,
+            eps: 2.0,
+            min_points: 3,
+            emit: Emit::PerFrame,
+            max_extent: Some(2.5),
+            min_frame_points: 1,
+            min_range: 0.3,
+            max_range: 350.0,
+            background: Some(BackgroundConfig {
+                estimate_ground: false,
+                ..BackgroundConfig::default()
+            }),
+        }
+    }
+
+    /// Checks every field's range.
+    pub fn validate(&self) -> Result<(), DetectError> {
+        if self.frames == 0 {
+            return Err(DetectError::config("frames", 0, "must be >= 1"));
+        }
+        positive("eps", self.eps)?;
+        if self.min_points == 0 {
+            return Err(DetectError::config("min_points", 0, "must be >= 1"));
+        }
+        if let Some(e) = self.max_extent {
+            non_negative("max_extent", e)?;
+        }
+        non_negative("min_range", self.min_range)?;
+        if self.max_range.is_nan() || self.max_range < self.min_range {
+            return Err(DetectError::config(
+                "max_range",
+                self.max_range,
+                "must be >= min_range",
+            ));
+        }
+        if let Some(b) = &self.background {
+            b.validate()?;
+        }
+        Ok(())
+    }
+
+    fn stride(&self) -> usize {
+        match (self.stride, self.emit) {
+            (0, Emit::PerFrame) => 1,
+            (0, Emit::WindowCentre) => self.frames,
+            (s, _) => s,
+        }
+    }
+}
+
+/// Counts of one sensor's clustering.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+pub struct WindowStats {
+    pub frames: usize,
+    /// Real points in (finite, not padding).
+    pub points_in: usize,
+    /// Points left after range limits and background suppression.
+    pub points_dynamic: usize,
+    pub windows: usize,
+    /// Clusters over all windows.
+    pub clusters: usize,
+    pub candidates: usize,
+}
+
+/// Windowed clustering of one sensor, with reusable buffers.
+#[derive(Debug, Clone)]
+pub struct WindowClusterer {
+    cfg: WindowConfig,
+    dbscan: Dbscan,
+    clustering: Clustering,
+    points: Vec<Point>,
+    offsets: Vec<usize>,
+    members: Vec<Vec<usize>>,
+}
+
+impl WindowClusterer {
+    pub fn new(cfg: WindowConfig) -> Result<Self, DetectError> {
+        cfg.validate()?;
+        let dbscan = Dbscan::new(cfg.eps, cfg.min_points)?;
+        Ok(Self {
+            cfg,
+            dbscan,
+            clustering: Clustering::default(),
+            points: Vec::new(),
+            offsets: Vec::new(),
+            members: Vec::new(),
+        })
+    }
+
+    pub fn config(&self) -> &WindowConfig {
+        &self.cfg
+    }
+
+    /// Builds this sensor's background model from `frames` as configured (`None` when
+    /// suppression is off), with `ground` from another sensor if given.
+    pub fn background_for(
+        &self,
+        frames: &[Stamped<Vec<Point>>],
+        ground: Option<&GroundMap>,
+    ) -> Result<Option<BackgroundModel>, DetectError> {
+        match &self.cfg.background {
+            Some(b) => Ok(Some(BackgroundModel::build(
+                frames.iter().map(|f| f.value.as_slice()),
+                b,
+                ground,
+            )?)),
+            None => Ok(None),
+        }
+    }
+
+    /// Clusters `frames` (times ascending) of `sensor` into candidates, in frame order (and in
+    /// cluster-id order within a frame). Background points are dropped with `background`.
+    pub fn run(
+        &mut self,
+        frames: &[Stamped<Vec<Point>>],
+        sensor: Modality,
+        background: Option<&BackgroundModel>,
+    ) -> (Vec<Candidate>, WindowStats) {
+        let mut stats = WindowStats {
+            frames: frames.len(),
+            ..Default::default()
+        };
+        self.clean(frames, background, &mut stats);
+        let n = frames.len();
+        let mut out = Vec::new();
+        let stride = self.cfg.stride().max(1);
+        let f = self.cfg.frames;
+        let mut start = 0usize;
+        while start < n {
+            let (w0, w1, e0, e1) = match self.cfg.emit {
+                Emit::PerFrame => {
+                    let e1 = (start + stride).min(n);
+                    let before = f / 2;
+                    let after = f - before; // frames from the centre on, centre included
+                    let w0 = start.saturating_sub(before);
+                    let w1 = (e1 - 1 + after).min(n);
+                    (w0, w1, start, e1)
+                }
+                Emit::WindowCentre => {
+                    let w1 = (start + f).min(n);
+                    (start, w1, start, w1)
+                }
+            };
+            self.window(frames, sensor, (w0, w1), (e0, e1), &mut out, &mut stats);
+            if self.cfg.emit == Emit::WindowCentre && start + f >= n {
+                break;
+            }
+            start += stride;
+        }
+        stats.candidates = out.len();
+        (out, stats)
+    }
+
+    /// Fills the flat dynamic-point buffer and the frame offsets.
+    fn clean(
+        &mut self,
+        frames: &[Stamped<Vec<Point>>],
+        background: Option<&BackgroundModel>,
+        stats: &mut WindowStats,
+    ) {
+        self.points.clear();
+        self.offsets.clear();
+        self.offsets.push(0);
+        let (r0, r1) = (self.cfg.min_range, self.cfg.max_range);
+        let (r0sq, r1sq) = (r0 * r0, if r1 < 1e150 { r1 * r1 } else { f64::MAX });
+        for fr in frames {
+            for p in &fr.value {
+                if !is_real(p) {
+                    continue;
+                }
+                stats.points_in += 1;
+                let r2 = p.coords.norm_squared();
+                if r2 < r0sq || r2 > r1sq {
+                    continue;
+                }
+                if background.is_some_and(|b| b.is_background(p)) {
+                    continue;
+                }
+                self.points.push(*p);
+            }
+            self.offsets.push(self.points.len());
+        }
+        stats.points_dynamic = self.points.len();
+    }
+
+    /// Clusters frames `w0..w1` and emits candidates for frames `e0..e1`.
+    fn window(
+        &mut self,
+        frames: &[Stamped<Vec<Point>>],
+        sensor: Modality,
+        (w0, w1): (usize, usize),
+        (e0, e1): (usize, usize),
+        out: &mut Vec<Candidate>,
+        stats: &mut WindowStats,
+    ) {
+        stats.windows += 1;
+        let (Some(&p0), Some(&p1)) = (self.offsets.get(w0), self.offsets.get(w1)) else {
+            return;
+        };
+        let Some(pts) = self.points.get(p0..p1) else {
+            return;
+        };
+        if pts.is_empty() {
+            return;
+        }
+        self.dbscan.run_into(pts, &mut self.clustering);
+        let n_clusters = self.clustering.n_clusters;
+        stats.clusters += n_clusters;
+        if n_clusters == 0 {
+            return;
+        }
+        // Members per cluster, ascending (so in frame order).
+        for m in self.members.iter_mut() {
+            m.clear();
+        }
+        if self.members.len() < n_clusters {
+            self.members.resize_with(n_clusters, Vec::new);
+        }
+        for (i, l) in self.clustering.labels.iter().enumerate() {
+            if let Some(m) = l.and_then(|l| self.members.get_mut(l as usize)) {
+                m.push(i);
+            }
+        }
+        let times: Vec<Timestamp> = frames
+            .get(w0..w1)
+            .map(|s| s.iter().map(|f| f.t).collect())
+            .unwrap_or_default();
+        // Frame of a window-local point index.
+        let local_offsets: Vec<usize> = self
+            .offsets
+            .get(w0..=w1)
+            .map(|o| o.iter().map(|v| v - p0).collect())
+            .unwrap_or_default();
+        for members in self.members.iter().take(n_clusters) {
+            let mut seq_frames: Vec<Vec<Point>> = vec![Vec::new(); w1 - w0];
+            let mut fi = 0usize;
+            for &i in members {
+                while local_offsets.get(fi + 1).is_some_and(|&o| i >= o) {
+                    fi += 1;
+                }
+                if let (Some(fr), Some(p)) = (seq_frames.get_mut(fi), pts.get(i)) {
+                    fr.push(*p);
+                }
+            }
+            let seq = ClusterSeq {
+                times: times.clone(),
+                frames: seq_frames,
+            };
+            match self.cfg.emit {
+                Emit::PerFrame => {
+                    for k in e0..e1 {
+                        let Some(fp) = seq.frames.get(k - w0) else {
+                            continue;
+                        };
+                        if fp.len() < self.cfg.min_frame_points.max(1) {
+                            continue;
+                        }
+                        if !within_extent(fp, self.cfg.max_extent) {
+                            continue;
+                        }
+                        let (Some(t), Some(centroid)) =
+                            (frames.get(k).map(|f| f.t), mean(fp.iter()))
+                        else {
+                            continue;
+                        };
+                        out.push(Candidate {
+                            t,
+                            sensor,
+                            points: fp.clone(),
+                            centroid,
+                            seq: seq.clone(),
+                        });
+                    }
+                }
+                Emit::WindowCentre => {
+                    let points: Vec<Point> = seq.all_points().copied().collect();
+                    if !within_extent(&points, self.cfg.max_extent) {
+                        continue;
+                    }
+                    let (Some(first), Some(last), Some(centroid)) =
+                        (times.first(), times.last(), mean(points.iter()))
+                    else {
+                        continue;
+                    };
+                    let t = first.offset(last.since(*first) / 2);
+                    out.push(Candidate {
+                        t,
+                        sensor,
+                        seq,
+                        points,
+                        centroid,
+                    });
+                }
+            }
+        }
+    }
+}
+
+/// Whether the bounding box of `pts` has no side longer than `max`.
+fn within_extent(pts: &[Point], max: Option<f64>) -> bool {
+    let Some(max) = max else { return true };
+    let Some(first) = pts.first() else {
+        return true;
+    };
+    let (mut lo, mut hi) = (first.coords, first.coords);
+    for p in pts {
+        lo = lo.inf(&p.coords);
+        hi = hi.sup(&p.coords);
+    }
+    (hi - lo).max() <= max
+}
