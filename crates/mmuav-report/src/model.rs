@@ -1,0 +1,161 @@
+//! The plain-data input of a report: sequences with their estimated and true trajectories,
+//! the sensor detections behind them, scores and ablation rows. Everything is serde so the CLI
+//! can hand a report over as JSON; time is integer microseconds throughout.
+
+use serde::{Deserialize, Serialize};
+
+/// Everything one report shows.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct ReportInput {
+    /// Page title, e.g. `"mmuav results: /data/sim/test"`.
+    pub title: String,
+    /// One section per sequence, in this order.
+    #[serde(default)]
+    pub sequences: Vec<SequenceReport>,
+    /// Official scores (from the evaluator), when there are any.
+    #[serde(default)]
+    pub scores: Option<Scores>,
+    /// Ablation rows (simulated splits); the table is left out when empty.
+    #[serde(default)]
+    pub ablation: Vec<AblationRow>,
+    /// Free lines shown at the top (method, models, timings).
+    #[serde(default)]
+    pub notes: Vec<String>,
+}
+
+/// One sequence: what the submission says, what the truth says, what the sensors saw.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct SequenceReport {
+    pub name: String,
+    /// The submission's positions at the query times.
+    #[serde(default)]
+    pub estimate: Vec<TimedPoint>,
+    /// The true positions; empty for real data without truth.
+    #[serde(default)]
+    pub truth: Vec<TimedPoint>,
+    /// Detections of all sensors, in any order.
+    #[serde(default)]
+    pub detections: Vec<SensorDetection>,
+    /// Predicted UAV type.
+    #[serde(default)]
+    pub class_pred: Option<String>,
+    /// True UAV type.
+    #[serde(default)]
+    pub class_truth: Option<String>,
+}
+
+/// A position at a time, metres in the rig frame (z up), time in microseconds.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct TimedPoint {
+    pub t_us: i64,
+    pub x: f64,
+    pub y: f64,
+    pub z: f64,
+}
+
+impl TimedPoint {
+    pub fn new(t_us: i64, x: f64, y: f64, z: f64) -> Self {
+        Self { t_us, x, y, z }
+    }
+
+    /// Whether all three coordinates are finite (non-finite points are skipped everywhere).
+    pub fn is_finite(&self) -> bool {
+        self.x.is_finite() && self.y.is_finite() && self.z.is_finite()
+    }
+}
+
+fn default_score() -> f64 {
+    1.0
+}
+
+fn default_used() -> bool {
+    true
+}
+
+/// One detection of one sensor, and whether the tracker used it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SensorDetection {
+    pub t_us: i64,
+    pub x: f64,
+    pub y: f64,
+    pub z: f64,
+    /// `"mid360"`, `"avia"`, `"radar"`, or any other name (drawn in a further colour).
+    pub sensor: String,
+    /// Confidence, 0..=1.
+    #[serde(default = "default_score")]
+    pub score: f64,
+    /// Whether the tracker used it (else it was rejected as clutter or an outlier).
+    #[serde(default = "default_used")]
+    pub used: bool,
+}
+
+impl SensorDetection {
+    /// From a detector's output, with the sensor's short name (`mid360`, `avia`, `radar`).
+    pub fn from_detection(d: &mmuav_core::Detection, used: bool) -> Self {
+        Self {
+            t_us: d.t.micros(),
+            x: d.position.x,
+            y: d.position.y,
+            z: d.position.z,
+            sensor: d.sensor.short().to_string(),
+            score: d.score,
+            used,
+        }
+    }
+
+    /// Whether the position is finite.
+    pub fn is_finite(&self) -> bool {
+        self.x.is_finite() && self.y.is_finite() && self.z.is_finite()
+    }
+
+    /// Distance from the rig, metres.
+    pub fn range(&self) -> f64 {
+        (self.x * self.x + self.y * self.y + self.z * self.z).sqrt()
+    }
+}
+
+/// Overall scores; a small mirror of the evaluator's report.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct Scores {
+    pub mse: f64,
+    pub rmse: f64,
+    /// Classification accuracy, 0..=1.
+    pub accuracy: f64,
+    /// Truth rows with a position.
+    pub rows: usize,
+    /// Truth rows the submission did not answer.
+    #[serde(default)]
+    pub missing: usize,
+    /// Official per-sequence scores; a sequence without a row here gets scores computed from
+    /// its estimate and truth.
+    #[serde(default)]
+    pub per_sequence: Vec<SequenceScores>,
+}
+
+/// Official scores of one sequence.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct SequenceScores {
+    /// Matches [`SequenceReport::name`].
+    pub sequence: String,
+    pub rows: usize,
+    #[serde(default)]
+    pub missing: usize,
+    pub mse: f64,
+    pub rmse: f64,
+    pub max_error: f64,
+    pub accuracy: f64,
+}
+
+/// One row of an ablation table.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct AblationRow {
+    pub name: String,
+    pub mse: f64,
+    pub rmse: f64,
+    #[serde(default)]
+    pub precision: Option<f64>,
+    #[serde(default)]
+    pub recall: Option<f64>,
+    #[serde(default)]
+    pub ms_per_seq: Option<f64>,
+}
