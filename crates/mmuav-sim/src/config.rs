@@ -1,0 +1,224 @@
+//! The simulator's settings: how many sequences per split, how long, which seed, which flights,
+//! how much clutter and how the radar is mounted. `SimConfig::default()` is the default
+//! simulator, calibrated against the real validation sample.
+
+use serde::{Deserialize, Serialize};
+
+/// Which kind of flight the sequences get.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum FlightProfile {
+    /// Each sequence draws one of the kinds below (easy 20 %, local 35 %, far 30 %,
+    /// overhead 15 %).
+    Mixed,
+    /// Hovers within ~3 m of the rig at z ≈ 1.5–2 m, like the real validation sample: first
+    /// above the rig (inside the Avia cone), then towards −x (in the radar's view), then aside.
+    Easy,
+    /// Take-off near the rig, wandering within ~40 m at up to 40 m altitude, 1.5–6 m/s.
+    Local,
+    /// Long, fast flights out to 150 m and up to 100 m altitude, 4–10 m/s; often out of view.
+    Far,
+    /// Climbs through the Avia cone above the rig to 30–100 m and back.
+    Overhead,
+}
+
+/// Amounts of clutter: moving objects and false returns.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct ClutterConfig {
+    /// Mean number of pedestrians on the ground per sequence (Poisson).
+    pub walkers: f64,
+    /// Mean number of cars driving past per sequence (Poisson).
+    pub cars: f64,
+    /// Mean number of birds in the sky per sequence (Poisson).
+    pub birds: f64,
+    /// Probability that an Avia frame holds a burst of spurious far returns (30–450 m).
+    pub avia_spurious_prob: f64,
+    /// Mean number of points of such a burst (at most 8 are kept).
+    pub avia_spurious_points: f64,
+    /// Mean number of false radar points per frame (Poisson), uniform in the field of view.
+    pub radar_false_per_frame: f64,
+    /// Probability that a radar detection of the UAV comes with a ground multipath ghost.
+    pub radar_ghost_prob: f64,
+}
+
+impl Default for ClutterConfig {
+    fn default() -> Self {
+        Self {
+            walkers: 2.0,
+            cars: 0.8,
+            birds: 1.5,
+            avia_spurious_prob: 0.26,
+            avia_spurious_points: 2.5,
+            radar_false_per_frame: 0.3,
+            radar_ghost_prob: 0.15,
+        }
+    }
+}
+
+/// The radar's mounting and error model.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct RadarConfig {
+    /// Azimuth of the boresight, degrees (0 = +x, 90 = +y). Default 180: towards −x.
+    pub boresight_az_deg: f64,
+    /// Elevation of the boresight, degrees above the horizon.
+    pub tilt_deg: f64,
+    /// Full azimuth field of view, degrees.
+    pub fov_az_deg: f64,
+    /// Full elevation field of view, degrees.
+    pub fov_el_deg: f64,
+    /// Maximum range, metres.
+    pub max_range_m: f64,
+    /// Range noise, metres (1 sigma).
+    pub range_sigma_m: f64,
+    /// Angle noise (azimuth and elevation), degrees (1 sigma).
+    pub angle_sigma_deg: f64,
+    /// Most points in one message.
+    pub max_points: usize,
+    /// Probability that a message repeats the previous one exactly (the real driver
+    /// republishes stale clouds; the sample shows long runs of identical messages).
+    pub repeat_prob: f64,
+}
+
+impl Default for RadarConfig {
+    fn default() -> Self {
+        Self {
+            boresight_az_deg: 180.0,
+            tilt_deg: 15.0,
+            fov_az_deg: 120.0,
+            fov_el_deg: 30.0,
+            max_range_m: 350.0,
+            range_sigma_m: 0.3,
+            angle_sigma_deg: 1.5,
+            max_points: 20,
+            repeat_prob: 0.45,
+        }
+    }
+}
+
+/// Everything the simulator needs. Serialisable so a dataset can record how it was made.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct SimConfig {
+    /// Sequences in `train/` (with ground truth and class).
+    pub train: usize,
+    /// Sequences in `val/` (sensors only; truth in `val_truth.csv`).
+    pub val: usize,
+    /// Sequences in `test/` (sensors only; truth in `test_truth.csv`).
+    pub test: usize,
+    /// Length of each sequence, seconds.
+    pub seconds: f64,
+    /// Master seed; every sequence derives its own from (seed, split, index).
+    pub seed: u64,
+    /// Write zero padding exactly like the real data (19968/20064 rows for the Mid-360,
+    /// 24000 for the Avia). `false` writes only the real points (faster, for tests).
+    pub pad: bool,
+    /// Kind of flights.
+    pub flight: FlightProfile,
+    /// Force one UAV type for every sequence (`None`: drawn uniformly per sequence).
+    pub uav: Option<mmuav_core::UavType>,
+    /// Moving clutter and false returns.
+    pub clutter: ClutterConfig,
+    /// Radar mounting and noise.
+    pub radar: RadarConfig,
+    /// Scale of the smooth systematic bias of lidar returns on the UAV (1 = default, up to
+    /// ~1 m at high altitude and range; 0 = none).
+    pub lidar_bias_scale: f64,
+    /// Whole seconds of the first sequence's start clock (ROS time).
+    pub start_time_s: i64,
+}
+
+impl Default for SimConfig {
+    fn default() -> Self {
+        Self {
+            train: 100,
+            val: 16,
+            test: 16,
+            seconds: 10.0,
+            seed: 2024,
+            pad: true,
+            flight: FlightProfile::Mixed,
+            uav: None,
+            clutter: ClutterConfig::default(),
+            radar: RadarConfig::default(),
+            lidar_bias_scale: 1.0,
+            start_time_s: 1_706_255_621,
+        }
+    }
+}
+
+/// Longest sequence accepted, seconds.
+pub const MAX_SECONDS: f64 = 3600.0;
+
+impl SimConfig {
+    /// Checks the settings; the message says which one is wrong.
+    pub fn validate(&self) -> Result<(), String> {
+        let finite_nonneg = |name: &str, v: f64| -> Result<(), String> {
+            if v.is_finite() && v >= 0.0 {
+                Ok(())
+            } else {
+                Err(format!("{name} must be a finite number >= 0, got {v}"))
+            }
+        };
+        let prob = |name: &str, v: f64| -> Result<(), String> {
+            if (0.0..=1.0).contains(&v) {
+                Ok(())
+            } else {
+                Err(format!("{name} must be a probability in [0, 1], got {v}"))
+            }
+        };
+        if !(self.seconds.is_finite() && self.seconds > 0.0 && self.seconds <= MAX_SECONDS) {
+            return Err(format!(
+                "seconds must be in (0, {MAX_SECONDS}], got {}",
+                self.seconds
+            ));
+        }
+        let c = &self.clutter;
+        finite_nonneg("clutter.walkers", c.walkers)?;
+        finite_nonneg("clutter.cars", c.cars)?;
+        finite_nonneg("clutter.birds", c.birds)?;
+        finite_nonneg("clutter.avia_spurious_points", c.avia_spurious_points)?;
+        finite_nonneg("clutter.radar_false_per_frame", c.radar_false_per_frame)?;
+        prob("clutter.avia_spurious_prob", c.avia_spurious_prob)?;
+        prob("clutter.radar_ghost_prob", c.radar_ghost_prob)?;
+        if c.walkers > 100.0 || c.cars > 100.0 || c.birds > 100.0 {
+            return Err("clutter counts above 100 per sequence are not supported".into());
+        }
+        let r = &self.radar;
+        for (name, v) in [
+            ("radar.boresight_az_deg", r.boresight_az_deg),
+            ("radar.tilt_deg", r.tilt_deg),
+        ] {
+            if !v.is_finite() {
+                return Err(format!("{name} must be finite, got {v}"));
+            }
+        }
+        for (name, v) in [
+            ("radar.fov_az_deg", r.fov_az_deg),
+            ("radar.fov_el_deg", r.fov_el_deg),
+            ("radar.max_range_m", r.max_range_m),
+            ("radar.range_sigma_m", r.range_sigma_m),
+            ("radar.angle_sigma_deg", r.angle_sigma_deg),
+        ] {
+            finite_nonneg(name, v)?;
+        }
+        if r.fov_az_deg > 360.0 || r.fov_el_deg > 180.0 {
+            return Err("radar field of view too wide".into());
+        }
+        prob("radar.repeat_prob", r.repeat_prob)?;
+        if !(self.lidar_bias_scale.is_finite() && self.lidar_bias_scale.abs() <= 10.0) {
+            return Err(format!(
+                "lidar_bias_scale must be finite and at most 10, got {}",
+                self.lidar_bias_scale
+            ));
+        }
+        if !(0..=4_000_000_000).contains(&self.start_time_s) {
+            return Err(format!(
+                "start_time_s must be in 0..=4e9, got {}",
+                self.start_time_s
+            ));
+        }
+        Ok(())
+    }
+}

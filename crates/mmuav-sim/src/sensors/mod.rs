@@ -1,0 +1,83 @@
+//! The sensors of the rig. Each one is a module implementing [`PointSensor`]: its clock and
+//! how it turns the world at one tick into a frame. [`run`] drives any of them over a
+//! sequence (frames in parallel, each with its own random stream). A new modality (images)
+//! is one more module and one more field of [`crate::SimSequence`].
+
+pub mod avia;
+pub mod lidar;
+pub mod mid360;
+pub mod radar;
+
+use crate::clock::{self, ClockSpec};
+use crate::seed;
+use crate::world::World;
+use mmuav_core::{Modality, Point, Timestamp};
+use rand_chacha::ChaCha8Rng;
+use rayon::prelude::*;
+
+/// One message of a point sensor.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Frame {
+    pub t: Timestamp,
+    /// The real points (never exactly (0,0,0)).
+    pub points: Vec<Point>,
+    /// Row of each point in the zero-padded array (strictly increasing, < `rows`).
+    pub slots: Vec<u32>,
+    /// Rows of the padded array the real driver writes (points.len() where there is none).
+    pub rows: usize,
+}
+
+impl Frame {
+    /// The array as written: row-major xyz and its shape. With `pad`, points sit at their
+    /// slots among exact zero rows; without, only the points. An empty frame without rows is
+    /// `(0,)` when `empty_flat` (the radar's convention), `(0, 3)` otherwise.
+    pub fn to_array(&self, pad: bool, empty_flat: bool) -> (Vec<f64>, Vec<usize>) {
+        if pad && self.rows > self.points.len() {
+            let mut data = vec![0.0; self.rows * 3];
+            for (p, &s) in self.points.iter().zip(&self.slots) {
+                let i = s as usize * 3;
+                if let Some(row) = data.get_mut(i..i + 3) {
+                    row.copy_from_slice(&[p.x, p.y, p.z]);
+                }
+            }
+            return (data, vec![self.rows, 3]);
+        }
+        if self.points.is_empty() {
+            return (Vec::new(), if empty_flat { vec![0] } else { vec![0, 3] });
+        }
+        let data = self.points.iter().flat_map(|p| [p.x, p.y, p.z]).collect();
+        (data, vec![self.points.len(), 3])
+    }
+}
+
+/// A point-cloud sensor.
+pub trait PointSensor: Sync {
+    /// The folder it writes.
+    fn modality(&self) -> Modality;
+    /// Its clock.
+    fn clock(&self) -> ClockSpec;
+    /// One frame at tick `t` (the `rng` is this frame's own stream).
+    fn frame(&self, world: &World, t: Timestamp, rng: &mut ChaCha8Rng) -> Frame;
+    /// Sequential post-processing over all frames (e.g. stale repeats), with its own stream.
+    fn finish(&self, frames: Vec<Frame>, _rng: &mut ChaCha8Rng) -> Vec<Frame> {
+        frames
+    }
+}
+
+/// Runs `sensor` over the sequence: ticks its clock and simulates every frame.
+pub fn run<S: PointSensor>(
+    sensor: &S,
+    world: &World,
+    sequence_seed: u64,
+    duration_us: i64,
+) -> Vec<Frame> {
+    let stream = seed::stream_seed(sequence_seed, sensor.modality().short());
+    let mut clock_rng = seed::rng(seed::stream_seed(stream, "clock"));
+    let ticks = clock::ticks(world.start, duration_us, &sensor.clock(), &mut clock_rng);
+    let frames: Vec<Frame> = ticks
+        .par_iter()
+        .enumerate()
+        .map(|(k, &t)| sensor.frame(world, t, &mut seed::frame_rng(stream, k)))
+        .collect();
+    sensor.finish(frames, &mut seed::rng(seed::stream_seed(stream, "finish")))
+}

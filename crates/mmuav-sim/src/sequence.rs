@@ -1,0 +1,230 @@
+//! One simulated sequence in memory: the world is drawn from the sequence's seed, then every
+//! sensor and the total station observe it. Nothing touches the disk.
+
+use crate::actors::Actor;
+use crate::clock::{self, TRUTH_CLOCK};
+use crate::config::SimConfig;
+use crate::flight::{FlightKind, Trajectory};
+use crate::scene::Scene;
+use crate::seed::{self, Split};
+use crate::sensors::{self, avia::Avia, mid360::Mid360, radar::Radar, Frame, PointSensor};
+use crate::world::World;
+use mmuav_core::{Modality, Point, Stamped, Timestamp, UavType};
+use rand::Rng;
+
+/// A simulated sequence: frames per modality, the ground truth samples and the world behind
+/// them.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SimSequence {
+    pub split: Split,
+    /// 0-based index within the split.
+    pub index: usize,
+    /// Folder name, `seq0001` for index 0.
+    pub name: String,
+    pub uav: UavType,
+    pub flight: FlightKind,
+    /// Sequence start and length.
+    pub start: Timestamp,
+    pub duration_us: i64,
+    pub lidar_360: Vec<Frame>,
+    pub avia: Vec<Frame>,
+    pub radar: Vec<Frame>,
+    /// Total-station samples of the UAV centre on their own ~10 Hz clock.
+    pub truth: Vec<Stamped<Point>>,
+    /// The world (scene, trajectory, actors) that produced the frames.
+    pub world: World,
+}
+
+impl SimSequence {
+    /// The exact true UAV centre at any time (from the continuous trajectory).
+    pub fn truth_at(&self, t: Timestamp) -> Point {
+        self.world.trajectory.position_at(t)
+    }
+
+    /// The frames of a point modality (empty for others).
+    pub fn frames(&self, m: Modality) -> &[Frame] {
+        match m {
+            Modality::Lidar360 => &self.lidar_360,
+            Modality::Avia => &self.avia,
+            Modality::Radar => &self.radar,
+            _ => &[],
+        }
+    }
+}
+
+/// Folder name of sequence `index` (0-based).
+pub fn sequence_name(index: usize) -> String {
+    format!("seq{:04}", index + 1)
+}
+
+/// Start of a sequence's clocks: near `start_time_s`, each split and sequence in its own
+/// window, plus a random sub-second part.
+fn start_time(cfg: &SimConfig, split: Split, index: usize, frac_us: i64) -> Timestamp {
+    let window_s = (cfg.seconds.clamp(0.0, crate::config::MAX_SECONDS).ceil() as i64) + 60;
+    let split_s = match split {
+        Split::Train => 0,
+        Split::Val => 1_000_000,
+        Split::Test => 2_000_000,
+    };
+    let idx = i64::try_from(index).unwrap_or(i64::MAX / 4).min(1 << 30);
+    let secs = cfg
+        .start_time_s
+        .saturating_add(split_s)
+        .saturating_add(idx.saturating_mul(window_s));
+    Timestamp::from_micros(
+        secs.saturating_mul(Timestamp::PER_SEC)
+            .saturating_add(frac_us),
+    )
+}
+
+/// A sequence before any sensor ran: the world, the ground truth samples and the seeds.
+/// Cheap to build (no ray casting); [`SequencePlan::observe`] runs one sensor over it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SequencePlan {
+    pub split: Split,
+    pub index: usize,
+    pub name: String,
+    pub uav: UavType,
+    pub flight: FlightKind,
+    pub start: Timestamp,
+    pub duration_us: i64,
+    /// The sequence's own seed (from the master seed, split and index).
+    pub seed: u64,
+    pub truth: Vec<Stamped<Point>>,
+    pub world: World,
+}
+
+impl SequencePlan {
+    /// Runs one sensor over the sequence (deterministic; the sensor's stream is keyed by its
+    /// modality, so sensors are independent of each other).
+    pub fn observe<S: PointSensor>(&self, sensor: &S) -> Vec<Frame> {
+        sensors::run(sensor, &self.world, self.seed, self.duration_us)
+    }
+
+    /// The exact true UAV centre at any time.
+    pub fn truth_at(&self, t: Timestamp) -> Point {
+        self.world.trajectory.position_at(t)
+    }
+}
+
+/// `v` clamped to `[lo, hi]`, or `lo` where it is not a number.
+fn sane(v: f64, lo: f64, hi: f64) -> f64 {
+    if v.is_nan() {
+        lo
+    } else {
+        v.clamp(lo, hi)
+    }
+}
+
+/// The three point sensors as configured (out-of-range settings clamped).
+pub fn sensor_models(cfg: &SimConfig) -> (Mid360, Avia, Radar) {
+    let mid = Mid360::default();
+    let c = &cfg.clutter;
+    let avia = Avia {
+        max_range_m: 450.0,
+        range_sigma_m: 0.02,
+        spurious_prob: sane(c.avia_spurious_prob, 0.0, 1.0),
+        spurious_points: sane(c.avia_spurious_points, 0.0, 8.0),
+    };
+    let r = &cfg.radar;
+    let radar = Radar {
+        cfg: crate::config::RadarConfig {
+            boresight_az_deg: sane(r.boresight_az_deg, -360.0, 360.0),
+            tilt_deg: sane(r.tilt_deg, -90.0, 90.0),
+            fov_az_deg: sane(r.fov_az_deg, 0.0, 360.0),
+            fov_el_deg: sane(r.fov_el_deg, 0.0, 180.0),
+            max_range_m: sane(r.max_range_m, 0.0, 10_000.0),
+            range_sigma_m: sane(r.range_sigma_m, 0.0, 100.0),
+            angle_sigma_deg: sane(r.angle_sigma_deg, 0.0, 90.0),
+            max_points: r.max_points,
+            repeat_prob: sane(r.repeat_prob, 0.0, 1.0),
+        },
+        false_per_frame: sane(c.radar_false_per_frame, 0.0, 100.0),
+        ghost_prob: sane(c.radar_ghost_prob, 0.0, 1.0),
+    };
+    (mid, avia, radar)
+}
+
+/// Draws the world and ground truth of sequence `index` (0-based) of `split`, without
+/// running the sensors. Deterministic in (config, split, index).
+pub fn plan_sequence(cfg: &SimConfig, split: Split, index: usize) -> SequencePlan {
+    let sseed = seed::sequence_seed(cfg.seed, split, index);
+    let mut meta = seed::rng(seed::stream_seed(sseed, "meta"));
+    let seconds = if cfg.seconds.is_finite() {
+        cfg.seconds.clamp(0.1, crate::config::MAX_SECONDS)
+    } else {
+        10.0
+    };
+    let duration_us = (seconds * 1e6).round() as i64;
+    let start = start_time(cfg, split, index, meta.random_range(0..1_000_000));
+    let drawn = UavType::ALL[meta.random_range(0..UavType::ALL.len())];
+    let uav = cfg.uav.unwrap_or(drawn);
+    let flight = FlightKind::draw(cfg.flight, &mut meta);
+
+    let scene = Scene::generate(&mut seed::rng(seed::stream_seed(sseed, "scene")));
+    let trajectory = Trajectory::generate(
+        flight,
+        start,
+        seconds,
+        &scene.ground,
+        &mut seed::rng(seed::stream_seed(sseed, "flight")),
+    );
+    let clutter = crate::config::ClutterConfig {
+        walkers: sane(cfg.clutter.walkers, 0.0, 100.0),
+        cars: sane(cfg.clutter.cars, 0.0, 100.0),
+        birds: sane(cfg.clutter.birds, 0.0, 100.0),
+        ..cfg.clutter.clone()
+    };
+    let actors = Actor::generate(&clutter, &mut seed::rng(seed::stream_seed(sseed, "actors")));
+    let world = World {
+        scene,
+        uav,
+        flight,
+        trajectory,
+        actors,
+        start,
+        lidar_bias_scale: sane(cfg.lidar_bias_scale, -10.0, 10.0),
+    };
+    let mut clock_rng = seed::rng(seed::stream_seed(sseed, "truth-clock"));
+    let truth = clock::ticks(start, duration_us, &TRUTH_CLOCK, &mut clock_rng)
+        .into_iter()
+        .map(|t| Stamped::new(t, world.trajectory.position_at(t)))
+        .collect();
+    SequencePlan {
+        split,
+        index,
+        name: sequence_name(index),
+        uav,
+        flight,
+        start,
+        duration_us,
+        seed: sseed,
+        truth,
+        world,
+    }
+}
+
+/// Simulates sequence `index` (0-based) of `split`: the plan and every sensor.
+/// Deterministic in (config, split, index). Out-of-range settings are clamped here;
+/// [`crate::write_dataset`] rejects them instead.
+pub fn simulate_sequence(cfg: &SimConfig, split: Split, index: usize) -> SimSequence {
+    let plan = plan_sequence(cfg, split, index);
+    let (mid, avia, radar) = sensor_models(cfg);
+    let lidar_360 = plan.observe(&mid);
+    let avia = plan.observe(&avia);
+    let radar = plan.observe(&radar);
+    SimSequence {
+        split: plan.split,
+        index: plan.index,
+        name: plan.name,
+        uav: plan.uav,
+        flight: plan.flight,
+        start: plan.start,
+        duration_us: plan.duration_us,
+        lidar_360,
+        avia,
+        radar,
+        truth: plan.truth,
+        world: plan.world,
+    }
+}
