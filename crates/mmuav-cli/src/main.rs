@@ -1,4 +1,4 @@
-//! `mmuav`: multi-modal anti-UAV perception on MMAUD-layout data: simulate, inspect, score.
+//! `mmuav`: multi-modal anti-UAV perception on MMAUD-layout data: simulate, train, run, score, report.
 
 mod cmd;
 
@@ -20,6 +20,18 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
+    /// The main job on built-in data: simulate, train, run, score, report.
+    Demo(cmd::demo::Args),
+    /// Train every learned part on a split with ground truth.
+    Train(cmd::train::Args),
+    /// Write the submission CSV of a split.
+    Run(cmd::run::Args),
+    /// The ablation: MSE of the original, then each improvement added, on a simulated split.
+    Ablation(cmd::ablation::Args),
+    /// Time the whole pipeline on one sequence on one core.
+    Bench(cmd::bench::Args),
+    /// An HTML report with plots of a run.
+    Report(cmd::report::Args),
     /// Simulate a dataset with ground truth in the exact MMAUD layout.
     Simulate(cmd::simulate::Args),
     /// Per-modality statistics of sequences or splits, side by side.
@@ -45,6 +57,12 @@ enum Command {
 fn main() -> Result<()> {
     let cli = Cli::parse();
     match cli.command {
+        Command::Demo(a) => cmd::demo::run(a),
+        Command::Train(a) => cmd::train::run(a),
+        Command::Run(a) => cmd::run::run(a),
+        Command::Ablation(a) => cmd::ablation::run(a),
+        Command::Bench(a) => cmd::bench::run(a),
+        Command::Report(a) => cmd::report::run(a),
         Command::Simulate(a) => cmd::simulate::run(a),
         Command::Stats { paths, json } => cmd::stats::run(&paths, json),
         Command::Truth { data, out } => cmd::truth::run(&data, &out),

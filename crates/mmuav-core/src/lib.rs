@@ -15,7 +15,7 @@ pub type Point = nalgebra::Point3<f64>;
 pub type Vec3 = nalgebra::Vector3<f64>;
 
 /// One timestamped sample of anything (a point cloud, a position, a class).
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Stamped<T> {
     pub t: Timestamp,
     pub value: T,

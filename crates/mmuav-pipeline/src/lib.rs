@@ -1,5 +1,29 @@
-//! The 3-D pose pipeline end to end: detection, learned scoring, tracking, completion; training
-//! and the submission.
+//! The 3-D pose pipeline end to end, as the report describes it and then better: detection
+//! ([`mmuav_detect`]), learned scoring and centre correction ([`mmuav_learn`]), tracking
+//! ([`mmuav_track`]), completion and smoothing ([`mmuav_smooth`]); training of every learned
+//! part and the submission rows.
+//!
+//! - [`config`]: the methods (`original`, `full`) and the ablation stages between them;
+//! - [`sensors`]: one sequence's point clouds, loaded;
+//! - [`stage`]: candidates → scored, centre-corrected [`mmuav_core::Detection`]s;
+//! - [`train`]: training data from ground truth, and training;
+//! - [`run`]: one sequence from sensors to positions at the query times;
+//! - [`models`]: the models directory, and the default models shipped in the repository;
+//! - [`label`], [`query`]: truth at any time, and the times to answer.
 
+pub mod config;
+pub mod error;
 pub mod label;
+pub mod metrics;
+pub mod models;
 pub mod query;
+pub mod run;
+pub mod sensors;
+pub mod stage;
+pub mod train;
+pub mod uavtype;
+
+pub use config::{Finish, Method, PipelineConfig};
+pub use error::PipelineError;
+pub use models::PipelineModels;
+pub use run::{run_sequence, SequenceResult};

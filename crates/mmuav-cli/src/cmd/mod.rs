@@ -1,6 +1,13 @@
 //! One module per subcommand.
 
+pub mod ablation;
+pub mod bench;
+pub mod demo;
 pub mod eval;
+pub mod progress;
+pub mod report;
+pub mod run;
 pub mod simulate;
 pub mod stats;
+pub mod train;
 pub mod truth;

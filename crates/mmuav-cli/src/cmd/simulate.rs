@@ -2,14 +2,108 @@
 
 use std::path::PathBuf;
 
-use anyhow::Result;
+use anyhow::{Context, Result};
+use indicatif::{ProgressBar, ProgressStyle};
+use mmuav_sim::{FlightProfile, SimConfig};
 
 #[derive(clap::Args)]
 pub struct Args {
+    /// Output folder: DIR/{train,val,test}/seqNNNN/ and DIR/{val,test}_{timestamps,truth}.csv.
     #[arg(long)]
     pub out: PathBuf,
+    /// Sequences with ground truth and class.
+    #[arg(long, default_value_t = 16)]
+    pub train: usize,
+    /// Sensor-only validation sequences (truth in val_truth.csv).
+    #[arg(long, default_value_t = 4)]
+    pub val: usize,
+    /// Sensor-only test sequences (queries in test_timestamps.csv, truth in test_truth.csv).
+    #[arg(long, default_value_t = 4)]
+    pub test: usize,
+    /// Length of each sequence, seconds.
+    #[arg(long, default_value_t = 10.0)]
+    pub seconds: f64,
+    #[arg(long, default_value_t = 2024)]
+    pub seed: u64,
+    /// Kind of flights.
+    #[arg(long, value_enum, default_value = "mixed")]
+    pub flight: Flight,
+    /// Omit the zero-padding rows the real sensor drivers write (smaller, faster files).
+    #[arg(long)]
+    pub no_pad: bool,
+    /// Start from the settings in this JSON file (a SimConfig; flags given here override it).
+    #[arg(long)]
+    pub config: Option<PathBuf>,
 }
 
-pub fn run(_a: Args) -> Result<()> {
-    anyhow::bail!("the simulator is not wired in yet")
+#[derive(Clone, Copy, clap::ValueEnum)]
+pub enum Flight {
+    Mixed,
+    Easy,
+    Local,
+    Far,
+    Overhead,
+}
+
+impl From<Flight> for FlightProfile {
+    fn from(f: Flight) -> Self {
+        match f {
+            Flight::Mixed => FlightProfile::Mixed,
+            Flight::Easy => FlightProfile::Easy,
+            Flight::Local => FlightProfile::Local,
+            Flight::Far => FlightProfile::Far,
+            Flight::Overhead => FlightProfile::Overhead,
+        }
+    }
+}
+
+pub fn config_of(a: &Args) -> Result<SimConfig> {
+    let mut cfg = match &a.config {
+        Some(p) => {
+            let text = std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?;
+            serde_json::from_str(&text).with_context(|| format!("{}: not a simulator config", p.display()))?
+        }
+        None => SimConfig::default(),
+    };
+    cfg.train = a.train;
+    cfg.val = a.val;
+    cfg.test = a.test;
+    cfg.seconds = a.seconds;
+    cfg.seed = a.seed;
+    cfg.flight = a.flight.into();
+    cfg.pad = !a.no_pad;
+    Ok(cfg)
+}
+
+pub fn run(a: Args) -> Result<()> {
+    let cfg = config_of(&a)?;
+    simulate(&cfg, &a.out)?;
+    Ok(())
+}
+
+/// Simulates with a progress bar and prints what was written.
+pub fn simulate(cfg: &SimConfig, out: &std::path::Path) -> Result<mmuav_sim::DatasetSummary> {
+    let total = (cfg.train + cfg.val + cfg.test) as u64;
+    let bar = ProgressBar::new(total).with_style(
+        ProgressStyle::with_template("simulate {bar:30} {pos}/{len} sequences {elapsed} {msg}")
+            .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    );
+    let summary = mmuav_sim::write_dataset(cfg, out, &|name: &str| {
+        bar.set_message(name.to_string());
+        bar.inc(1);
+    })
+    .with_context(|| format!("simulating into {}", out.display()))?;
+    bar.finish_and_clear();
+    eprintln!(
+        "simulated {} sequences ({} train, {} val, {} test, {} s each, seed {}) into {}: {} files",
+        summary.sequences.len(),
+        cfg.train,
+        cfg.val,
+        cfg.test,
+        cfg.seconds,
+        cfg.seed,
+        out.display(),
+        summary.files
+    );
+    Ok(summary)
 }

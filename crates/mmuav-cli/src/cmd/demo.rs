@@ -1,0 +1,85 @@
+//! `mmuav demo`: the main job on built-in data. Simulates a small dataset, trains every learned
+//! part, runs the original and the full method on the test split, scores both, prints the
+//! table and the ablation, and writes the HTML report.
+
+use std::path::PathBuf;
+use std::time::Instant;
+
+use anyhow::Result;
+use mmuav_eval::{evaluate, EvalConfig};
+use mmuav_io::csv::read_results;
+use mmuav_pipeline::run::submission_rows;
+use mmuav_pipeline::train::TrainOptions;
+use mmuav_pipeline::{Method, PipelineConfig, PipelineModels};
+use mmuav_report::AblationRow;
+use mmuav_sim::SimConfig;
+
+use super::run::{queries, run_split, write_outputs};
+
+#[derive(clap::Args)]
+pub struct Args {
+    /// Working folder (created): data/, models/, results, report/.
+    #[arg(long, default_value = "mmuav-demo")]
+    pub dir: PathBuf,
+    #[arg(long, default_value_t = 8)]
+    pub train: usize,
+    #[arg(long, default_value_t = 4)]
+    pub test: usize,
+    #[arg(long, default_value_t = 10.0)]
+    pub seconds: f64,
+    #[arg(long, default_value_t = 2026)]
+    pub seed: u64,
+    /// Training epochs of each network.
+    #[arg(long, default_value_t = 20)]
+    pub epochs: usize,
+}
+
+pub fn run(a: Args) -> Result<()> {
+    let start = Instant::now();
+    let data = a.dir.join("data");
+    let models_dir = a.dir.join("models");
+    eprintln!("[1/5] simulating {} train + {} test sequences of {} s into {}", a.train, a.test, a.seconds, data.display());
+    let sim = SimConfig { train: a.train, val: 0, test: a.test, seconds: a.seconds, seed: a.seed, ..SimConfig::default() };
+    super::simulate::simulate(&sim, &data)?;
+
+    eprintln!("[2/5] training into {}", models_dir.display());
+    let opts = TrainOptions { classifier_epochs: a.epochs, centre_epochs: a.epochs, ..TrainOptions::default() };
+    super::train::train_into(&data.join("train"), &models_dir, &opts)?;
+    let models = PipelineModels::load(&models_dir)?;
+
+    eprintln!("[3/5] running both methods on the test split");
+    let test = data.join("test");
+    let q = queries(Some(&data.join("test_timestamps.csv")))?;
+    let truth = read_results(&data.join("test_truth.csv"))?;
+    let mut table = String::new();
+    for (m, file) in [(Method::Original, "results_original.csv"), (Method::Full, "results.csv")] {
+        let cfg = PipelineConfig::method(m);
+        let clock = Instant::now();
+        let res = run_split(&test, q.as_ref(), &cfg, &models)?;
+        let secs = clock.elapsed().as_secs_f64();
+        let trace = (m == Method::Full).then(|| a.dir.join("trace.json"));
+        write_outputs(&res, &a.dir.join(file), trace.as_deref())?;
+        let rep = evaluate(&submission_rows(&res), &truth, EvalConfig::default())?;
+        table += &format!("{:<10} pose MSE {:>9.3} m²  RMSE {:>7.3} m  type accuracy {:.3}  ({:.0} ms per sequence)\n", format!("{m:?}"), rep.mse, rep.rmse, rep.accuracy, 1e3 * secs / res.len().max(1) as f64);
+        if m == Method::Full {
+            table += &rep.to_table();
+        }
+    }
+
+    eprintln!("[4/5] ablation");
+    let rows = super::ablation::ablation(&data, "test", Some(&models_dir))?;
+    let ablation_text = super::ablation::table(&rows);
+
+    eprintln!("[5/5] report");
+    let ablation: Vec<AblationRow> = rows
+        .into_iter()
+        .map(|r| AblationRow { name: r.name, mse: r.mse, rmse: r.rmse, precision: Some(r.precision), recall: Some(r.recall), ms_per_seq: Some(r.ms_per_seq) })
+        .collect();
+    let notes = vec![format!("simulated with seed {}: {} train, {} test sequences of {} s; method: full", a.seed, a.train, a.test, a.seconds)];
+    let index = super::report::report(&test, &a.dir.join("results.csv"), Some(&data.join("test_truth.csv")), Some(&a.dir.join("trace.json")), ablation, notes, &a.dir.join("report"))?;
+
+    println!("\n{table}\nablation on the test split:\n{ablation_text}");
+    println!("report: {}", index.display());
+    println!("demo done in {:.0} s", start.elapsed().as_secs_f64());
+    Ok(())
+}

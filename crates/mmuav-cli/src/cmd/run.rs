@@ -1,0 +1,106 @@
+//! `mmuav run`: the submission CSV of a split.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use anyhow::{bail, Context, Result};
+use mmuav_core::Timestamp;
+use mmuav_io::csv::{read_results, write_results};
+use mmuav_pipeline::run::{run_dataset, submission_rows, SequenceResult};
+use mmuav_pipeline::{Method, PipelineConfig, PipelineModels};
+
+use super::progress::bar;
+
+#[derive(clap::Args)]
+pub struct Args {
+    /// A split, dataset root or sequence folder.
+    #[arg(long)]
+    pub data: PathBuf,
+    /// The submission CSV to write.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Query times (test_timestamps.csv); else each sequence's ground_truth/ stems, else its
+    /// lidar_360/ stems.
+    #[arg(long)]
+    pub timestamps: Option<PathBuf>,
+    /// A models folder from `mmuav train`; default: the models shipped in the repository.
+    #[arg(long)]
+    pub models: Option<PathBuf>,
+    #[arg(long, value_enum, default_value = "full")]
+    pub method: MethodArg,
+    /// Also write the detections, their use and the tracked trajectory as JSON (for `mmuav report`).
+    #[arg(long)]
+    pub trace: Option<PathBuf>,
+}
+
+#[derive(Clone, Copy, clap::ValueEnum)]
+pub enum MethodArg {
+    /// The challenge winner's settings (the baseline).
+    Original,
+    /// This project's method.
+    Full,
+    /// The full method with the RTS smoother instead of the smoothing spline.
+    FullRts,
+}
+
+impl From<MethodArg> for Method {
+    fn from(m: MethodArg) -> Self {
+        match m {
+            MethodArg::Original => Method::Original,
+            MethodArg::Full => Method::Full,
+            MethodArg::FullRts => Method::FullRts,
+        }
+    }
+}
+
+pub fn load_models(dir: Option<&Path>) -> Result<PipelineModels> {
+    let d = dir.map(Path::to_path_buf).unwrap_or_else(mmuav_pipeline::models::default_dir);
+    PipelineModels::load(&d).with_context(|| format!("loading models from {}", d.display()))
+}
+
+pub fn queries(path: Option<&Path>) -> Result<Option<BTreeMap<String, Vec<Timestamp>>>> {
+    Ok(match path {
+        Some(p) => Some(mmuav_pipeline::query::by_sequence(&read_results(p)?)),
+        None => None,
+    })
+}
+
+/// Runs a split with a progress bar.
+pub fn run_split(data: &Path, q: Option<&BTreeMap<String, Vec<Timestamp>>>, cfg: &PipelineConfig, models: &PipelineModels) -> Result<Vec<SequenceResult>> {
+    let ds = mmuav_io::Dataset::open(data)?;
+    let b = bar(ds.sequences.len(), "run");
+    let res = run_dataset(&ds.sequences, q, cfg, models, &|name| {
+        b.set_message(name.to_string());
+        b.inc(1);
+    })?;
+    b.finish_and_clear();
+    Ok(res)
+}
+
+pub fn run(a: Args) -> Result<()> {
+    let models = load_models(a.models.as_deref())?;
+    let cfg = PipelineConfig::method(a.method.into());
+    if cfg.uses_original_models() && models.original.classifier.is_none() {
+        bail!("these models have no original-method set (trained with --no-original?)");
+    }
+    let q = queries(a.timestamps.as_deref())?;
+    let results = run_split(&a.data, q.as_ref(), &cfg, &models)?;
+    write_outputs(&results, &a.out, a.trace.as_deref())?;
+    Ok(())
+}
+
+pub fn write_outputs(results: &[SequenceResult], out: &Path, trace: Option<&Path>) -> Result<()> {
+    let rows = submission_rows(results);
+    write_results(out, &rows).with_context(|| format!("writing {}", out.display()))?;
+    let fallbacks: Vec<String> = results.iter().filter_map(|r| r.fallback.as_ref().map(|f| format!("{}: {f}", r.name))).collect();
+    eprintln!("wrote {} rows of {} sequences to {}", rows.len(), results.len(), out.display());
+    for f in &fallbacks {
+        eprintln!("  fallback in {f}");
+    }
+    if let Some(t) = trace {
+        let text = serde_json::to_string(results)?;
+        mmuav_io::atomic::write_bytes(t, text.as_bytes())?;
+        eprintln!("wrote the trace to {}", t.display());
+    }
+    Ok(())
+}

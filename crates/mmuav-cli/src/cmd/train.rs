@@ -1,0 +1,105 @@
+//! `mmuav train`: every learned part from a split with ground truth.
+
+use std::path::{Path, PathBuf};
+use std::sync::Mutex;
+
+use anyhow::{Context, Result};
+use indicatif::ProgressBar;
+use mmuav_learn::TrainEvent;
+use mmuav_pipeline::train::{train, TrainOptions, TrainProgress, TrainReport};
+
+use super::progress::bar;
+
+#[derive(clap::Args)]
+pub struct Args {
+    /// A split (or dataset root, or sequence) with ground_truth/ and class/.
+    #[arg(long)]
+    pub data: PathBuf,
+    /// Where the models go: DIR/full/, DIR/original/, DIR/uav_type.json.
+    #[arg(long)]
+    pub models: PathBuf,
+    #[arg(long, default_value_t = 7)]
+    pub seed: u64,
+    /// Distance within which a cluster counts as the UAV, metres.
+    #[arg(long, default_value_t = 1.5)]
+    pub label_distance: f64,
+    #[arg(long, default_value_t = 25)]
+    pub epochs: usize,
+    /// Skip the original method's models (then `--method original` cannot run with these).
+    #[arg(long)]
+    pub no_original: bool,
+}
+
+pub fn run(a: Args) -> Result<()> {
+    let opts = TrainOptions {
+        seed: a.seed,
+        label_distance_m: a.label_distance,
+        classifier_epochs: a.epochs,
+        centre_epochs: a.epochs,
+        original: !a.no_original,
+        ..TrainOptions::default()
+    };
+    train_into(&a.data, &a.models, &opts)?;
+    Ok(())
+}
+
+pub fn train_into(data: &Path, models: &Path, opts: &TrainOptions) -> Result<TrainReport> {
+    let ds = mmuav_io::Dataset::open(data)?;
+    let seqs: Vec<_> = ds.split("train").cloned().collect();
+    let n = seqs.len();
+    let collect_bar = bar(n * if opts.original { 2 } else { 1 }, "label");
+    let model_bar: Mutex<Option<ProgressBar>> = Mutex::new(None);
+    let progress = |p: TrainProgress| match p {
+        TrainProgress::Collected { set, sequence } => {
+            collect_bar.set_message(format!("{set} {sequence}"));
+            collect_bar.inc(1);
+        }
+        TrainProgress::Model { set, model, event } => {
+            let Ok(mut guard) = model_bar.lock() else { return };
+            match event {
+                TrainEvent::Start { epochs, n_train, n_val, .. } => {
+                    collect_bar.finish_and_clear();
+                    if let Some(b) = guard.take() {
+                        b.finish_and_clear();
+                    }
+                    let b = bar(epochs, model);
+                    b.set_message(format!("{set}: {n_train} train / {n_val} val samples"));
+                    *guard = Some(b);
+                }
+                TrainEvent::Epoch(r) => {
+                    if let Some(b) = guard.as_ref() {
+                        let m = r.val_metrics.map(|m| format!(" P {:.3} R {:.3}", m.precision, m.recall)).unwrap_or_default();
+                        let rmse = r.val_rmse.map(|v| format!(" rmse {v:.3} m")).unwrap_or_default();
+                        b.set_message(format!("{set}: loss {:.4} val {:.4}{m}{rmse}", r.train_loss, r.val_loss.unwrap_or(f32::NAN)));
+                        b.inc(1);
+                    }
+                }
+                TrainEvent::EarlyStop { .. } => {
+                    if let Some(b) = guard.take() {
+                        b.finish_and_clear();
+                    }
+                }
+                TrainEvent::Batch { .. } => {}
+            }
+        }
+    };
+    let (trained, report) = train(&seqs, opts, &progress).with_context(|| format!("training on {}", data.display()))?;
+    if let Ok(mut g) = model_bar.lock() {
+        if let Some(b) = g.take() {
+            b.finish_and_clear();
+        }
+    }
+    trained.save(models).with_context(|| format!("saving models into {}", models.display()))?;
+    let line = |name: &str, r: &mmuav_pipeline::train::SetReport| {
+        eprintln!(
+            "{name:>8}: {} sequences, {} candidates, {} UAV / {} of {} clutter used; centre RMSE {:.3} m (centroid {:.3} m, after bias {:.3} m)",
+            r.sequences, r.candidates, r.positives, r.negatives_used, r.negatives_total, r.centre_rmse_m, r.centroid_rmse_m, r.corrected_rmse_m
+        )
+    };
+    line("full", &report.full);
+    if let Some(o) = &report.original {
+        line("original", o);
+    }
+    eprintln!("models written to {}", models.display());
+    Ok(report)
+}

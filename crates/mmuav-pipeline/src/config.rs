@@ -1,0 +1,122 @@
+//! The methods and the ablation ladder between them.
+//!
+//! `original` reproduces the challenge winner's settings: DBSCAN eps 2 m / 10 points over
+//! non-overlapping 20-frame windows of each lidar, the 9 features and a 64-unit LSTM, a CV Kalman
+//! filter with q = 0.15 and R = 0.001 I, a 3 m gate, deletion at covariance trace 30, lidar only,
+//! a smoothing spline with s = 0.5 and linear extrapolation. `full` is this project's method.
+//! The ablation ([`Stages::ladder`]) adds one improvement at a time between the two.
+
+use mmuav_detect::DetectConfig;
+use mmuav_smooth::{Extrapolation, SmoothConfig, Smoothing, SmoothingFactor};
+use mmuav_track::TrackerConfig;
+use serde::{Deserialize, Serialize};
+
+/// The named methods of `mmuav run --method`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Method {
+    Original,
+    Full,
+    /// `full` with the RTS smoother instead of the smoothing spline.
+    FullRts,
+}
+
+/// How the chosen track becomes positions at the query times.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Finish {
+    /// AR(3) completion, splrep s = 0.5, linear extrapolation (the original).
+    Original,
+    /// AR(3) completion, a smoothing spline sized to the noise, bounded-velocity extrapolation.
+    Spline,
+    /// Fixed-interval RTS smoothing of the track, then bounded-velocity extrapolation.
+    Rts,
+}
+
+/// Which improvements are switched on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Stages {
+    /// Per-frame windows with background suppression instead of the original's clustering.
+    pub detection: bool,
+    /// The attention-LSTM on the full features (else, with `detection`, every cluster passes).
+    pub classifier: bool,
+    /// PointNet centre regression (else the geometric mean).
+    pub centre: bool,
+    /// Polynomial bias correction.
+    pub bias: bool,
+    /// Radar detections and the improved tracker (chi-square gate, Hungarian GNN, M-of-N,
+    /// per-sensor noise, track score and stitching).
+    pub fusion: bool,
+    pub finish: Finish,
+}
+
+impl Stages {
+    pub const ORIGINAL: Stages =
+        Stages { detection: false, classifier: true, centre: true, bias: true, fusion: false, finish: Finish::Original };
+    pub const FULL: Stages =
+        Stages { detection: true, classifier: true, centre: true, bias: true, fusion: true, finish: Finish::Spline };
+
+    /// The ablation rows: the original, then one improvement added at a time.
+    pub fn ladder() -> Vec<(&'static str, Stages)> {
+        let base = Stages { detection: true, classifier: false, centre: false, bias: false, fusion: false, finish: Finish::Original };
+        let c = Stages { classifier: true, ..base };
+        let ce = Stages { centre: true, ..c };
+        let b = Stages { bias: true, ..ce };
+        let f = Stages { fusion: true, ..b };
+        vec![
+            ("original", Stages::ORIGINAL),
+            ("+ background suppression, per-frame windows", base),
+            ("+ attention-LSTM classifier (15 features)", c),
+            ("+ PointNet centre regression", ce),
+            ("+ polynomial bias correction", b),
+            ("+ radar fusion, GNN tracker", f),
+            ("+ completion: smoothing spline, bounded extrapolation", Stages { finish: Finish::Spline, ..f }),
+            ("  (RTS smoother instead of the spline)", Stages { finish: Finish::Rts, ..f }),
+        ]
+    }
+}
+
+/// Everything one run needs besides the models.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PipelineConfig {
+    pub stages: Stages,
+    pub detect: DetectConfig,
+    /// Candidates whose classifier probability is below this are dropped.
+    pub threshold: f32,
+    pub tracker: TrackerConfig,
+    pub smooth: SmoothConfig,
+}
+
+impl PipelineConfig {
+    pub fn method(m: Method) -> Self {
+        match m {
+            Method::Original => Self::from_stages(Stages::ORIGINAL),
+            Method::Full => Self::from_stages(Stages::FULL),
+            Method::FullRts => Self::from_stages(Stages { finish: Finish::Rts, ..Stages::FULL }),
+        }
+    }
+
+    pub fn from_stages(stages: Stages) -> Self {
+        let mut detect = if stages.detection { DetectConfig::default() } else { DetectConfig::original() };
+        if !stages.fusion {
+            detect.radar = None;
+        }
+        let tracker = if stages.fusion { TrackerConfig::default() } else { TrackerConfig::original() };
+        let smooth = match stages.finish {
+            Finish::Original => SmoothConfig::original(),
+            Finish::Spline => SmoothConfig::default(),
+            Finish::Rts => SmoothConfig {
+                smoothing: Smoothing { factor: SmoothingFactor::PerPoint(0.0025), ..Smoothing::default() },
+                extrapolation: Extrapolation::default(),
+                ..SmoothConfig::default()
+            },
+        };
+        Self { stages, detect, threshold: 0.5, tracker, smooth }
+    }
+
+    /// The model set this configuration's learned stages use: the original models go with the
+    /// original clustering (they were trained on its clusters).
+    pub fn uses_original_models(&self) -> bool {
+        !self.stages.detection
+    }
+}

@@ -1,0 +1,205 @@
+//! One sequence from sensor frames to positions at the query times.
+//!
+//! detect → score and correct (classifier, centre, bias) → track (the configured tracker, the
+//! best track by score, stitched with its compatible fragments; RTS-smoothed for
+//! [`Finish::Rts`]) → complete, smooth and extrapolate → evaluate at the queries. When no track
+//! is found, the answer falls back to the median of the kept detections, or to the rig's origin
+//! where there are none; [`SequenceResult::fallback`] says so.
+
+use std::time::Instant;
+
+use mmuav_core::{Detection, Modality, Point, Stamped, Timestamp, UavType};
+use mmuav_detect::detect_candidates;
+use mmuav_io::Sequence;
+use mmuav_smooth::SmoothedTrajectory;
+use mmuav_track::{best_trajectory, track_detections};
+use serde::Serialize;
+
+use crate::sensors::SensorData;
+use crate::{stage, Finish, PipelineConfig, PipelineError, PipelineModels};
+
+/// Wall time of each stage, microseconds.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
+pub struct Timings {
+    pub load_us: u64,
+    pub detect_us: u64,
+    pub score_us: u64,
+    pub track_us: u64,
+    pub finish_us: u64,
+}
+
+impl Timings {
+    pub fn total_us(&self) -> u64 {
+        self.load_us + self.detect_us + self.score_us + self.track_us + self.finish_us
+    }
+}
+
+/// What a sequence's run produced.
+#[derive(Debug, Clone, Serialize)]
+pub struct SequenceResult {
+    pub name: String,
+    pub queries: Vec<Timestamp>,
+    pub positions: Vec<Point>,
+    pub class: Option<UavType>,
+    /// Every candidate's detection (scored and corrected), time-sorted.
+    pub detections: Vec<Detection>,
+    /// Whether each detection passed the classifier and lies on the answer (within 2 m).
+    pub used: Vec<bool>,
+    /// The tracked trajectory the answer was made from.
+    pub track: Vec<Stamped<Point>>,
+    pub fallback: Option<String>,
+    pub timings: Timings,
+}
+
+fn us(since: Instant) -> u64 {
+    u64::try_from(since.elapsed().as_micros()).unwrap_or(u64::MAX)
+}
+
+/// Loads and runs one sequence.
+pub fn run_sequence(
+    seq: &Sequence,
+    queries: &[Timestamp],
+    cfg: &PipelineConfig,
+    models: &PipelineModels,
+) -> Result<SequenceResult, PipelineError> {
+    let clock = Instant::now();
+    let data = SensorData::load(seq).map_err(|e| e.in_sequence(&seq.name))?;
+    let load_us = us(clock);
+    let mut r = run_loaded(&seq.name, &data, queries, cfg, models).map_err(|e| e.in_sequence(&seq.name))?;
+    r.timings.load_us = load_us;
+    Ok(r)
+}
+
+/// Runs one sequence already in memory.
+pub fn run_loaded(
+    name: &str,
+    data: &SensorData,
+    queries: &[Timestamp],
+    cfg: &PipelineConfig,
+    models: &PipelineModels,
+) -> Result<SequenceResult, PipelineError> {
+    let mut timings = Timings::default();
+    let clock = Instant::now();
+    let cands = detect_candidates(&data.mid360, &data.avia, &data.radar, &cfg.detect)?.candidates;
+    timings.detect_us = us(clock);
+
+    let clock = Instant::now();
+    let scored = stage::score(&cands, cfg, models)?;
+    drop(cands);
+    let kept: Vec<Detection> =
+        scored.detections.iter().zip(&scored.keep).filter(|(_, k)| **k).map(|(d, _)| d.clone()).collect();
+    timings.score_us = us(clock);
+
+    let clock = Instant::now();
+    let tracks = track_detections(cfg.tracker.clone(), &kept)?;
+    let stitched = best_trajectory(&tracks, &cfg.tracker, cfg.stages.finish == Finish::Rts)?;
+    drop(tracks);
+    let track: Vec<Stamped<Point>> =
+        stitched.map(|s| s.points.into_iter().map(|p| Stamped::new(p.t, p.position)).collect()).unwrap_or_default();
+    timings.track_us = us(clock);
+
+    let clock = Instant::now();
+    let mut fallback = None;
+    let fitted = if track.len() >= 2 {
+        match SmoothedTrajectory::fit(&track, &cfg.smooth) {
+            Ok(f) => Some(f),
+            Err(e) => {
+                fallback = Some(format!("smoothing failed ({e}); holding the track's median"));
+                None
+            }
+        }
+    } else {
+        None
+    };
+    let (positions, on_answer): (Vec<Point>, Box<dyn Fn(&Detection) -> bool>) = match &fitted {
+        Some(f) => {
+            let f2 = f.clone();
+            (f.positions(queries), Box::new(move |d: &Detection| (f2.position(d.t) - d.position).norm() < 2.0))
+        }
+        None => {
+            let src: Vec<Point> = if track.is_empty() { kept.iter().map(|d| d.position).collect() } else { track.iter().map(|s| s.value).collect() };
+            let p = median(&src);
+            if fallback.is_none() {
+                fallback = Some(match (&p, track.is_empty()) {
+                    (Some(_), true) => "no track: the median of the kept detections".to_string(),
+                    (Some(_), false) => "track too short: its median".to_string(),
+                    (None, _) => "no detection at all: the rig's origin".to_string(),
+                });
+            }
+            let p = p.unwrap_or_else(Point::origin);
+            (vec![p; queries.len()], Box::new(move |d: &Detection| (p - d.position).norm() < 2.0))
+        }
+    };
+    let used: Vec<bool> = scored.detections.iter().zip(&scored.keep).map(|(d, k)| *k && on_answer(d)).collect();
+    let uav_lidar: Vec<Detection> = scored
+        .detections
+        .iter()
+        .zip(&used)
+        .filter(|(d, u)| **u && matches!(d.sensor, Modality::Lidar360 | Modality::Avia))
+        .map(|(d, _)| d.clone())
+        .collect();
+    let class = models.uav_type.predict(&uav_lidar);
+    timings.finish_us = us(clock);
+    Ok(SequenceResult {
+        name: name.to_string(),
+        queries: queries.to_vec(),
+        positions,
+        class,
+        detections: scored.detections,
+        used,
+        track,
+        fallback,
+        timings,
+    })
+}
+
+/// Per-axis median.
+fn median(points: &[Point]) -> Option<Point> {
+    if points.is_empty() {
+        return None;
+    }
+    let axis = |f: fn(&Point) -> f64| {
+        let mut v: Vec<f64> = points.iter().map(f).collect();
+        v.sort_by(f64::total_cmp);
+        v[v.len() / 2]
+    };
+    Some(Point::new(axis(|p| p.x), axis(|p| p.y), axis(|p| p.z)))
+}
+
+/// Runs every sequence (in parallel; results in the sequences' order). `queries` maps sequence
+/// names to query times (a query CSV); without it each sequence answers its own ground-truth
+/// or Mid-360 stems (see [`crate::query`]). Sequences without query times are skipped.
+pub fn run_dataset(
+    seqs: &[Sequence],
+    queries: Option<&std::collections::BTreeMap<String, Vec<Timestamp>>>,
+    cfg: &PipelineConfig,
+    models: &PipelineModels,
+    on_done: &(dyn Fn(&str) + Sync),
+) -> Result<Vec<SequenceResult>, PipelineError> {
+    use rayon::prelude::*;
+    let out: Vec<Option<SequenceResult>> = seqs
+        .par_iter()
+        .map(|s| {
+            let (q, _) = crate::query::query_times(s, queries);
+            let r = if q.is_empty() { Ok(None) } else { run_sequence(s, &q, cfg, models).map(Some) };
+            on_done(&s.name);
+            r
+        })
+        .collect::<Result<_, _>>()?;
+    Ok(out.into_iter().flatten().collect())
+}
+
+/// The submission rows of a run, sequence by sequence, in query order.
+pub fn submission_rows(results: &[SequenceResult]) -> Vec<mmuav_io::csv::ResultRow> {
+    results
+        .iter()
+        .flat_map(|r| {
+            r.queries.iter().zip(&r.positions).map(move |(t, p)| mmuav_io::csv::ResultRow {
+                sequence: r.name.clone(),
+                t: *t,
+                position: Some(*p),
+                class: r.class,
+            })
+        })
+        .collect()
+}

@@ -1,0 +1,269 @@
+//! Training every learned part from sequences with ground truth.
+//!
+//! Labels come from the truth, interpolated to each candidate's time ([`crate::label::Truth`]):
+//! a candidate is the UAV when its centroid lies within `label_distance_m` of the truth (for
+//! radar, within the larger of that and `radar_label_fraction` × range, since radar noise grows
+//! with range). Candidates at times the truth does not cover are left out. Clutter candidates
+//! far outnumber the UAV's; they are thinned evenly (every k-th, no randomness) to at most
+//! `max_negatives_per_positive` per UAV sample, so training stays fast and balanced.
+//!
+//! Per model set (the full method's, on its per-frame clusters, and the original's, on the
+//! original clustering's): the classifier on all labelled candidates, the centre regressor on
+//! the UAV's lidar clusters (target: truth − centroid), then the bias model on what the centre
+//! regressor leaves (target: truth − regressed centre, against the regressed centre). The UAV
+//! type model on the UAV's lidar clusters of the full set.
+
+use mmuav_core::{Detection, Modality, Point, UavType, Vec3};
+use mmuav_detect::{detect_candidates, ClusterSeq, DetectConfig};
+use mmuav_io::Sequence;
+use mmuav_learn::{
+    BiasModel, CentreConfig, CentreRegressor, CentreTrainConfig, Classifier, ClassifierConfig, ClassifierTrainConfig,
+    Models, TrainEvent,
+};
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use crate::label::Truth;
+use crate::sensors::SensorData;
+use crate::uavtype::TypeModel;
+use crate::{PipelineError, PipelineModels};
+
+/// Settings of `mmuav train`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct TrainOptions {
+    pub label_distance_m: f64,
+    pub radar_label_fraction: f64,
+    /// Longest truth gap interpolated across, µs.
+    pub truth_max_gap_us: i64,
+    pub max_negatives_per_positive: usize,
+    pub classifier_epochs: usize,
+    pub centre_epochs: usize,
+    pub seed: u64,
+    /// Also train the original method's models (the baseline row of every report).
+    pub original: bool,
+}
+
+impl Default for TrainOptions {
+    fn default() -> Self {
+        Self {
+            label_distance_m: 1.5,
+            radar_label_fraction: 0.03,
+            truth_max_gap_us: 500_000,
+            max_negatives_per_positive: 4,
+            classifier_epochs: 25,
+            centre_epochs: 25,
+            seed: 7,
+            original: true,
+        }
+    }
+}
+
+/// Progress of training, for a progress bar.
+#[derive(Debug, Clone)]
+pub enum TrainProgress {
+    /// One sequence's candidates labelled.
+    Collected { set: &'static str, sequence: String },
+    /// An event of one model's training.
+    Model { set: &'static str, model: &'static str, event: TrainEvent },
+}
+
+/// What one sequence contributes.
+#[derive(Debug, Clone, Default)]
+pub struct Samples {
+    pub classifier: Vec<(ClusterSeq, bool)>,
+    pub centre: Vec<(Vec<Point>, Vec3)>,
+    /// The UAV's lidar clusters as detections (for the type model).
+    pub uav: Vec<Detection>,
+    pub class: Option<UavType>,
+    pub candidates: usize,
+    pub unlabelled: usize,
+}
+
+/// Numbers worth printing after training.
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct SetReport {
+    pub sequences: usize,
+    pub candidates: usize,
+    pub positives: usize,
+    pub negatives_used: usize,
+    pub negatives_total: usize,
+    pub centre_samples: usize,
+    pub centroid_rmse_m: f64,
+    pub centre_rmse_m: f64,
+    pub corrected_rmse_m: f64,
+}
+
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct TrainReport {
+    pub full: SetReport,
+    pub original: Option<SetReport>,
+    pub type_prior: Option<String>,
+}
+
+/// Labels one sequence's candidates under a detection config.
+pub fn collect(seq: &Sequence, detect: &DetectConfig, opts: &TrainOptions) -> Result<Samples, PipelineError> {
+    let truth = Truth::new(seq.ground_truth()?, opts.truth_max_gap_us);
+    let class = seq.class()?;
+    let data = SensorData::load(seq)?;
+    collect_loaded(&data, &truth, class, detect, opts)
+}
+
+/// [`collect`] on data already in memory.
+pub fn collect_loaded(
+    data: &SensorData,
+    truth: &Truth,
+    class: Option<UavType>,
+    detect: &DetectConfig,
+    opts: &TrainOptions,
+) -> Result<Samples, PipelineError> {
+    let cands = detect_candidates(&data.mid360, &data.avia, &data.radar, detect)?.candidates;
+    let mut out = Samples { class, candidates: cands.len(), ..Samples::default() };
+    for c in cands {
+        let Some(tp) = truth.at(c.t) else {
+            out.unlabelled += 1;
+            continue;
+        };
+        let lidar = matches!(c.sensor, Modality::Lidar360 | Modality::Avia);
+        let tol = if lidar {
+            opts.label_distance_m
+        } else {
+            opts.label_distance_m.max(opts.radar_label_fraction * tp.coords.norm())
+        };
+        let is_uav = (c.centroid - tp).norm() <= tol;
+        if is_uav && lidar && !c.points.is_empty() {
+            out.centre.push((c.points.clone(), tp - c.centroid));
+            out.uav.push(Detection { t: c.t, position: c.centroid, sensor: c.sensor, score: 1.0, n_points: c.points.len() });
+        }
+        out.classifier.push((c.seq, is_uav));
+    }
+    Ok(out)
+}
+
+/// Keeps every positive and an evenly spread subset of the negatives.
+fn balance(samples: Vec<(ClusterSeq, bool)>, per_positive: usize) -> (Vec<(ClusterSeq, bool)>, usize, usize) {
+    let pos = samples.iter().filter(|s| s.1).count();
+    let neg = samples.len() - pos;
+    let want = (pos.max(1) * per_positive).max(200);
+    let step = neg.div_ceil(want).max(1);
+    let mut k = 0usize;
+    let mut used = 0usize;
+    let kept: Vec<_> = samples
+        .into_iter()
+        .filter(|s| {
+            if s.1 {
+                return true;
+            }
+            k += 1;
+            let keep = (k - 1) % step == 0;
+            used += usize::from(keep);
+            keep
+        })
+        .collect();
+    (kept, used, neg)
+}
+
+fn rms(v: impl Iterator<Item = f64>) -> f64 {
+    let (s, n) = v.fold((0.0, 0usize), |(s, n), e| (s + e * e, n + 1));
+    if n == 0 {
+        f64::NAN
+    } else {
+        (s / n as f64).sqrt()
+    }
+}
+
+/// Trains one model set on the labelled samples.
+fn train_set(
+    set: &'static str,
+    samples: Vec<Samples>,
+    classifier_cfg: &ClassifierConfig,
+    opts: &TrainOptions,
+    progress: &(dyn Fn(TrainProgress) + Sync),
+) -> Result<(Models, SetReport), PipelineError> {
+    let mut rep = SetReport { sequences: samples.len(), ..SetReport::default() };
+    let mut cls = Vec::new();
+    let mut centre = Vec::new();
+    for s in samples {
+        rep.candidates += s.candidates;
+        cls.extend(s.classifier);
+        centre.extend(s.centre);
+    }
+    rep.positives = cls.iter().filter(|s| s.1).count();
+    if rep.positives == 0 {
+        return Err(PipelineError::Data(format!(
+            "{set}: no candidate lies within {} m of the ground truth: nothing to learn the UAV from",
+            opts.label_distance_m
+        )));
+    }
+    let (cls, used, total) = balance(cls, opts.max_negatives_per_positive);
+    rep.negatives_used = used;
+    rep.negatives_total = total;
+    let tc = ClassifierTrainConfig { epochs: opts.classifier_epochs, seed: opts.seed, ..ClassifierTrainConfig::default() };
+    let classifier = Classifier::fit(&cls, classifier_cfg, &tc, &mut |event| {
+        progress(TrainProgress::Model { set, model: "classifier", event })
+    })?;
+    rep.centre_samples = centre.len();
+    let (centre_model, bias) = if centre.len() >= 20 {
+        let cc = CentreTrainConfig { epochs: opts.centre_epochs, seed: opts.seed, ..CentreTrainConfig::default() };
+        let reg = CentreRegressor::fit(&centre, &CentreConfig::default(), &cc, &mut |event| {
+            progress(TrainProgress::Model { set, model: "centre", event })
+        })?;
+        let pts: Vec<&[Point]> = centre.iter().map(|(p, _)| p.as_slice()).collect();
+        let offsets = reg.predict(&pts)?;
+        let mut bias_samples = Vec::with_capacity(centre.len());
+        let mut e_mean = Vec::new();
+        let mut e_reg = Vec::new();
+        for ((p, truth_off), pred_off) in centre.iter().zip(&offsets) {
+            let Some(m) = mmuav_detect::features::mean(p.iter()) else { continue };
+            let regressed = m + pred_off;
+            let truth = m + truth_off;
+            e_mean.push(truth_off.norm());
+            e_reg.push((truth - regressed).norm());
+            bias_samples.push((regressed, truth - regressed));
+        }
+        let bias = BiasModel::fit(&bias_samples)?;
+        rep.centroid_rmse_m = rms(e_mean.into_iter());
+        rep.centre_rmse_m = rms(e_reg.into_iter());
+        rep.corrected_rmse_m = rms(bias_samples.iter().map(|(p, r)| (r - bias.predict(*p)).norm()));
+        (Some(reg), Some(bias))
+    } else {
+        (None, None)
+    };
+    Ok((Models { classifier: Some(classifier), centre: centre_model, bias }, rep))
+}
+
+/// Trains every learned part on the sequences (each must have ground truth).
+pub fn train(
+    seqs: &[Sequence],
+    opts: &TrainOptions,
+    progress: &(dyn Fn(TrainProgress) + Sync),
+) -> Result<(PipelineModels, TrainReport), PipelineError> {
+    let labelled: Vec<&Sequence> = seqs.iter().filter(|s| s.has(Modality::GroundTruth)).collect();
+    if labelled.is_empty() {
+        return Err(PipelineError::Data("no sequence has ground_truth/: training needs a split with ground truth".into()));
+    }
+    let gather = |set: &'static str, cfg: &DetectConfig| -> Result<Vec<Samples>, PipelineError> {
+        labelled
+            .par_iter()
+            .map(|s| {
+                let r = collect(s, cfg, opts).map_err(|e| e.in_sequence(&s.name));
+                progress(TrainProgress::Collected { set, sequence: s.name.clone() });
+                r
+            })
+            .collect()
+    };
+    let full_samples = gather("full", &DetectConfig::default())?;
+    let type_data: Vec<(UavType, Vec<Detection>)> =
+        full_samples.iter().filter_map(|s| s.class.map(|c| (c, s.uav.clone()))).collect();
+    let uav_type = TypeModel::fit(&type_data);
+    let (full, full_rep) = train_set("full", full_samples, &ClassifierConfig::default(), opts, progress)?;
+    let (original, original_rep) = if opts.original {
+        let samples = gather("original", &DetectConfig::original())?;
+        let (m, r) = train_set("original", samples, &ClassifierConfig::original(), opts, progress)?;
+        (m, Some(r))
+    } else {
+        (Models::default(), None)
+    };
+    let report = TrainReport { full: full_rep, original: original_rep, type_prior: uav_type.prior.map(|t| t.name().to_string()) };
+    Ok((PipelineModels { full, original, uav_type }, report))
+}
