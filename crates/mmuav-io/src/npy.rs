@@ -273,8 +273,7 @@ pub fn read_points_with(path: &Path, buf: &mut Vec<u8>) -> Result<PointCloud, Io
         Order::Fortran => value(c * rows + r),
     };
     let mut points = Vec::with_capacity(rows.min(8192));
-    for r in 0..rows {
-        let (x, y, z) = (at(r, 0), at(r, 1), at(r, 2));
+    fn classify(notes: &mut CloudNotes, points: &mut Vec<Point>, x: f64, y: f64, z: f64) {
         if x == 0.0 && y == 0.0 && z == 0.0 {
             notes.padding_rows += 1;
         } else if !(x.is_finite() && y.is_finite() && z.is_finite()) {
@@ -282,6 +281,36 @@ pub fn read_points_with(path: &Path, buf: &mut Vec<u8>) -> Result<PointCloud, Io
         } else {
             points.push(Point::new(x, y, z));
         }
+    }
+    if !h.float32 && !h.big && h.order == Order::C {
+        // The layout of every real file: little-endian float64 rows. Padding rows (±0 in all
+        // three columns) are recognised from their bits, without decoding.
+        const NO_SIGN: u64 = !(1u64 << 63);
+        let word = |b: &[u8], i: usize| {
+            let mut a = [0u8; 8];
+            if let Some(s) = b.get(8 * i..8 * i + 8) {
+                a.copy_from_slice(s);
+            }
+            u64::from_le_bytes(a)
+        };
+        for row in data.chunks_exact(8 * cols).take(rows) {
+            let (a, b, c) = (word(row, 0), word(row, 1), word(row, 2));
+            if (a | b | c) & NO_SIGN == 0 {
+                notes.padding_rows += 1;
+                continue;
+            }
+            classify(
+                &mut notes,
+                &mut points,
+                f64::from_bits(a),
+                f64::from_bits(b),
+                f64::from_bits(c),
+            );
+        }
+        return Ok(PointCloud { points, notes });
+    }
+    for r in 0..rows {
+        classify(&mut notes, &mut points, at(r, 0), at(r, 1), at(r, 2));
     }
     Ok(PointCloud { points, notes })
 }

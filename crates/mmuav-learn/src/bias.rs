@@ -25,6 +25,9 @@ pub const BIAS_CONFIG: &str = "bias.json";
 pub const N_MONOMIALS: usize = 20;
 /// Default ridge strength, relative to the number of samples.
 pub const DEFAULT_LAMBDA: f64 = 1e-9;
+
+/// Predictions are capped to this multiple of the largest training bias.
+pub const NORM_CAP: f64 = 1.5;
 const FORMAT: u32 = 1;
 
 /// All monomials of total degree ≤ 3 of `u`, in the order
@@ -66,6 +69,25 @@ pub struct BiasModel {
     pub coef: Vec<[f64; 3]>,
     /// Ridge strength used (relative to the sample count).
     pub lambda: f64,
+    /// The training inputs' bounding box: a cubic grows without bound outside the data, so
+    /// inputs are clamped into this box before evaluation.
+    #[serde(default = "neg_inf3")]
+    pub lo: [f64; 3],
+    #[serde(default = "pos_inf3")]
+    pub hi: [f64; 3],
+    /// The largest bias seen in training; predictions are capped to [`NORM_CAP`] times it.
+    #[serde(default = "pos_inf")]
+    pub max_norm: f64,
+}
+
+fn neg_inf3() -> [f64; 3] {
+    [f64::NEG_INFINITY; 3]
+}
+fn pos_inf3() -> [f64; 3] {
+    [f64::INFINITY; 3]
+}
+fn pos_inf() -> f64 {
+    f64::INFINITY
 }
 
 impl Default for BiasModel {
@@ -83,6 +105,9 @@ impl BiasModel {
             std: [1.0; 3],
             coef: vec![[0.0; 3]; N_MONOMIALS],
             lambda: 0.0,
+            lo: neg_inf3(),
+            hi: pos_inf3(),
+            max_norm: pos_inf(),
         }
     }
 
@@ -139,21 +164,45 @@ impl BiasModel {
         let coef = (0..N_MONOMIALS)
             .map(|k| [beta[(k, 0)], beta[(k, 1)], beta[(k, 2)]])
             .collect();
+        let mut lo = [f64::INFINITY; 3];
+        let mut hi = [f64::NEG_INFINITY; 3];
+        let mut max_norm = 0f64;
+        for (p, b) in &samples {
+            for a in 0..3 {
+                lo[a] = lo[a].min(p[a]);
+                hi[a] = hi[a].max(p[a]);
+            }
+            max_norm = max_norm.max(b.norm());
+        }
         Ok(Self {
             format: FORMAT,
             mean,
             std,
             coef,
             lambda,
+            lo,
+            hi,
+            max_norm,
         })
     }
 
     /// Predicted bias at `p` (add it to the estimate to correct it).
     pub fn predict(&self, p: Point) -> Vec3 {
-        let m = monomials(standardise(&p, &self.mean, &self.std));
+        let mut q = p;
+        for a in 0..3 {
+            if self.lo[a] <= self.hi[a] {
+                q[a] = q[a].clamp(self.lo[a], self.hi[a]);
+            }
+        }
+        let m = monomials(standardise(&q, &self.mean, &self.std));
         let mut out = Vec3::zeros();
         for (c, v) in self.coef.iter().zip(m) {
             out += Vec3::new(c[0], c[1], c[2]) * v;
+        }
+        let cap = NORM_CAP * self.max_norm;
+        let n = out.norm();
+        if n > cap && n > 0.0 {
+            out *= cap / n;
         }
         out
     }

@@ -35,7 +35,9 @@ fn recovers_cubic_exactly_without_noise() {
         .collect();
     let m = BiasModel::fit(&train).unwrap();
     assert_eq!(m.coef.len(), 20);
-    for p in positions(2, 200) {
+    // Inside the training box (outside it the model clamps its input on purpose).
+    let inside = |p: &Point| (0..3).all(|a| m.lo[a] <= p[a] && p[a] <= m.hi[a]);
+    for p in positions(2, 200).into_iter().filter(inside) {
         let err = (m.predict(p) - cubic(&p)).norm();
         assert!(err < 1e-6, "error {err} at {p}");
     }
@@ -111,4 +113,25 @@ fn save_load_and_errors() {
     assert!(e.to_string().contains("bias.json"), "{e}");
 
     assert!(BiasModel::fit(&[]).is_err());
+}
+
+#[test]
+fn no_runaway_outside_the_training_box() {
+    // Fitted on positions inside the generator's box, the cubic would explode far outside it;
+    // inputs are clamped to the box and outputs capped to the largest training bias.
+    let pts = positions(3, 400);
+    let samples: Vec<(Point, Vec3)> = pts.iter().map(|p| (*p, cubic(p))).collect();
+    let max = samples.iter().map(|(_, b)| b.norm()).fold(0.0, f64::max);
+    let m = BiasModel::fit(&samples).unwrap();
+    let lo = pts.iter().fold([f64::INFINITY; 3], |a, p| {
+        [a[0].min(p.x), a[1].min(p.y), a[2].min(p.z)]
+    });
+    let far = Point::new(lo[0] - 1e4, lo[1] - 1e4, lo[2] - 1e4);
+    let edge = Point::new(lo[0], lo[1], lo[2]);
+    let (pf, pe) = (m.predict(far), m.predict(edge));
+    assert!(pf.norm() <= 1.5 * max + 1e-9, "{} > {max}", pf.norm());
+    assert!(
+        (pf - pe).norm() < 1e-9,
+        "far input evaluates as the box corner"
+    );
 }

@@ -51,15 +51,37 @@ pub struct Stages {
 }
 
 impl Stages {
-    pub const ORIGINAL: Stages =
-        Stages { detection: false, classifier: true, centre: true, bias: true, fusion: false, finish: Finish::Original };
-    pub const FULL: Stages =
-        Stages { detection: true, classifier: true, centre: true, bias: true, fusion: true, finish: Finish::Spline };
+    pub const ORIGINAL: Stages = Stages {
+        detection: false,
+        classifier: true,
+        centre: true,
+        bias: true,
+        fusion: false,
+        finish: Finish::Original,
+    };
+    pub const FULL: Stages = Stages {
+        detection: true,
+        classifier: true,
+        centre: true,
+        bias: true,
+        fusion: true,
+        finish: Finish::Spline,
+    };
 
     /// The ablation rows: the original, then one improvement added at a time.
     pub fn ladder() -> Vec<(&'static str, Stages)> {
-        let base = Stages { detection: true, classifier: false, centre: false, bias: false, fusion: false, finish: Finish::Original };
-        let c = Stages { classifier: true, ..base };
+        let base = Stages {
+            detection: true,
+            classifier: false,
+            centre: false,
+            bias: false,
+            fusion: false,
+            finish: Finish::Original,
+        };
+        let c = Stages {
+            classifier: true,
+            ..base
+        };
         let ce = Stages { centre: true, ..c };
         let b = Stages { bias: true, ..ce };
         let f = Stages { fusion: true, ..b };
@@ -70,8 +92,20 @@ impl Stages {
             ("+ PointNet centre regression", ce),
             ("+ polynomial bias correction", b),
             ("+ radar fusion, GNN tracker", f),
-            ("+ completion: smoothing spline, bounded extrapolation", Stages { finish: Finish::Spline, ..f }),
-            ("  (RTS smoother instead of the spline)", Stages { finish: Finish::Rts, ..f }),
+            (
+                "+ completion: smoothing spline, bounded extrapolation",
+                Stages {
+                    finish: Finish::Spline,
+                    ..f
+                },
+            ),
+            (
+                "  (RTS smoother instead of the spline)",
+                Stages {
+                    finish: Finish::Rts,
+                    ..f
+                },
+            ),
         ]
     }
 }
@@ -92,26 +126,46 @@ impl PipelineConfig {
         match m {
             Method::Original => Self::from_stages(Stages::ORIGINAL),
             Method::Full => Self::from_stages(Stages::FULL),
-            Method::FullRts => Self::from_stages(Stages { finish: Finish::Rts, ..Stages::FULL }),
+            Method::FullRts => Self::from_stages(Stages {
+                finish: Finish::Rts,
+                ..Stages::FULL
+            }),
         }
     }
 
     pub fn from_stages(stages: Stages) -> Self {
-        let mut detect = if stages.detection { DetectConfig::default() } else { DetectConfig::original() };
+        let mut detect = if stages.detection {
+            DetectConfig::default()
+        } else {
+            DetectConfig::original()
+        };
         if !stages.fusion {
             detect.radar = None;
         }
-        let tracker = if stages.fusion { TrackerConfig::default() } else { TrackerConfig::original() };
+        let tracker = if stages.fusion {
+            TrackerConfig::default()
+        } else {
+            TrackerConfig::original()
+        };
         let smooth = match stages.finish {
             Finish::Original => SmoothConfig::original(),
             Finish::Spline => SmoothConfig::default(),
             Finish::Rts => SmoothConfig {
-                smoothing: Smoothing { factor: SmoothingFactor::PerPoint(0.0025), ..Smoothing::default() },
+                smoothing: Smoothing {
+                    factor: SmoothingFactor::PerPoint(0.0025),
+                    ..Smoothing::default()
+                },
                 extrapolation: Extrapolation::default(),
                 ..SmoothConfig::default()
             },
         };
-        Self { stages, detect, threshold: 0.5, tracker, smooth }
+        Self {
+            stages,
+            detect,
+            threshold: 0.5,
+            tracker,
+            smooth,
+        }
     }
 
     /// The model set this configuration's learned stages use: the original models go with the

@@ -24,6 +24,9 @@ pub enum PipelineError {
 
 impl PipelineError {
     pub fn in_sequence(self, sequence: &str) -> Self {
-        PipelineError::InSequence { sequence: sequence.to_string(), source: Box::new(self) }
+        PipelineError::InSequence {
+            sequence: sequence.to_string(),
+            source: Box::new(self),
+        }
     }
 }

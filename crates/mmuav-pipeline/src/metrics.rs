@@ -30,7 +30,13 @@ impl DetectionCounts {
 }
 
 /// Counts of one sequence's kept detections (those whose score passed `threshold`).
-pub fn detection_counts(r: &SequenceResult, truth: &Truth, threshold: f64, label_m: f64, window_us: i64) -> DetectionCounts {
+pub fn detection_counts(
+    r: &SequenceResult,
+    truth: &Truth,
+    threshold: f64,
+    label_m: f64,
+    window_us: i64,
+) -> DetectionCounts {
     let mut c = DetectionCounts::default();
     let mut tp_times = Vec::new();
     for d in r.detections.iter().filter(|d| d.score >= threshold) {

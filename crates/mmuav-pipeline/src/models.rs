@@ -27,24 +27,35 @@ pub fn default_dir() -> PathBuf {
 impl PipelineModels {
     pub fn load(dir: &Path) -> Result<Self, PipelineError> {
         if !dir.is_dir() {
-            return Err(PipelineError::Data(format!("{}: no models folder (train one with `mmuav train`)", dir.display())));
+            return Err(PipelineError::Data(format!(
+                "{}: no models folder (train one with `mmuav train`)",
+                dir.display()
+            )));
         }
         let full = Models::load(&dir.join("full"))?;
         let original = Models::load(&dir.join("original"))?;
         let p = dir.join(TYPE_MODEL);
         let uav_type = if p.exists() {
-            let text = std::fs::read_to_string(&p).map_err(|e| PipelineError::Data(format!("{}: {e}", p.display())))?;
-            serde_json::from_str(&text).map_err(|e| PipelineError::Data(format!("{}: not a UAV-type model: {e}", p.display())))?
+            let text = std::fs::read_to_string(&p)
+                .map_err(|e| PipelineError::Data(format!("{}: {e}", p.display())))?;
+            serde_json::from_str(&text).map_err(|e| {
+                PipelineError::Data(format!("{}: not a UAV-type model: {e}", p.display()))
+            })?
         } else {
             TypeModel::default()
         };
-        Ok(Self { full, original, uav_type })
+        Ok(Self {
+            full,
+            original,
+            uav_type,
+        })
     }
 
     pub fn save(&self, dir: &Path) -> Result<(), PipelineError> {
         self.full.save(&dir.join("full"))?;
         self.original.save(&dir.join("original"))?;
-        let text = serde_json::to_string_pretty(&self.uav_type).map_err(|e| PipelineError::Data(e.to_string()))?;
+        let text = serde_json::to_string_pretty(&self.uav_type)
+            .map_err(|e| PipelineError::Data(e.to_string()))?;
         mmuav_io::atomic::write_bytes(&dir.join(TYPE_MODEL), text.as_bytes())?;
         Ok(())
     }

@@ -65,7 +65,8 @@ pub fn run_sequence(
     let clock = Instant::now();
     let data = SensorData::load(seq).map_err(|e| e.in_sequence(&seq.name))?;
     let load_us = us(clock);
-    let mut r = run_loaded(&seq.name, &data, queries, cfg, models).map_err(|e| e.in_sequence(&seq.name))?;
+    let mut r =
+        run_loaded(&seq.name, &data, queries, cfg, models).map_err(|e| e.in_sequence(&seq.name))?;
     r.timings.load_us = load_us;
     Ok(r)
 }
@@ -86,16 +87,27 @@ pub fn run_loaded(
     let clock = Instant::now();
     let scored = stage::score(&cands, cfg, models)?;
     drop(cands);
-    let kept: Vec<Detection> =
-        scored.detections.iter().zip(&scored.keep).filter(|(_, k)| **k).map(|(d, _)| d.clone()).collect();
+    let kept: Vec<Detection> = scored
+        .detections
+        .iter()
+        .zip(&scored.keep)
+        .filter(|(_, k)| **k)
+        .map(|(d, _)| d.clone())
+        .collect();
     timings.score_us = us(clock);
 
     let clock = Instant::now();
     let tracks = track_detections(cfg.tracker.clone(), &kept)?;
     let stitched = best_trajectory(&tracks, &cfg.tracker, cfg.stages.finish == Finish::Rts)?;
     drop(tracks);
-    let track: Vec<Stamped<Point>> =
-        stitched.map(|s| s.points.into_iter().map(|p| Stamped::new(p.t, p.position)).collect()).unwrap_or_default();
+    let track: Vec<Stamped<Point>> = stitched
+        .map(|s| {
+            s.points
+                .into_iter()
+                .map(|p| Stamped::new(p.t, p.position))
+                .collect()
+        })
+        .unwrap_or_default();
     timings.track_us = us(clock);
 
     let clock = Instant::now();
@@ -104,33 +116,42 @@ pub fn run_loaded(
         match SmoothedTrajectory::fit(&track, &cfg.smooth) {
             Ok(f) => Some(f),
             Err(e) => {
-                fallback = Some(format!("smoothing failed ({e}); holding the track's median"));
+                fallback = Some(format!(
+                    "smoothing failed ({e}); holding the track's median"
+                ));
                 None
             }
         }
     } else {
         None
     };
-    let (positions, on_answer): (Vec<Point>, Box<dyn Fn(&Detection) -> bool>) = match &fitted {
-        Some(f) => {
-            let f2 = f.clone();
-            (f.positions(queries), Box::new(move |d: &Detection| (f2.position(d.t) - d.position).norm() < 2.0))
+    let hold = if fitted.is_some() {
+        Point::origin()
+    } else {
+        let src: Vec<Point> = if track.is_empty() {
+            kept.iter().map(|d| d.position).collect()
+        } else {
+            track.iter().map(|s| s.value).collect()
+        };
+        let p = median(&src);
+        if fallback.is_none() {
+            fallback = Some(match (&p, track.is_empty()) {
+                (Some(_), true) => "no track: the median of the kept detections".to_string(),
+                (Some(_), false) => "track too short: its median".to_string(),
+                (None, _) => "no detection at all: the rig's origin".to_string(),
+            });
         }
-        None => {
-            let src: Vec<Point> = if track.is_empty() { kept.iter().map(|d| d.position).collect() } else { track.iter().map(|s| s.value).collect() };
-            let p = median(&src);
-            if fallback.is_none() {
-                fallback = Some(match (&p, track.is_empty()) {
-                    (Some(_), true) => "no track: the median of the kept detections".to_string(),
-                    (Some(_), false) => "track too short: its median".to_string(),
-                    (None, _) => "no detection at all: the rig's origin".to_string(),
-                });
-            }
-            let p = p.unwrap_or_else(Point::origin);
-            (vec![p; queries.len()], Box::new(move |d: &Detection| (p - d.position).norm() < 2.0))
-        }
+        p.unwrap_or_else(Point::origin)
     };
-    let used: Vec<bool> = scored.detections.iter().zip(&scored.keep).map(|(d, k)| *k && on_answer(d)).collect();
+    let answer = |t: Timestamp| fitted.as_ref().map_or(hold, |f| f.position(t));
+    let positions: Vec<Point> = queries.iter().map(|&q| answer(q)).collect();
+    let on_answer = |d: &Detection| (answer(d.t) - d.position).norm() < 2.0;
+    let used: Vec<bool> = scored
+        .detections
+        .iter()
+        .zip(&scored.keep)
+        .map(|(d, k)| *k && on_answer(d))
+        .collect();
     let uav_lidar: Vec<Detection> = scored
         .detections
         .iter()
@@ -181,7 +202,11 @@ pub fn run_dataset(
         .par_iter()
         .map(|s| {
             let (q, _) = crate::query::query_times(s, queries);
-            let r = if q.is_empty() { Ok(None) } else { run_sequence(s, &q, cfg, models).map(Some) };
+            let r = if q.is_empty() {
+                Ok(None)
+            } else {
+                run_sequence(s, &q, cfg, models).map(Some)
+            };
             on_done(&s.name);
             r
         })
@@ -194,12 +219,15 @@ pub fn submission_rows(results: &[SequenceResult]) -> Vec<mmuav_io::csv::ResultR
     results
         .iter()
         .flat_map(|r| {
-            r.queries.iter().zip(&r.positions).map(move |(t, p)| mmuav_io::csv::ResultRow {
-                sequence: r.name.clone(),
-                t: *t,
-                position: Some(*p),
-                class: r.class,
-            })
+            r.queries
+                .iter()
+                .zip(&r.positions)
+                .map(move |(t, p)| mmuav_io::csv::ResultRow {
+                    sequence: r.name.clone(),
+                    t: *t,
+                    position: Some(*p),
+                    class: r.class,
+                })
         })
         .collect()
 }

@@ -26,12 +26,23 @@ impl SensorData {
         let mid360 = get(Modality::Lidar360)?;
         let avia = get(Modality::Avia)?;
         let radar = get(Modality::Radar)?;
-        Ok(Self { mid360, avia, radar, notes })
+        Ok(Self {
+            mid360,
+            avia,
+            radar,
+            notes,
+        })
     }
 
     /// First and last time of any frame.
     pub fn span(&self) -> Option<(mmuav_core::Timestamp, mmuav_core::Timestamp)> {
-        let times = || self.mid360.iter().chain(&self.avia).chain(&self.radar).map(|f| f.t);
+        let times = || {
+            self.mid360
+                .iter()
+                .chain(&self.avia)
+                .chain(&self.radar)
+                .map(|f| f.t)
+        };
         Some((times().min()?, times().max()?))
     }
 }

@@ -4,7 +4,10 @@
 //! error is the radar's noise, which the tracker models.
 
 use mmuav_core::{Detection, Modality};
+use std::collections::BTreeMap;
+
 use mmuav_detect::window::Candidate;
+use mmuav_detect::ClusterSeq;
 
 use crate::{PipelineConfig, PipelineError, PipelineModels};
 
@@ -20,21 +23,38 @@ fn is_lidar(m: Modality) -> bool {
     matches!(m, Modality::Lidar360 | Modality::Avia)
 }
 
-pub fn score(cands: &[Candidate], cfg: &PipelineConfig, models: &PipelineModels) -> Result<Scored, PipelineError> {
+pub fn score(
+    cands: &[Candidate],
+    cfg: &PipelineConfig,
+    models: &PipelineModels,
+) -> Result<Scored, PipelineError> {
     let set = models.for_config(cfg);
     let probs: Vec<f32> = match (&set.classifier, cfg.stages.classifier) {
         (Some(c), true) if !cands.is_empty() => {
-            let seqs: Vec<&mmuav_detect::ClusterSeq> = cands.iter().map(|c| &c.seq).collect();
-            c.predict_refs(&seqs)?
+            // A window serves several frames: its clusters' sequences repeat, one per frame.
+            // Each distinct sequence is classified once.
+            let (unique, of) = distinct_seqs(cands);
+            let seqs: Vec<&ClusterSeq> = unique.iter().map(|&i| &cands[i].seq).collect();
+            let p = c.predict_refs(&seqs)?;
+            of.iter()
+                .map(|&u| p.get(u).copied().unwrap_or(0.0))
+                .collect()
         }
         _ => vec![1.0; cands.len()],
     };
-    let lidar: Vec<usize> = (0..cands.len()).filter(|&i| is_lidar(cands[i].sensor)).collect();
+    let lidar: Vec<usize> = (0..cands.len())
+        .filter(|&i| is_lidar(cands[i].sensor))
+        .collect();
     let mut positions: Vec<mmuav_core::Point> = cands.iter().map(|c| c.centroid).collect();
     if let (Some(reg), true) = (&set.centre, cfg.stages.centre) {
         // Only the candidates that pass the threshold need a centre.
-        let todo: Vec<usize> = lidar.iter().copied().filter(|&i| probs.get(i).is_some_and(|p| *p >= cfg.threshold)).collect();
-        let pts: Vec<&[mmuav_core::Point]> = todo.iter().map(|&i| cands[i].points.as_slice()).collect();
+        let todo: Vec<usize> = lidar
+            .iter()
+            .copied()
+            .filter(|&i| probs.get(i).is_some_and(|p| *p >= cfg.threshold))
+            .collect();
+        let pts: Vec<&[mmuav_core::Point]> =
+            todo.iter().map(|&i| cands[i].points.as_slice()).collect();
         for (i, c) in todo.iter().zip(reg.predict_centres(&pts)?) {
             if let (Some(c), Some(p)) = (c, positions.get_mut(*i)) {
                 *p = c;
@@ -50,8 +70,53 @@ pub fn score(cands: &[Candidate], cfg: &PipelineConfig, models: &PipelineModels)
     }
     let mut out = Scored::default();
     for ((c, p), prob) in cands.iter().zip(positions).zip(&probs) {
-        out.detections.push(Detection { t: c.t, position: p, sensor: c.sensor, score: f64::from(*prob), n_points: c.points.len() });
+        out.detections.push(Detection {
+            t: c.t,
+            position: p,
+            sensor: c.sensor,
+            score: f64::from(*prob),
+            n_points: c.points.len(),
+        });
         out.keep.push(*prob >= cfg.threshold);
     }
     Ok(out)
+}
+
+/// The distinct cluster sequences among the candidates: the indices of one representative each,
+/// and for every candidate the position of its representative in that list.
+fn distinct_seqs(cands: &[Candidate]) -> (Vec<usize>, Vec<usize>) {
+    type Key = (u8, i64, usize, usize, u64);
+    let key = |c: &Candidate| -> Key {
+        let first = c.seq.all_points().next().map_or(0, |p| {
+            p.x.to_bits() ^ p.y.to_bits().rotate_left(21) ^ p.z.to_bits().rotate_left(42)
+        });
+        let n: usize = c.seq.frames.iter().map(Vec::len).sum();
+        (
+            c.sensor as u8,
+            c.seq.times.first().map_or(0, |t| t.micros()),
+            c.seq.len(),
+            n,
+            first,
+        )
+    };
+    let mut by_key: BTreeMap<Key, Vec<usize>> = BTreeMap::new();
+    let mut unique = Vec::new();
+    let mut of = Vec::with_capacity(cands.len());
+    for (i, c) in cands.iter().enumerate() {
+        let reps = by_key.entry(key(c)).or_default();
+        let found = reps.iter().copied().find(|&u| {
+            unique
+                .get(u)
+                .is_some_and(|&r: &usize| cands[r].seq == c.seq)
+        });
+        match found {
+            Some(u) => of.push(u),
+            None => {
+                reps.push(unique.len());
+                of.push(unique.len());
+                unique.push(i);
+            }
+        }
+    }
+    (unique, of)
 }

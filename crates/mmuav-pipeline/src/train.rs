@@ -17,8 +17,8 @@ use mmuav_core::{Detection, Modality, Point, UavType, Vec3};
 use mmuav_detect::{detect_candidates, ClusterSeq, DetectConfig};
 use mmuav_io::Sequence;
 use mmuav_learn::{
-    BiasModel, CentreConfig, CentreRegressor, CentreTrainConfig, Classifier, ClassifierConfig, ClassifierTrainConfig,
-    Models, TrainEvent,
+    BiasModel, CentreConfig, CentreRegressor, CentreTrainConfig, Classifier, ClassifierConfig,
+    ClassifierTrainConfig, Models, TrainEvent,
 };
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -65,7 +65,11 @@ pub enum TrainProgress {
     /// One sequence's candidates labelled.
     Collected { set: &'static str, sequence: String },
     /// An event of one model's training.
-    Model { set: &'static str, model: &'static str, event: TrainEvent },
+    Model {
+        set: &'static str,
+        model: &'static str,
+        event: TrainEvent,
+    },
 }
 
 /// What one sequence contributes.
@@ -102,7 +106,11 @@ pub struct TrainReport {
 }
 
 /// Labels one sequence's candidates under a detection config.
-pub fn collect(seq: &Sequence, detect: &DetectConfig, opts: &TrainOptions) -> Result<Samples, PipelineError> {
+pub fn collect(
+    seq: &Sequence,
+    detect: &DetectConfig,
+    opts: &TrainOptions,
+) -> Result<Samples, PipelineError> {
     let truth = Truth::new(seq.ground_truth()?, opts.truth_max_gap_us);
     let class = seq.class()?;
     let data = SensorData::load(seq)?;
@@ -118,7 +126,11 @@ pub fn collect_loaded(
     opts: &TrainOptions,
 ) -> Result<Samples, PipelineError> {
     let cands = detect_candidates(&data.mid360, &data.avia, &data.radar, detect)?.candidates;
-    let mut out = Samples { class, candidates: cands.len(), ..Samples::default() };
+    let mut out = Samples {
+        class,
+        candidates: cands.len(),
+        ..Samples::default()
+    };
     for c in cands {
         let Some(tp) = truth.at(c.t) else {
             out.unlabelled += 1;
@@ -128,12 +140,19 @@ pub fn collect_loaded(
         let tol = if lidar {
             opts.label_distance_m
         } else {
-            opts.label_distance_m.max(opts.radar_label_fraction * tp.coords.norm())
+            opts.label_distance_m
+                .max(opts.radar_label_fraction * tp.coords.norm())
         };
         let is_uav = (c.centroid - tp).norm() <= tol;
         if is_uav && lidar && !c.points.is_empty() {
             out.centre.push((c.points.clone(), tp - c.centroid));
-            out.uav.push(Detection { t: c.t, position: c.centroid, sensor: c.sensor, score: 1.0, n_points: c.points.len() });
+            out.uav.push(Detection {
+                t: c.t,
+                position: c.centroid,
+                sensor: c.sensor,
+                score: 1.0,
+                n_points: c.points.len(),
+            });
         }
         out.classifier.push((c.seq, is_uav));
     }
@@ -141,7 +160,10 @@ pub fn collect_loaded(
 }
 
 /// Keeps every positive and an evenly spread subset of the negatives.
-fn balance(samples: Vec<(ClusterSeq, bool)>, per_positive: usize) -> (Vec<(ClusterSeq, bool)>, usize, usize) {
+fn balance(
+    samples: Vec<(ClusterSeq, bool)>,
+    per_positive: usize,
+) -> (Vec<(ClusterSeq, bool)>, usize, usize) {
     let pos = samples.iter().filter(|s| s.1).count();
     let neg = samples.len() - pos;
     let want = (pos.max(1) * per_positive).max(200);
@@ -155,7 +177,7 @@ fn balance(samples: Vec<(ClusterSeq, bool)>, per_positive: usize) -> (Vec<(Clust
                 return true;
             }
             k += 1;
-            let keep = (k - 1) % step == 0;
+            let keep = (k - 1).is_multiple_of(step);
             used += usize::from(keep);
             keep
         })
@@ -180,7 +202,10 @@ fn train_set(
     opts: &TrainOptions,
     progress: &(dyn Fn(TrainProgress) + Sync),
 ) -> Result<(Models, SetReport), PipelineError> {
-    let mut rep = SetReport { sequences: samples.len(), ..SetReport::default() };
+    let mut rep = SetReport {
+        sequences: samples.len(),
+        ..SetReport::default()
+    };
     let mut cls = Vec::new();
     let mut centre = Vec::new();
     for s in samples {
@@ -198,15 +223,31 @@ fn train_set(
     let (cls, used, total) = balance(cls, opts.max_negatives_per_positive);
     rep.negatives_used = used;
     rep.negatives_total = total;
-    let tc = ClassifierTrainConfig { epochs: opts.classifier_epochs, seed: opts.seed, ..ClassifierTrainConfig::default() };
+    let tc = ClassifierTrainConfig {
+        epochs: opts.classifier_epochs,
+        seed: opts.seed,
+        ..ClassifierTrainConfig::default()
+    };
     let classifier = Classifier::fit(&cls, classifier_cfg, &tc, &mut |event| {
-        progress(TrainProgress::Model { set, model: "classifier", event })
+        progress(TrainProgress::Model {
+            set,
+            model: "classifier",
+            event,
+        })
     })?;
     rep.centre_samples = centre.len();
     let (centre_model, bias) = if centre.len() >= 20 {
-        let cc = CentreTrainConfig { epochs: opts.centre_epochs, seed: opts.seed, ..CentreTrainConfig::default() };
+        let cc = CentreTrainConfig {
+            epochs: opts.centre_epochs,
+            seed: opts.seed,
+            ..CentreTrainConfig::default()
+        };
         let reg = CentreRegressor::fit(&centre, &CentreConfig::default(), &cc, &mut |event| {
-            progress(TrainProgress::Model { set, model: "centre", event })
+            progress(TrainProgress::Model {
+                set,
+                model: "centre",
+                event,
+            })
         })?;
         let pts: Vec<&[Point]> = centre.iter().map(|(p, _)| p.as_slice()).collect();
         let offsets = reg.predict(&pts)?;
@@ -214,22 +255,33 @@ fn train_set(
         let mut e_mean = Vec::new();
         let mut e_reg = Vec::new();
         for ((p, truth_off), pred_off) in centre.iter().zip(&offsets) {
-            let Some(m) = mmuav_detect::features::mean(p.iter()) else { continue };
+            let Some(m) = mmuav_detect::features::mean(p.iter()) else {
+                continue;
+            };
             let regressed = m + pred_off;
             let truth = m + truth_off;
             e_mean.push(truth_off.norm());
             e_reg.push((truth - regressed).norm());
             bias_samples.push((regressed, truth - regressed));
         }
-        let bias = BiasModel::fit(&bias_samples)?;
+        let bias = BiasModel::fit_with(&bias_samples, 1e-4)?;
         rep.centroid_rmse_m = rms(e_mean.into_iter());
         rep.centre_rmse_m = rms(e_reg.into_iter());
-        rep.corrected_rmse_m = rms(bias_samples.iter().map(|(p, r)| (r - bias.predict(*p)).norm()));
+        rep.corrected_rmse_m = rms(bias_samples
+            .iter()
+            .map(|(p, r)| (r - bias.predict(*p)).norm()));
         (Some(reg), Some(bias))
     } else {
         (None, None)
     };
-    Ok((Models { classifier: Some(classifier), centre: centre_model, bias }, rep))
+    Ok((
+        Models {
+            classifier: Some(classifier),
+            centre: centre_model,
+            bias,
+        },
+        rep,
+    ))
 }
 
 /// Trains every learned part on the sequences (each must have ground truth).
@@ -238,32 +290,65 @@ pub fn train(
     opts: &TrainOptions,
     progress: &(dyn Fn(TrainProgress) + Sync),
 ) -> Result<(PipelineModels, TrainReport), PipelineError> {
-    let labelled: Vec<&Sequence> = seqs.iter().filter(|s| s.has(Modality::GroundTruth)).collect();
+    let labelled: Vec<&Sequence> = seqs
+        .iter()
+        .filter(|s| s.has(Modality::GroundTruth))
+        .collect();
     if labelled.is_empty() {
-        return Err(PipelineError::Data("no sequence has ground_truth/: training needs a split with ground truth".into()));
+        return Err(PipelineError::Data(
+            "no sequence has ground_truth/: training needs a split with ground truth".into(),
+        ));
     }
     let gather = |set: &'static str, cfg: &DetectConfig| -> Result<Vec<Samples>, PipelineError> {
         labelled
             .par_iter()
             .map(|s| {
                 let r = collect(s, cfg, opts).map_err(|e| e.in_sequence(&s.name));
-                progress(TrainProgress::Collected { set, sequence: s.name.clone() });
+                progress(TrainProgress::Collected {
+                    set,
+                    sequence: s.name.clone(),
+                });
                 r
             })
             .collect()
     };
     let full_samples = gather("full", &DetectConfig::default())?;
-    let type_data: Vec<(UavType, Vec<Detection>)> =
-        full_samples.iter().filter_map(|s| s.class.map(|c| (c, s.uav.clone()))).collect();
+    let type_data: Vec<(UavType, Vec<Detection>)> = full_samples
+        .iter()
+        .filter_map(|s| s.class.map(|c| (c, s.uav.clone())))
+        .collect();
     let uav_type = TypeModel::fit(&type_data);
-    let (full, full_rep) = train_set("full", full_samples, &ClassifierConfig::default(), opts, progress)?;
+    let (full, full_rep) = train_set(
+        "full",
+        full_samples,
+        &ClassifierConfig::default(),
+        opts,
+        progress,
+    )?;
     let (original, original_rep) = if opts.original {
         let samples = gather("original", &DetectConfig::original())?;
-        let (m, r) = train_set("original", samples, &ClassifierConfig::original(), opts, progress)?;
+        let (m, r) = train_set(
+            "original",
+            samples,
+            &ClassifierConfig::original(),
+            opts,
+            progress,
+        )?;
         (m, Some(r))
     } else {
         (Models::default(), None)
     };
-    let report = TrainReport { full: full_rep, original: original_rep, type_prior: uav_type.prior.map(|t| t.name().to_string()) };
-    Ok((PipelineModels { full, original, uav_type }, report))
+    let report = TrainReport {
+        full: full_rep,
+        original: original_rep,
+        type_prior: uav_type.prior.map(|t| t.name().to_string()),
+    };
+    Ok((
+        PipelineModels {
+            full,
+            original,
+            uav_type,
+        },
+        report,
+    ))
 }

@@ -31,7 +31,11 @@ fn signature(d: &Detection) -> Option<f64> {
 fn medians(dets: &[Detection]) -> BTreeMap<&'static str, f64> {
     let mut out = BTreeMap::new();
     for m in LIDARS {
-        let mut v: Vec<f64> = dets.iter().filter(|d| d.sensor == m).filter_map(signature).collect();
+        let mut v: Vec<f64> = dets
+            .iter()
+            .filter(|d| d.sensor == m)
+            .filter_map(signature)
+            .collect();
         if v.len() >= 3 {
             v.sort_by(f64::total_cmp);
             out.insert(m.short(), v[v.len() / 2]);
@@ -48,7 +52,11 @@ impl TypeModel {
         for (t, dets) in samples {
             *counts.entry(t.index()).or_default() += 1;
             for (s, v) in medians(dets) {
-                sig.entry(s.to_string()).or_default().entry(t.index()).or_default().push(v);
+                sig.entry(s.to_string())
+                    .or_default()
+                    .entry(t.index())
+                    .or_default()
+                    .push(v);
             }
         }
         let prior = counts
@@ -78,9 +86,15 @@ impl TypeModel {
         let med = medians(dets);
         let mut cost: BTreeMap<u8, (f64, usize)> = BTreeMap::new();
         for (s, v) in &med {
-            let Some(per) = self.signatures.get(*s) else { continue };
+            let Some(per) = self.signatures.get(*s) else {
+                continue;
+            };
             // One common spread per sensor keeps the comparison fair between types.
-            let spread = per.values().map(|(_, sd, _)| *sd).fold(0.0, f64::max).max(0.1);
+            let spread = per
+                .values()
+                .map(|(_, sd, _)| *sd)
+                .fold(0.0, f64::max)
+                .max(0.1);
             for (t, (mean, _, _)) in per {
                 let e = cost.entry(*t).or_default();
                 e.0 += ((v - mean) / spread).powi(2);
@@ -102,7 +116,13 @@ mod tests {
     use mmuav_core::{Point, Timestamp};
 
     fn det(n: usize, r: f64) -> Detection {
-        Detection { t: Timestamp::from_micros(0), position: Point::new(0.0, 0.0, r), sensor: Modality::Avia, score: 1.0, n_points: n }
+        Detection {
+            t: Timestamp::from_micros(0),
+            position: Point::new(0.0, 0.0, r),
+            sensor: Modality::Avia,
+            score: 1.0,
+            n_points: n,
+        }
     }
 
     #[test]
@@ -111,10 +131,22 @@ mod tests {
         let small: Vec<Detection> = (0..10).map(|i| det(100, 2.0 + i as f64 * 0.1)).collect();
         let big: Vec<Detection> = (0..10).map(|i| det(400, 2.0 + i as f64 * 0.1)).collect();
         let far_big: Vec<Detection> = (0..10).map(|_| det(16, 20.0)).collect();
-        let m = TypeModel::fit(&[(UavType::Mavic3, small.clone()), (UavType::M300, big.clone()), (UavType::M300, big.clone())]);
+        let m = TypeModel::fit(&[
+            (UavType::Mavic3, small.clone()),
+            (UavType::M300, big.clone()),
+            (UavType::M300, big.clone()),
+        ]);
         assert_eq!(m.prior, Some(UavType::M300));
         assert_eq!(m.predict(&small), Some(UavType::Mavic3));
-        assert_eq!(m.predict(&far_big), Some(UavType::M300), "16 points at 20 m is 1600/r²: big");
-        assert_eq!(m.predict(&[]), Some(UavType::M300), "no evidence: the prior");
+        assert_eq!(
+            m.predict(&far_big),
+            Some(UavType::M300),
+            "16 points at 20 m is 1600/r²: big"
+        );
+        assert_eq!(
+            m.predict(&[]),
+            Some(UavType::M300),
+            "no evidence: the prior"
+        );
     }
 }

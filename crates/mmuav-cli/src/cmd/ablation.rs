@@ -52,19 +52,25 @@ pub fn run(a: Args) -> Result<()> {
 
 /// Truth per sequence from a truth CSV.
 pub fn truth_by_sequence(rows: &[ResultRow]) -> std::collections::BTreeMap<String, Truth> {
-    let mut m: std::collections::BTreeMap<String, Vec<mmuav_core::Stamped<mmuav_core::Point>>> = Default::default();
+    let mut m: std::collections::BTreeMap<String, Vec<mmuav_core::Stamped<mmuav_core::Point>>> =
+        Default::default();
     for r in rows {
         if let Some(p) = r.position {
-            m.entry(r.sequence.clone()).or_default().push(mmuav_core::Stamped::new(r.t, p));
+            m.entry(r.sequence.clone())
+                .or_default()
+                .push(mmuav_core::Stamped::new(r.t, p));
         }
     }
-    m.into_iter().map(|(k, v)| (k, Truth::new(v, 500_000))).collect()
+    m.into_iter()
+        .map(|(k, v)| (k, Truth::new(v, 500_000)))
+        .collect()
 }
 
 pub fn ablation(root: &Path, split: &str, models: Option<&Path>) -> Result<Vec<Row>> {
     let models = load_models(models)?;
     let truth_path = root.join(format!("{split}_truth.csv"));
-    let truth = read_results(&truth_path).with_context(|| format!("the ablation needs {}", truth_path.display()))?;
+    let truth = read_results(&truth_path)
+        .with_context(|| format!("the ablation needs {}", truth_path.display()))?;
     let truths = truth_by_sequence(&truth);
     let q = mmuav_pipeline::query::by_sequence(&truth);
     let data = root.join(split);
@@ -78,7 +84,13 @@ pub fn ablation(root: &Path, split: &str, models: Option<&Path>) -> Result<Vec<R
         let mut c = DetectionCounts::default();
         for r in &results {
             if let Some(t) = truths.get(&r.name) {
-                c.add(&detection_counts(r, t, f64::from(cfg.threshold), 1.5, 100_000));
+                c.add(&detection_counts(
+                    r,
+                    t,
+                    f64::from(cfg.threshold),
+                    1.5,
+                    100_000,
+                ));
             }
         }
         out.push(Row {

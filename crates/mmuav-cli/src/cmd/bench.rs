@@ -39,14 +39,20 @@ fn median(mut v: Vec<u64>) -> f64 {
 }
 
 pub fn run(a: Args) -> Result<()> {
-    let path = a.data.clone().unwrap_or_else(|| PathBuf::from("../shared/data/mmaud-val-seq1"));
+    let path = a
+        .data
+        .clone()
+        .unwrap_or_else(|| PathBuf::from("../shared/data/mmaud-val-seq1"));
     let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build()?;
     let models = load_models(a.models.as_deref())?;
     let cfg = PipelineConfig::method(a.method.into());
     let seq = Sequence::open(&path).with_context(|| format!("opening {}", path.display()))?;
     let queries: Vec<_> = mmuav_pipeline::query::query_times(&seq, None).0;
     if queries.is_empty() {
-        bail!("{}: no query times (no ground_truth/ or lidar_360/ stems)", path.display());
+        bail!(
+            "{}: no query times (no ground_truth/ or lidar_360/ stems)",
+            path.display()
+        );
     }
     let mut all: Vec<Timings> = Vec::new();
     let mut totals = Vec::new();
@@ -69,12 +75,25 @@ pub fn run(a: Args) -> Result<()> {
     })?;
     let m = |f: fn(&Timings) -> u64| median(all.iter().map(f).collect());
     let total = median(totals);
-    println!("sequence     {} ({:.1} s of data, {} queries), method {:?}, {} runs, 1 thread", path.display(), span_s, queries.len(), cfg.stages, all.len());
+    println!(
+        "sequence     {} ({:.1} s of data, {} queries), method {:?}, {} runs, 1 thread",
+        path.display(),
+        span_s,
+        queries.len(),
+        cfg.stages,
+        all.len()
+    );
     println!("load         {:8.2} ms", m(|t| t.load_us));
     println!("detect       {:8.2} ms", m(|t| t.detect_us));
-    println!("score        {:8.2} ms  (classifier, centre, bias)", m(|t| t.score_us));
+    println!(
+        "score        {:8.2} ms  (classifier, centre, bias)",
+        m(|t| t.score_us)
+    );
     println!("track        {:8.2} ms", m(|t| t.track_us));
-    println!("finish       {:8.2} ms  (completion, smoothing, queries, type)", m(|t| t.finish_us));
+    println!(
+        "finish       {:8.2} ms  (completion, smoothing, queries, type)",
+        m(|t| t.finish_us)
+    );
     println!("total        {total:8.2} ms  (median)");
     if total > 0.0 {
         println!("real time    {:8.0}x", span_s * 1e3 / total);

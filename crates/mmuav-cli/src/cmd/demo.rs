@@ -38,12 +38,29 @@ pub fn run(a: Args) -> Result<()> {
     let start = Instant::now();
     let data = a.dir.join("data");
     let models_dir = a.dir.join("models");
-    eprintln!("[1/5] simulating {} train + {} test sequences of {} s into {}", a.train, a.test, a.seconds, data.display());
-    let sim = SimConfig { train: a.train, val: 0, test: a.test, seconds: a.seconds, seed: a.seed, ..SimConfig::default() };
+    eprintln!(
+        "[1/5] simulating {} train + {} test sequences of {} s into {}",
+        a.train,
+        a.test,
+        a.seconds,
+        data.display()
+    );
+    let sim = SimConfig {
+        train: a.train,
+        val: 0,
+        test: a.test,
+        seconds: a.seconds,
+        seed: a.seed,
+        ..SimConfig::default()
+    };
     super::simulate::simulate(&sim, &data)?;
 
     eprintln!("[2/5] training into {}", models_dir.display());
-    let opts = TrainOptions { classifier_epochs: a.epochs, centre_epochs: a.epochs, ..TrainOptions::default() };
+    let opts = TrainOptions {
+        classifier_epochs: a.epochs,
+        centre_epochs: a.epochs,
+        ..TrainOptions::default()
+    };
     super::train::train_into(&data.join("train"), &models_dir, &opts)?;
     let models = PipelineModels::load(&models_dir)?;
 
@@ -52,7 +69,10 @@ pub fn run(a: Args) -> Result<()> {
     let q = queries(Some(&data.join("test_timestamps.csv")))?;
     let truth = read_results(&data.join("test_truth.csv"))?;
     let mut table = String::new();
-    for (m, file) in [(Method::Original, "results_original.csv"), (Method::Full, "results.csv")] {
+    for (m, file) in [
+        (Method::Original, "results_original.csv"),
+        (Method::Full, "results.csv"),
+    ] {
         let cfg = PipelineConfig::method(m);
         let clock = Instant::now();
         let res = run_split(&test, q.as_ref(), &cfg, &models)?;
@@ -73,10 +93,28 @@ pub fn run(a: Args) -> Result<()> {
     eprintln!("[5/5] report");
     let ablation: Vec<AblationRow> = rows
         .into_iter()
-        .map(|r| AblationRow { name: r.name, mse: r.mse, rmse: r.rmse, precision: Some(r.precision), recall: Some(r.recall), ms_per_seq: Some(r.ms_per_seq) })
+        .map(|r| AblationRow {
+            name: r.name,
+            mse: r.mse,
+            rmse: r.rmse,
+            precision: Some(r.precision),
+            recall: Some(r.recall),
+            ms_per_seq: Some(r.ms_per_seq),
+        })
         .collect();
-    let notes = vec![format!("simulated with seed {}: {} train, {} test sequences of {} s; method: full", a.seed, a.train, a.test, a.seconds)];
-    let index = super::report::report(&test, &a.dir.join("results.csv"), Some(&data.join("test_truth.csv")), Some(&a.dir.join("trace.json")), ablation, notes, &a.dir.join("report"))?;
+    let notes = vec![format!(
+        "simulated with seed {}: {} train, {} test sequences of {} s; method: full",
+        a.seed, a.train, a.test, a.seconds
+    )];
+    let index = super::report::report(
+        &test,
+        &a.dir.join("results.csv"),
+        Some(&data.join("test_truth.csv")),
+        Some(&a.dir.join("trace.json")),
+        ablation,
+        notes,
+        &a.dir.join("report"),
+    )?;
 
     println!("\n{table}\nablation on the test split:\n{ablation_text}");
     println!("report: {}", index.display());

@@ -8,7 +8,10 @@ use anyhow::{Context, Result};
 use mmuav_core::Detection;
 use mmuav_eval::{evaluate, EvalConfig};
 use mmuav_io::csv::{read_results, ResultRow};
-use mmuav_report::{write_report, AblationRow, ReportInput, Scores, SensorDetection, SequenceReport, SequenceScores, TimedPoint};
+use mmuav_report::{
+    write_report, AblationRow, ReportInput, Scores, SensorDetection, SequenceReport,
+    SequenceScores, TimedPoint,
+};
 
 #[derive(clap::Args)]
 pub struct Args {
@@ -38,7 +41,16 @@ struct TraceSeq {
 }
 
 fn points(rows: &[&ResultRow]) -> Vec<TimedPoint> {
-    rows.iter().filter_map(|r| r.position.map(|p| TimedPoint { t_us: r.t.micros(), x: p.x, y: p.y, z: p.z })).collect()
+    rows.iter()
+        .filter_map(|r| {
+            r.position.map(|p| TimedPoint {
+                t_us: r.t.micros(),
+                x: p.x,
+                y: p.y,
+                z: p.z,
+            })
+        })
+        .collect()
 }
 
 fn group(rows: &[ResultRow]) -> BTreeMap<&str, Vec<&ResultRow>> {
@@ -52,21 +64,46 @@ fn group(rows: &[ResultRow]) -> BTreeMap<&str, Vec<&ResultRow>> {
 pub fn run(a: Args) -> Result<()> {
     let ablation: Vec<AblationRow> = match &a.ablation {
         Some(p) => {
-            let rows: Vec<super::ablation::Row> = serde_json::from_str(&std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?)
-                .with_context(|| format!("{}: not ablation rows", p.display()))?;
+            let rows: Vec<super::ablation::Row> = serde_json::from_str(
+                &std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?,
+            )
+            .with_context(|| format!("{}: not ablation rows", p.display()))?;
             rows.into_iter()
-                .map(|r| AblationRow { name: r.name, mse: r.mse, rmse: r.rmse, precision: Some(r.precision), recall: Some(r.recall), ms_per_seq: Some(r.ms_per_seq) })
+                .map(|r| AblationRow {
+                    name: r.name,
+                    mse: r.mse,
+                    rmse: r.rmse,
+                    precision: Some(r.precision),
+                    recall: Some(r.recall),
+                    ms_per_seq: Some(r.ms_per_seq),
+                })
                 .collect()
         }
         None => Vec::new(),
     };
-    let summary = report(&a.data, &a.pred, a.truth.as_deref(), a.trace.as_deref(), ablation, Vec::new(), &a.out)?;
+    let summary = report(
+        &a.data,
+        &a.pred,
+        a.truth.as_deref(),
+        a.trace.as_deref(),
+        ablation,
+        Vec::new(),
+        &a.out,
+    )?;
     println!("{}", summary.display());
     Ok(())
 }
 
 /// Writes the report; returns the path of its index.html.
-pub fn report(data: &Path, pred: &Path, truth: Option<&Path>, trace: Option<&Path>, ablation: Vec<AblationRow>, notes: Vec<String>, out: &Path) -> Result<PathBuf> {
+pub fn report(
+    data: &Path,
+    pred: &Path,
+    truth: Option<&Path>,
+    trace: Option<&Path>,
+    ablation: Vec<AblationRow>,
+    notes: Vec<String>,
+    out: &Path,
+) -> Result<PathBuf> {
     let pred_rows = read_results(pred)?;
     let truth_rows: Vec<ResultRow> = match truth {
         Some(t) => read_results(t)?,
@@ -75,15 +112,22 @@ pub fn report(data: &Path, pred: &Path, truth: Option<&Path>, trace: Option<&Pat
             let mut rows = Vec::new();
             for s in &ds.sequences {
                 let class = s.class()?;
-                rows.extend(s.ground_truth()?.into_iter().map(|g| ResultRow { sequence: s.name.clone(), t: g.t, position: Some(g.value), class }));
+                rows.extend(s.ground_truth()?.into_iter().map(|g| ResultRow {
+                    sequence: s.name.clone(),
+                    t: g.t,
+                    position: Some(g.value),
+                    class,
+                }));
             }
             rows
         }
     };
     let traces: BTreeMap<String, TraceSeq> = match trace {
         Some(p) => {
-            let v: Vec<TraceSeq> = serde_json::from_str(&std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?)
-                .with_context(|| format!("{}: not a trace of `mmuav run`", p.display()))?;
+            let v: Vec<TraceSeq> = serde_json::from_str(
+                &std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?,
+            )
+            .with_context(|| format!("{}: not a trace of `mmuav run`", p.display()))?;
             v.into_iter().map(|t| (t.name.clone(), t)).collect()
         }
         None => BTreeMap::new(),
@@ -99,7 +143,15 @@ pub fn report(data: &Path, pred: &Path, truth: Option<&Path>, trace: Option<&Pat
             per_sequence: e
                 .per_sequence
                 .iter()
-                .map(|q| SequenceScores { sequence: q.sequence.clone(), rows: q.rows, missing: q.missing, mse: q.mse, rmse: q.rmse, max_error: q.max_error, accuracy: q.accuracy })
+                .map(|q| SequenceScores {
+                    sequence: q.sequence.clone(),
+                    rows: q.rows,
+                    missing: q.missing,
+                    mse: q.mse,
+                    rmse: q.rmse,
+                    max_error: q.max_error,
+                    accuracy: q.accuracy,
+                })
                 .collect(),
         })
     } else {
@@ -112,18 +164,38 @@ pub fn report(data: &Path, pred: &Path, truth: Option<&Path>, trace: Option<&Pat
         let truth = tg.get(name).map(|v| points(v)).unwrap_or_default();
         let detections = traces
             .get(*name)
-            .map(|t| t.detections.iter().zip(&t.used).map(|(d, u)| SensorDetection::from_detection(d, *u)).collect())
+            .map(|t| {
+                t.detections
+                    .iter()
+                    .zip(&t.used)
+                    .map(|(d, u)| SensorDetection::from_detection(d, *u))
+                    .collect()
+            })
             .unwrap_or_default();
         sequences.push(SequenceReport {
             name: name.to_string(),
             estimate: points(rows),
             truth,
             detections,
-            class_pred: rows.first().and_then(|r| r.class).map(|c| c.name().to_string()),
-            class_truth: tg.get(name).and_then(|v| v.first()).and_then(|r| r.class).map(|c| c.name().to_string()),
+            class_pred: rows
+                .first()
+                .and_then(|r| r.class)
+                .map(|c| c.name().to_string()),
+            class_truth: tg
+                .get(name)
+                .and_then(|v| v.first())
+                .and_then(|r| r.class)
+                .map(|c| c.name().to_string()),
         });
     }
-    let input = ReportInput { title: format!("mmuav results: {}", data.display()), sequences, scores, ablation, notes };
-    let s = write_report(&input, out).with_context(|| format!("writing the report into {}", out.display()))?;
+    let input = ReportInput {
+        title: format!("mmuav results: {}", data.display()),
+        sequences,
+        scores,
+        ablation,
+        notes,
+    };
+    let s = write_report(&input, out)
+        .with_context(|| format!("writing the report into {}", out.display()))?;
     Ok(s.index)
 }

@@ -54,7 +54,9 @@ impl From<MethodArg> for Method {
 }
 
 pub fn load_models(dir: Option<&Path>) -> Result<PipelineModels> {
-    let d = dir.map(Path::to_path_buf).unwrap_or_else(mmuav_pipeline::models::default_dir);
+    let d = dir
+        .map(Path::to_path_buf)
+        .unwrap_or_else(mmuav_pipeline::models::default_dir);
     PipelineModels::load(&d).with_context(|| format!("loading models from {}", d.display()))
 }
 
@@ -66,7 +68,12 @@ pub fn queries(path: Option<&Path>) -> Result<Option<BTreeMap<String, Vec<Timest
 }
 
 /// Runs a split with a progress bar.
-pub fn run_split(data: &Path, q: Option<&BTreeMap<String, Vec<Timestamp>>>, cfg: &PipelineConfig, models: &PipelineModels) -> Result<Vec<SequenceResult>> {
+pub fn run_split(
+    data: &Path,
+    q: Option<&BTreeMap<String, Vec<Timestamp>>>,
+    cfg: &PipelineConfig,
+    models: &PipelineModels,
+) -> Result<Vec<SequenceResult>> {
     let ds = mmuav_io::Dataset::open(data)?;
     let b = bar(ds.sequences.len(), "run");
     let res = run_dataset(&ds.sequences, q, cfg, models, &|name| {
@@ -92,8 +99,16 @@ pub fn run(a: Args) -> Result<()> {
 pub fn write_outputs(results: &[SequenceResult], out: &Path, trace: Option<&Path>) -> Result<()> {
     let rows = submission_rows(results);
     write_results(out, &rows).with_context(|| format!("writing {}", out.display()))?;
-    let fallbacks: Vec<String> = results.iter().filter_map(|r| r.fallback.as_ref().map(|f| format!("{}: {f}", r.name))).collect();
-    eprintln!("wrote {} rows of {} sequences to {}", rows.len(), results.len(), out.display());
+    let fallbacks: Vec<String> = results
+        .iter()
+        .filter_map(|r| r.fallback.as_ref().map(|f| format!("{}: {f}", r.name)))
+        .collect();
+    eprintln!(
+        "wrote {} rows of {} sequences to {}",
+        rows.len(),
+        results.len(),
+        out.display()
+    );
     for f in &fallbacks {
         eprintln!("  fallback in {f}");
     }

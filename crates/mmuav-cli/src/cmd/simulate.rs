@@ -60,8 +60,10 @@ impl From<Flight> for FlightProfile {
 pub fn config_of(a: &Args) -> Result<SimConfig> {
     let mut cfg = match &a.config {
         Some(p) => {
-            let text = std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?;
-            serde_json::from_str(&text).with_context(|| format!("{}: not a simulator config", p.display()))?
+            let text =
+                std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?;
+            serde_json::from_str(&text)
+                .with_context(|| format!("{}: not a simulator config", p.display()))?
         }
         None => SimConfig::default(),
     };

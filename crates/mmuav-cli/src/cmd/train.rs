@@ -55,9 +55,16 @@ pub fn train_into(data: &Path, models: &Path, opts: &TrainOptions) -> Result<Tra
             collect_bar.inc(1);
         }
         TrainProgress::Model { set, model, event } => {
-            let Ok(mut guard) = model_bar.lock() else { return };
+            let Ok(mut guard) = model_bar.lock() else {
+                return;
+            };
             match event {
-                TrainEvent::Start { epochs, n_train, n_val, .. } => {
+                TrainEvent::Start {
+                    epochs,
+                    n_train,
+                    n_val,
+                    ..
+                } => {
                     collect_bar.finish_and_clear();
                     if let Some(b) = guard.take() {
                         b.finish_and_clear();
@@ -68,9 +75,19 @@ pub fn train_into(data: &Path, models: &Path, opts: &TrainOptions) -> Result<Tra
                 }
                 TrainEvent::Epoch(r) => {
                     if let Some(b) = guard.as_ref() {
-                        let m = r.val_metrics.map(|m| format!(" P {:.3} R {:.3}", m.precision, m.recall)).unwrap_or_default();
-                        let rmse = r.val_rmse.map(|v| format!(" rmse {v:.3} m")).unwrap_or_default();
-                        b.set_message(format!("{set}: loss {:.4} val {:.4}{m}{rmse}", r.train_loss, r.val_loss.unwrap_or(f32::NAN)));
+                        let m = r
+                            .val_metrics
+                            .map(|m| format!(" P {:.3} R {:.3}", m.precision, m.recall))
+                            .unwrap_or_default();
+                        let rmse = r
+                            .val_rmse
+                            .map(|v| format!(" rmse {v:.3} m"))
+                            .unwrap_or_default();
+                        b.set_message(format!(
+                            "{set}: loss {:.4} val {:.4}{m}{rmse}",
+                            r.train_loss,
+                            r.val_loss.unwrap_or(f32::NAN)
+                        ));
                         b.inc(1);
                     }
                 }
@@ -83,13 +100,16 @@ pub fn train_into(data: &Path, models: &Path, opts: &TrainOptions) -> Result<Tra
             }
         }
     };
-    let (trained, report) = train(&seqs, opts, &progress).with_context(|| format!("training on {}", data.display()))?;
+    let (trained, report) =
+        train(&seqs, opts, &progress).with_context(|| format!("training on {}", data.display()))?;
     if let Ok(mut g) = model_bar.lock() {
         if let Some(b) = g.take() {
             b.finish_and_clear();
         }
     }
-    trained.save(models).with_context(|| format!("saving models into {}", models.display()))?;
+    trained
+        .save(models)
+        .with_context(|| format!("saving models into {}", models.display()))?;
     let line = |name: &str, r: &mmuav_pipeline::train::SetReport| {
         eprintln!(
             "{name:>8}: {} sequences, {} candidates, {} UAV / {} of {} clutter used; centre RMSE {:.3} m (centroid {:.3} m, after bias {:.3} m)",

@@ -1,0 +1,52 @@
+//! Prints the tracks the default tracker builds from a `mmuav run --trace` file's kept detections.
+//! `cargo run --release -p mmuav-pipeline --example tracks -- TRACE.json [SEQUENCE]`
+
+use mmuav_core::Detection;
+use mmuav_track::{best_track, track_detections, TrackerConfig};
+
+#[derive(serde::Deserialize)]
+struct Seq {
+    name: String,
+    detections: Vec<Detection>,
+}
+
+fn main() -> Result<(), Box<dyn std::error::Error>> {
+    let args: Vec<String> = std::env::args().collect();
+    let path = args.get(1).ok_or("usage: tracks TRACE.json [SEQUENCE]")?;
+    let seqs: Vec<Seq> = serde_json::from_str(&std::fs::read_to_string(path)?)?;
+    let cfg = TrackerConfig::default();
+    for s in seqs
+        .iter()
+        .filter(|s| args.get(2).is_none_or(|n| *n == s.name))
+    {
+        let kept: Vec<Detection> = s
+            .detections
+            .iter()
+            .filter(|d| d.score >= 0.5)
+            .cloned()
+            .collect();
+        let tracks = track_detections(cfg.clone(), &kept)?;
+        let best = best_track(&tracks, &cfg.selection).map(|t| t.id);
+        println!(
+            "{}: {} kept detections, {} tracks, best {:?}",
+            s.name,
+            kept.len(),
+            tracks.len(),
+            best
+        );
+        for t in &tracks {
+            let pts = t.points();
+            let (Some(a), Some(b)) = (pts.first(), pts.last()) else {
+                continue;
+            };
+            println!(
+                "  {:?} hits {:3} misses {:3} confirmed {} score {:8.1} extent {:5.2} sensors {:?} {:.2}s..{:.2}s  {:?} -> {:?}",
+                t.id, t.hits, t.misses, t.confirmed, t.score, t.extent(), t.sensors,
+                a.t.secs_since(kept[0].t), b.t.secs_since(kept[0].t),
+                a.position.coords.as_slice().iter().map(|v| (v * 10.0).round() / 10.0).collect::<Vec<_>>(),
+                b.position.coords.as_slice().iter().map(|v| (v * 10.0).round() / 10.0).collect::<Vec<_>>()
+            );
+        }
+    }
+    Ok(())
+}
