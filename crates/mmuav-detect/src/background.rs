@@ -40,14 +40,20 @@
 //!    history.
 //!
 //! Building costs one hash look-up per point (with a one-entry cache: consecutive Livox points
-//! are close), then work per voxel; classifying a point costs one or two look-ups. No per-point
-//! allocation.
+//! are close), then work per voxel: the occupied 26-neighbours of every voxel are found once
+//! (a merge over the sorted voxel keys) and serve the presence count, the free-floating
+//! components and the dilation. Classifying a point costs one or two look-ups, or none for the
+//! points the model was built on when their voxels were recorded while building
+//! ([`crate::WindowClusterer::background_and_run`]). No per-point allocation.
 
 use mmuav_core::Point;
 use serde::{Deserialize, Serialize};
 
 use crate::error::{fraction, non_negative, positive, DetectError};
-use crate::voxel::{cell_of, is_real, key_map, pack, shifted, unpack, KeyMap, NEIGHBOURS_26};
+use crate::voxel::{
+    cell_of, is_real, key_map, neighbour_lists, pack, shifted, unpack, KeyMap, KeyTable,
+    NEIGHBOURS_26,
+};
 
 /// Settings of the background model. See the module doc for the rule.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -203,7 +209,7 @@ pub struct BackgroundModel {
     voxel_m: f64,
     band: f64,
     dilate: bool,
-    index: KeyMap<u32>,
+    index: KeyTable,
     flags: Vec<u8>,
     /// Per voxel: the ground height below its centre (saves a look-up per point).
     voxel_ground: Vec<f32>,
@@ -223,7 +229,24 @@ impl BackgroundModel {
     where
         I: IntoIterator<Item = &'a [Point]>,
     {
+        let mut scratch = Vec::new();
+        Self::build_tracked(frames, cfg, ground, &mut scratch)
+    }
+
+    /// [`BackgroundModel::build`] that also leaves in `point_voxel` the voxel of every point
+    /// of `frames`, frame after frame ([`NO_VOXEL`] for points without one), for
+    /// [`BackgroundModel::is_background_in`].
+    pub(crate) fn build_tracked<'a, I>(
+        frames: I,
+        cfg: &BackgroundConfig,
+        ground: Option<&GroundMap>,
+        point_voxel: &mut Vec<u32>,
+    ) -> Result<Self, DetectError>
+    where
+        I: IntoIterator<Item = &'a [Point]>,
+    {
         cfg.validate()?;
+        point_voxel.clear();
         let frames: Vec<&[Point]> = frames.into_iter().collect();
         let n_frames = frames.len();
         // Block length: the configured one, shorter where that leaves fewer than 4 blocks,
@@ -237,19 +260,24 @@ impl BackgroundModel {
         let inv_voxel = 1.0 / cfg.voxel_m;
 
         // Pass 1: per point, one voxel update.
-        let mut index: KeyMap<u32> = key_map(4096);
+        let n_in: usize = frames.iter().map(|f| f.len()).sum();
+        point_voxel.reserve(n_in);
+        // Room for about one voxel per 16 points (the real sample has ~16), so it rarely grows.
+        let mut index = KeyTable::with_capacity((n_in / 16).max(1024));
         let mut keys: Vec<u64> = Vec::new();
         let mut accs: Vec<VoxelAcc> = Vec::new();
-        let mut z_sample: Vec<f64> = Vec::new();
+        let mut z_sample: Vec<f64> = Vec::with_capacity(n_in / 4 + 1);
         let mut n_points = 0usize;
         for (f, frame) in frames.iter().enumerate() {
             let block_bit = 1u32 << ((f / block_len).min(31));
             let mut cache: Option<(u64, usize)> = None;
             for p in frame.iter() {
                 if !is_real(p) {
+                    point_voxel.push(NO_VOXEL);
                     continue;
                 }
                 let Some(c) = cell_of(p, inv_voxel) else {
+                    point_voxel.push(NO_VOXEL);
                     continue;
                 };
                 let key = pack(c);
@@ -257,7 +285,7 @@ impl BackgroundModel {
                     Some((k, s)) if k == key => s,
                     _ => {
                         let next = accs.len();
-                        let s = *index.entry(key).or_insert(next as u32) as usize;
+                        let s = index.get_or_insert(key, next as u32) as usize;
                         if s == next {
                             keys.push(key);
                             accs.push(VoxelAcc {
@@ -271,6 +299,7 @@ impl BackgroundModel {
                         s
                     }
                 };
+                point_voxel.push(slot as u32);
                 if let Some(a) = accs.get_mut(slot) {
                     if a.last_frame != f as u32 {
                         a.last_frame = f as u32;
@@ -316,33 +345,39 @@ impl BackgroundModel {
             ground_cells: ground.as_ref().map_or(0, GroundMap::n_cells),
             ..Default::default()
         };
+        // Ground height below each voxel's centre (kept for classifying).
+        let voxel_ground_f64: Vec<f64> = match &ground {
+            Some(g) => keys
+                .iter()
+                .map(|k| {
+                    let (cx, cy) = centre_xy(unpack(*k), cfg.voxel_m);
+                    g.height_at(cx, cy)
+                })
+                .collect(),
+            None => Vec::new(),
+        };
         // Ground voxels.
-        for ((key, a), fl) in keys.iter().zip(&accs).zip(flags.iter_mut()) {
-            if let Some(g) = &ground {
-                let c = unpack(*key);
-                let (cx, cy) = centre_xy(c, cfg.voxel_m);
-                let mean_z = a.sum_z / f64::from(a.points.max(1));
-                if mean_z < g.height_at(cx, cy) + cfg.ground_band_m {
-                    *fl |= GROUND;
-                    stats.ground_voxels += 1;
-                }
+        for ((a, fl), gz) in accs.iter().zip(flags.iter_mut()).zip(&voxel_ground_f64) {
+            let mean_z = a.sum_z / f64::from(a.points.max(1));
+            if mean_z < gz + cfg.ground_band_m {
+                *fl |= GROUND;
+                stats.ground_voxels += 1;
             }
         }
+        // The occupied 26-neighbours of every voxel, once.
+        let nbrs = Neighbours::new(&keys);
         // Presence counts the voxel together with its 26 neighbours: vegetation and far
         // surfaces scatter their returns over several voxels, each rarely hit.
-        let nmask: Vec<u32> = keys
+        let nmask: Vec<u32> = accs
             .iter()
-            .zip(&accs)
-            .map(|(key, a)| {
-                let c = unpack(*key);
+            .enumerate()
+            .map(|(i, a)| {
                 let mut m = a.blocks;
-                for d in NEIGHBOURS_26 {
-                    if let Some(&j) = shifted(c, d).and_then(|k| index.get(&k)) {
-                        // Ground voxels do not lend their presence: a walker's legs next
-                        // to the ground would look persistent.
-                        if flags.get(j as usize).is_some_and(|f| f & GROUND == 0) {
-                            m |= accs.get(j as usize).map_or(0, |b| b.blocks);
-                        }
+                for &j in nbrs.of(i) {
+                    // Ground voxels do not lend their presence: a walker's legs next
+                    // to the ground would look persistent.
+                    if flags.get(j as usize).is_some_and(|f| f & GROUND == 0) {
+                        m |= accs.get(j as usize).map_or(0, |b| b.blocks);
                     }
                 }
                 m
@@ -357,15 +392,21 @@ impl BackgroundModel {
 
         // Free-floating components.
         if cfg.keep_free_objects && need != u32::MAX {
-            let (objects, voxels) =
-                free_floating(&keys, &accs, &index, &mut flags, ground.as_ref(), cfg, need);
+            let (objects, voxels) = free_floating(
+                (&keys, &accs),
+                (&index, &nbrs),
+                &mut flags,
+                ground.as_ref(),
+                cfg,
+                need,
+            );
             stats.free_objects = objects;
             stats.free_voxels = voxels;
         }
 
         // Suppression flags: static voxels and, dilated, their neighbours.
         for i in 0..keys.len() {
-            let (Some(&key), Some(&fl)) = (keys.get(i), flags.get(i)) else {
+            let Some(&fl) = flags.get(i) else {
                 continue;
             };
             if fl & STATIC == 0 {
@@ -376,30 +417,17 @@ impl BackgroundModel {
                 *f |= SUPPRESS;
             }
             if cfg.dilate {
-                let c = unpack(key);
-                for d in NEIGHBOURS_26 {
-                    let Some(nk) = shifted(c, d) else { continue };
-                    if let Some(&j) = index.get(&nk) {
-                        if let Some(f) = flags.get_mut(j as usize) {
-                            if *f & FREE == 0 {
-                                *f |= SUPPRESS;
-                            }
+                for &j in nbrs.of(i) {
+                    if let Some(f) = flags.get_mut(j as usize) {
+                        if *f & FREE == 0 {
+                            *f |= SUPPRESS;
                         }
                     }
                 }
             }
         }
 
-        let voxel_ground: Vec<f32> = match &ground {
-            Some(g) => keys
-                .iter()
-                .map(|k| {
-                    let (cx, cy) = centre_xy(unpack(*k), cfg.voxel_m);
-                    g.height_at(cx, cy) as f32
-                })
-                .collect(),
-            None => Vec::new(),
-        };
+        let voxel_ground: Vec<f32> = voxel_ground_f64.iter().map(|&g| g as f32).collect();
         Ok(Self {
             inv_voxel,
             voxel_m: cfg.voxel_m,
@@ -436,8 +464,8 @@ impl BackgroundModel {
         let Some(c) = cell_of(p, self.inv_voxel) else {
             return true;
         };
-        match self.index.get(&pack(c)) {
-            Some(&i) => {
+        match self.index.get(pack(c)) {
+            Some(i) => {
                 let i = i as usize;
                 if let Some(&gz) = self.voxel_ground.get(i) {
                     // The ground cell of the voxel's centre; a voxel lies within one cell
@@ -454,12 +482,28 @@ impl BackgroundModel {
                     || (self.dilate
                         && NEIGHBOURS_26.iter().any(|d| {
                             shifted(c, *d)
-                                .and_then(|k| self.index.get(&k))
-                                .and_then(|&i| self.flags.get(i as usize))
+                                .and_then(|k| self.index.get(k))
+                                .and_then(|i| self.flags.get(i as usize))
                                 .is_some_and(|f| f & STATIC != 0)
                         }))
             }
         }
+    }
+
+    /// [`BackgroundModel::is_background`] of a point the model was built on, given the voxel
+    /// [`BackgroundModel::build_tracked`] recorded for it (no look-up).
+    #[inline]
+    pub(crate) fn is_background_in(&self, voxel: u32, p: &Point) -> bool {
+        if voxel == NO_VOXEL {
+            return true;
+        }
+        let i = voxel as usize;
+        if let Some(&gz) = self.voxel_ground.get(i) {
+            if p.z < f64::from(gz) + self.band {
+                return true;
+            }
+        }
+        self.flags.get(i).is_some_and(|f| f & SUPPRESS != 0)
     }
 
     /// Whether `p` is below the ground band (ground or below it).
@@ -475,6 +519,30 @@ impl BackgroundModel {
         let before = out.len();
         out.extend(frame.iter().filter(|p| !self.is_background(p)));
         out.len() - before
+    }
+}
+
+/// Voxel id recorded for a point that has no voxel (not real, or out of the key range).
+pub(crate) const NO_VOXEL: u32 = u32::MAX;
+
+/// The occupied 26-neighbours of every voxel (in [`NEIGHBOURS_26`] order), as one flat list.
+struct Neighbours {
+    off: Vec<u32>,
+    ids: Vec<u32>,
+}
+
+impl Neighbours {
+    fn new(keys: &[u64]) -> Self {
+        let (off, ids) = neighbour_lists(keys, false);
+        Self { off, ids }
+    }
+
+    #[inline]
+    fn of(&self, i: usize) -> &[u32] {
+        match (self.off.get(i), self.off.get(i + 1)) {
+            (Some(&a), Some(&b)) => self.ids.get(a as usize..b as usize).unwrap_or(&[]),
+            _ => &[],
+        }
     }
 }
 
@@ -607,9 +675,8 @@ fn estimate_ground(
 /// Finds the free-floating persistent components, clears their STATIC flag and sets FREE.
 /// Returns (components, voxels) freed.
 fn free_floating(
-    keys: &[u64],
-    accs: &[VoxelAcc],
-    index: &KeyMap<u32>,
+    (keys, accs): (&[u64], &[VoxelAcc]),
+    (index, nbrs): (&KeyTable, &Neighbours),
     flags: &mut [u8],
     ground: Option<&GroundMap>,
     cfg: &BackgroundConfig,
@@ -655,9 +722,7 @@ fn free_floating(
             if !elevated(c) {
                 grounded = true;
             }
-            for d in NEIGHBOURS_26 {
-                let Some(nk) = shifted(c, d) else { continue };
-                let Some(&j) = index.get(&nk) else { continue };
+            for &j in nbrs.of(i) {
                 let j = j as usize;
                 let fl = flags.get(j).copied().unwrap_or(0);
                 if fl & GROUND != 0 {
@@ -691,7 +756,7 @@ fn free_floating(
                     let Some(k) = shifted([x, y, z], [0, 0, 0]) else {
                         continue;
                     };
-                    let Some(&j) = index.get(&k) else { continue };
+                    let Some(j) = index.get(k) else { continue };
                     if accs
                         .get(j as usize)
                         .is_some_and(|a| a.blocks.count_ones() >= shell_need)

@@ -7,11 +7,21 @@
 //!
 //! Why a grid and not a k-d tree: the neighbourhood radius is fixed, so hashing every point into
 //! a cubic cell of side `eps` makes every `eps`-neighbourhood a scan of 27 cells, with no tree
-//! descent and no per-query allocation. Building is one sort of the points by cell key (O(n log
-//! n) with a tiny constant) plus one hash entry per occupied cell; a kiddo tree costs the same to
-//! build and more per query. The inputs here are background-suppressed windows: a few hundred
-//! to ~80k points, spread thinly, which is where a grid is at its best (a dense blob of many
-//! points in one cell would favour a tree; that is not our data).
+//! descent and no per-query allocation. Building is one hash look-up per point (open
+//! addressing, with a one-entry cache: consecutive Livox points share cells), a counting sort
+//! of the points by cell (stable, so within a cell indices ascend) into one contiguous array,
+//! and the occupied-neighbour list of every cell (a merge over the sorted cell keys, no
+//! hashing). The inputs here are background-suppressed windows: a few hundred to ~80k points,
+//! spread thinly, which is where a grid is at its best.
+//!
+//! One grid serves many windows: [`Dbscan::prepare`] builds it over a sensor's whole buffer of
+//! dynamic points (frame after frame), and [`Dbscan::run_range`] clusters any contiguous index
+//! range of it, each cell's share of the range being a sub-range of the cell's points found by
+//! binary search. The result is the same as clustering that slice alone.
+//!
+//! The expansion keeps, per cell, the list of its core points that have no component yet; a
+//! core point being expanded scans only those lists in its 27 cells, and each core found leaves
+//! its list, so the work shrinks as clusters grow. Border points scan only core points.
 //!
 //! # Definition (what the oracle in the tests implements too)
 //!
@@ -28,7 +38,7 @@
 use mmuav_core::Point;
 
 use crate::error::{positive, DetectError};
-use crate::voxel::{cell_of, pack, shifted, unpack, KeyMap, NEIGHBOURS_26};
+use crate::voxel::{cell_of, neighbour_lists, pack, KeyTable};
 
 /// The result of a clustering: a label per input point.
 #[derive(Debug, Clone, PartialEq, Eq, Default)]
@@ -53,31 +63,154 @@ impl Clustering {
 }
 
 /// Reusable DBSCAN state: run many clusterings without re-allocating.
+///
+/// The grid is built once per point set ([`Dbscan::prepare`]); any contiguous index range of
+/// that set can then be clustered ([`Dbscan::run_range`]) without rebuilding it, which is how
+/// the overlapping windows of one sensor share one grid.
 #[derive(Debug, Default, Clone)]
 pub struct Dbscan {
     eps: f64,
     min_points: usize,
-    /// Point indices sorted by (cell key, index).
-    order: Vec<u32>,
-    /// Cell key per point (u64::MAX for invalid points).
-    cell_key: Vec<u64>,
-    /// Cell id per point (NONE for invalid points).
-    point_cell: Vec<u32>,
-    /// Cell key -> cell id (rebuilt per run).
-    cell_ids: KeyMap<u32>,
-    /// Per cell: range in `order`.
-    ranges: Vec<(u32, u32)>,
-    /// Per cell: the ids of the 27 cells around it (itself first), NONE where empty.
-    adj: Vec<[u32; 27]>,
-    /// Per cell: core points not yet given a component (the expansion skips cells at 0).
-    open_cores: Vec<u32>,
+    grid: GridIndex,
+    /// Per cell: the window's sub-range of the cell's points (sorted positions).
+    win: Vec<(u32, u32)>,
+    /// Cells holding window points.
+    active: Vec<u32>,
+    /// Scratch: the window ranges of the occupied cells around one cell.
+    near: Vec<(u32, u32)>,
+    /// Per cell: (start, length) of its core list in `cores`.
+    cores_rng: Vec<(u32, u32)>,
+    /// Per cell: (start, length) of its cores still without a component in `open`.
+    open_rng: Vec<(u32, u32)>,
+    /// Per cell, ascending: sorted positions of the window's core points.
+    cores: Vec<u32>,
+    /// Like `cores`, but reordered as cores get a component (the first `open_len` are open).
+    open: Vec<u32>,
+    /// Per sorted position: core flag and component (valid for window points only).
     core: Vec<bool>,
     comp: Vec<u32>,
-    stack: Vec<u32>,
+    /// Per window-local index: component.
+    local_comp: Vec<u32>,
+    stack: Vec<(u32, u32)>,
     remap: Vec<u32>,
 }
 
+/// Points bucketed by cell of side `eps`: per cell, its points in ascending index order.
+#[derive(Debug, Default, Clone)]
+struct GridIndex {
+    /// Number of points the grid was built on.
+    n: usize,
+    /// Per sorted position: the point's index in the input.
+    idx: Vec<u32>,
+    /// Per sorted position: the point.
+    pts: Vec<Point>,
+    /// Per cell: its range of sorted positions is `start[c]..start[c + 1]`.
+    start: Vec<u32>,
+    /// Per cell: its neighbour list is `adj[adj_off[c]..adj_off[c + 1]]`: the non-empty cells
+    /// of the 27 around it, itself first.
+    adj_off: Vec<u32>,
+    adj: Vec<u32>,
+    /// Scratch: per point, its cell (NONE for invalid points); cell keys; key -> cell id.
+    point_cell: Vec<u32>,
+    keys: Vec<u64>,
+    ids: KeyTable,
+}
+
+impl GridIndex {
+    fn build(&mut self, points: &[Point], eps: f64) {
+        let inv = 1.0 / eps;
+        let n = points.len();
+        self.n = n;
+        self.ids.reset((n / 32).max(64));
+        self.keys.clear();
+        self.point_cell.clear();
+        self.point_cell.reserve(n);
+        // Cell ids in order of first appearance (consecutive points are often in one cell).
+        let mut last: Option<(u64, u32)> = None;
+        for p in points {
+            let Some(key) = cell_of(p, inv).map(pack) else {
+                self.point_cell.push(NONE);
+                continue;
+            };
+            let id = match last {
+                Some((k, id)) if k == key => id,
+                _ => {
+                    let next = self.keys.len() as u32;
+                    let id = self.ids.get_or_insert(key, next);
+                    if id == next {
+                        self.keys.push(key);
+                    }
+                    last = Some((key, id));
+                    id
+                }
+            };
+            self.point_cell.push(id);
+        }
+        // Counting sort by cell, stable: within a cell indices ascend.
+        let n_cells = self.keys.len();
+        self.start.clear();
+        self.start.resize(n_cells + 1, 0);
+        for &c in &self.point_cell {
+            if let Some(s) = self.start.get_mut(c as usize + 1) {
+                *s += 1;
+            }
+        }
+        for c in 0..n_cells {
+            let prev = self.start.get(c).copied().unwrap_or(0);
+            if let Some(s) = self.start.get_mut(c + 1) {
+                *s += prev;
+            }
+        }
+        let total = self.start.get(n_cells).copied().unwrap_or(0) as usize;
+        self.idx.clear();
+        self.idx.resize(total, 0);
+        self.pts.clear();
+        self.pts.resize(total, Point::origin());
+        // Fill cursor per cell.
+        let mut cursor: Vec<u32> = self.start.get(..n_cells).unwrap_or(&[]).to_vec();
+        for (i, (&c, p)) in self.point_cell.iter().zip(points).enumerate() {
+            let Some(cur) = cursor.get_mut(c as usize) else {
+                continue;
+            };
+            let s = *cur as usize;
+            *cur += 1;
+            if let (Some(d), Some(q)) = (self.idx.get_mut(s), self.pts.get_mut(s)) {
+                *d = i as u32;
+                *q = *p;
+            }
+        }
+        // Adjacency: per cell its non-empty neighbour cells, itself first.
+        let (off, ids) = neighbour_lists(&self.keys, true);
+        self.adj_off = off;
+        self.adj = ids;
+    }
+
+    /// The non-empty cells around cell `c`, itself first.
+    #[inline]
+    fn adj(&self, c: u32) -> &[u32] {
+        let c = c as usize;
+        match (self.adj_off.get(c), self.adj_off.get(c + 1)) {
+            (Some(&a), Some(&b)) => self.adj.get(a as usize..b as usize).unwrap_or(&[]),
+            _ => &[],
+        }
+    }
+
+    fn n_cells(&self) -> usize {
+        self.adj_off.len().saturating_sub(1)
+    }
+}
+
 const NONE: u32 = u32::MAX;
+
+/// Squared distance, the same bits as nalgebra's `(q - p).norm_squared()`:
+/// `(dx*dx + dy*dy) + dz*dz` (symmetric in `p`, `q`).
+#[inline(always)]
+fn dist2(p: &Point, q: &Point) -> f64 {
+    let dx = q.x - p.x;
+    let dy = q.y - p.y;
+    let dz = q.z - p.z;
+    dx * dx + dy * dy + dz * dz
+}
 
 impl Dbscan {
     /// A clusterer with radius `eps` (metres) and `min_points` (>= 1, the point itself counts).
@@ -110,136 +243,234 @@ impl Dbscan {
 
     /// Clusters `points` into `out` (its buffers are reused).
     pub fn run_into(&mut self, points: &[Point], out: &mut Clustering) {
+        self.prepare(points);
+        self.run_range(0, points.len(), out);
+    }
+
+    /// Builds the grid over `points` for later [`Dbscan::run_range`] calls.
+    pub fn prepare(&mut self, points: &[Point]) {
         let n = points.len().min(u32::MAX as usize - 1);
         let points = points.get(..n).unwrap_or(points);
+        self.grid.build(points, self.eps);
+    }
+
+    /// Clusters the points `p0..p1` of the set given to [`Dbscan::prepare`] into `out`, as
+    /// [`Dbscan::run_into`] on that slice would (labels indexed from `p0`).
+    pub fn run_range(&mut self, p0: usize, p1: usize, out: &mut Clustering) {
+        let p1 = p1.min(self.grid.n);
+        let p0 = p0.min(p1);
+        let n = p1 - p0;
         out.labels.clear();
         out.labels.resize(n, None);
         out.n_clusters = 0;
         if n == 0 {
             return;
         }
-        self.index(points);
         let eps2 = self.eps * self.eps;
-        let grid = Grid {
-            order: &self.order,
-            ranges: &self.ranges,
-            adj: &self.adj,
-            points,
-            eps2,
-        };
+        let g = &self.grid;
+        let n_cells = g.n_cells();
+        let (lo_i, hi_i) = (p0 as u32, p1 as u32);
+        let whole = p0 == 0 && p1 == g.n;
 
-        // Core flags (counting stops at min_points).
-        self.core.clear();
-        self.core.resize(n, false);
-        self.open_cores.clear();
-        self.open_cores.resize(self.ranges.len(), 0);
-        for (i, core) in self.core.iter_mut().enumerate() {
-            let cell = self.point_cell.get(i).copied().unwrap_or(NONE);
-            if cell == NONE {
-                continue;
-            }
-            let mut count = 0usize;
-            let min = self.min_points;
-            grid.scan(i, cell, |_| {
-                count += 1;
-                count < min
-            });
-            if count >= min {
-                *core = true;
-                if let Some(c) = self.open_cores.get_mut(cell as usize) {
-                    *c += 1;
+        // The window's sub-range of each cell (indices ascend within a cell).
+        self.win.clear();
+        self.win.resize(n_cells, (0, 0));
+        self.active.clear();
+        for c in 0..n_cells {
+            let s = g.start.get(c).copied().unwrap_or(0) as usize;
+            let e = g.start.get(c + 1).copied().unwrap_or(0) as usize;
+            let (a, b) = if whole {
+                (s, e)
+            } else {
+                let Some(ix) = g.idx.get(s..e) else { continue };
+                (
+                    s + ix.partition_point(|&i| i < lo_i),
+                    s + ix.partition_point(|&i| i < hi_i),
+                )
+            };
+            if a < b {
+                if let Some(w) = self.win.get_mut(c) {
+                    *w = (a as u32, b as u32);
                 }
+                self.active.push(c as u32);
             }
         }
+        let total = g.pts.len();
+        if self.core.len() < total {
+            self.core.resize(total, false);
+            self.comp.resize(total, NONE);
+        }
 
-        // Components of core points.
-        self.comp.clear();
-        self.comp.resize(n, NONE);
-        let mut n_comp = 0u32;
-        let mut stack = std::mem::take(&mut self.stack);
-        for start in 0..n {
-            if !self.core.get(start).copied().unwrap_or(false)
-                || self.comp.get(start).copied() != Some(NONE)
-            {
+        // Core flags (counting stops at min_points) and the per-cell core lists.
+        self.cores_rng.clear();
+        self.cores_rng.resize(n_cells, (0, 0));
+        self.cores.clear();
+        let min = self.min_points;
+        let win = &self.win;
+        let pts = &g.pts;
+        for &c in &self.active {
+            let (a, b) = win.get(c as usize).copied().unwrap_or((0, 0));
+            let adj = g.adj(c);
+            let cs = self.cores.len() as u32;
+            let (Some(mine), Some(core), Some(comp)) = (
+                pts.get(a as usize..b as usize),
+                self.core.get_mut(a as usize..b as usize),
+                self.comp.get_mut(a as usize..b as usize),
+            ) else {
                 continue;
-            }
-            let id = n_comp;
-            n_comp += 1;
-            if let Some(c) = self.comp.get_mut(start) {
-                *c = id;
-            }
-            if let Some(c) = self
-                .point_cell
-                .get(start)
-                .and_then(|&c| self.open_cores.get_mut(c as usize))
-            {
-                *c = c.saturating_sub(1);
-            }
-            stack.clear();
-            stack.push(start as u32);
-            while let Some(i) = stack.pop() {
-                let i = i as usize;
-                let Some(&cell) = self.point_cell.get(i) else {
-                    continue;
-                };
-                let core = &self.core;
-                let comp = &mut self.comp;
-                let point_cell = &self.point_cell;
-                grid.expand(i, cell, &mut self.open_cores, |j, open| {
-                    let ju = j as usize;
-                    if !core.get(ju).copied().unwrap_or(false) {
-                        return;
-                    }
-                    if let Some(c) = comp.get_mut(ju) {
-                        if *c == NONE {
-                            *c = id;
-                            stack.push(j);
-                            if let Some(o) =
-                                point_cell.get(ju).and_then(|&pc| open.get_mut(pc as usize))
-                            {
-                                *o = o.saturating_sub(1);
+            };
+            // The window's points of the cells around, as slices (empty cells left out).
+            self.near.clear();
+            self.near.extend(
+                adj.iter()
+                    .filter_map(|&nc| win.get(nc as usize).copied())
+                    .filter(|&(x, y)| x < y),
+            );
+            for (((s, p), core), comp) in (a..b).zip(mine).zip(core).zip(comp) {
+                let mut count = 0usize;
+                'cells: for &(x, y) in &self.near {
+                    for q in pts.get(x as usize..y as usize).unwrap_or(&[]) {
+                        if dist2(p, q) <= eps2 {
+                            count += 1;
+                            if count >= min {
+                                break 'cells;
                             }
                         }
                     }
-                });
+                }
+                *core = count >= min;
+                *comp = NONE;
+                if *core {
+                    self.cores.push(s);
+                }
+            }
+            if let Some(r) = self.cores_rng.get_mut(c as usize) {
+                *r = (cs, self.cores.len() as u32 - cs);
+            }
+        }
+
+        // Components of core points: expand from each open core, scanning only the cores of
+        // the neighbouring cells that have no component yet (each found one leaves the list).
+        self.open.clear();
+        self.open.extend_from_slice(&self.cores);
+        self.open_rng.clear();
+        self.open_rng.extend_from_slice(&self.cores_rng);
+        let mut n_comp = 0u32;
+        let mut stack = std::mem::take(&mut self.stack);
+        for &c in &self.active {
+            while let Some(r) = self.open_rng.get_mut(c as usize).filter(|r| r.1 > 0) {
+                r.1 -= 1;
+                let Some(&seed) = self.open.get((r.0 + r.1) as usize) else {
+                    break;
+                };
+                let id = n_comp;
+                n_comp += 1;
+                if let Some(v) = self.comp.get_mut(seed as usize) {
+                    *v = id;
+                }
+                stack.clear();
+                stack.push((seed, c));
+                while let Some((i, ic)) = stack.pop() {
+                    let Some(p) = pts.get(i as usize) else {
+                        continue;
+                    };
+                    for &nc in g.adj(ic) {
+                        let Some(r) = self.open_rng.get_mut(nc as usize) else {
+                            continue;
+                        };
+                        if r.1 == 0 {
+                            continue;
+                        }
+                        let Some(list) = self.open.get_mut(r.0 as usize..(r.0 + r.1) as usize)
+                        else {
+                            continue;
+                        };
+                        let mut len = list.len();
+                        let mut k = 0;
+                        while k < len {
+                            let Some(&j) = list.get(k) else { break };
+                            if pts.get(j as usize).is_some_and(|q| dist2(p, q) <= eps2) {
+                                if let Some(v) = self.comp.get_mut(j as usize) {
+                                    *v = id;
+                                }
+                                stack.push((j, nc));
+                                len -= 1;
+                                list.swap(k, len);
+                            } else {
+                                k += 1;
+                            }
+                        }
+                        r.1 = len as u32;
+                    }
+                }
             }
         }
         self.stack = stack;
 
         // Border points: the component of the lowest-index core neighbour.
-        for i in 0..n {
-            if self.core.get(i).copied().unwrap_or(true) {
-                continue;
-            }
-            let cell = self.point_cell.get(i).copied().unwrap_or(NONE);
-            if cell == NONE {
-                continue;
-            }
-            let mut best = NONE;
-            let core = &self.core;
-            grid.scan_cells(i, cell, |j| {
-                // within a cell indices ascend: the first core hit is the cell's lowest
-                if j < best && core.get(j as usize).copied().unwrap_or(false) {
-                    best = j;
-                    false
-                } else {
-                    true
+        for &c in &self.active {
+            let (a, b) = win.get(c as usize).copied().unwrap_or((0, 0));
+            let adj = g.adj(c);
+            for s in a..b {
+                if self.core.get(s as usize).copied().unwrap_or(true) {
+                    continue;
                 }
-            });
-            if best != NONE {
-                let c = self.comp.get(best as usize).copied().unwrap_or(NONE);
-                if let Some(v) = self.comp.get_mut(i) {
-                    *v = c;
+                let Some(p) = pts.get(s as usize) else {
+                    continue;
+                };
+                let mut best = NONE;
+                let mut best_pos = NONE;
+                for &nc in adj {
+                    let Some(list) = self
+                        .cores_rng
+                        .get(nc as usize)
+                        .and_then(|&(ns, nl)| self.cores.get(ns as usize..(ns + nl) as usize))
+                    else {
+                        continue;
+                    };
+                    // ascending index: the first core hit is the cell's lowest
+                    for &j in list {
+                        let ji = g.idx.get(j as usize).copied().unwrap_or(NONE);
+                        if ji >= best {
+                            break;
+                        }
+                        if pts.get(j as usize).is_some_and(|q| dist2(p, q) <= eps2) {
+                            best = ji;
+                            best_pos = j;
+                            break;
+                        }
+                    }
+                }
+                if best_pos != NONE {
+                    let cm = self.comp.get(best_pos as usize).copied().unwrap_or(NONE);
+                    if let Some(v) = self.comp.get_mut(s as usize) {
+                        *v = cm;
+                    }
                 }
             }
         }
 
         // Renumber by lowest member index.
+        self.local_comp.clear();
+        self.local_comp.resize(n, NONE);
+        for &c in &self.active {
+            let (a, b) = win.get(c as usize).copied().unwrap_or((0, 0));
+            for s in a as usize..b as usize {
+                let (Some(&i), Some(&cm)) = (g.idx.get(s), self.comp.get(s)) else {
+                    continue;
+                };
+                if let Some(v) = (i as usize)
+                    .checked_sub(p0)
+                    .and_then(|l| self.local_comp.get_mut(l))
+                {
+                    *v = cm;
+                }
+            }
+        }
         self.remap.clear();
         self.remap.resize(n_comp as usize, NONE);
         let mut next = 0u32;
-        for (i, l) in out.labels.iter_mut().enumerate() {
-            let c = self.comp.get(i).copied().unwrap_or(NONE);
+        for (l, &c) in out.labels.iter_mut().zip(&self.local_comp) {
             if c == NONE {
                 continue;
             }
@@ -252,170 +483,6 @@ impl Dbscan {
             }
         }
         out.n_clusters = next as usize;
-    }
-
-    /// Builds the grid: cell keys, indices sorted by key, cells, their neighbourhoods.
-    fn index(&mut self, points: &[Point]) {
-        let inv = 1.0 / self.eps;
-        self.cell_key.clear();
-        self.cell_key.extend(
-            points
-                .iter()
-                .map(|p| cell_of(p, inv).map_or(u64::MAX, pack)),
-        );
-        self.order.clear();
-        self.order.extend(0..points.len() as u32);
-        let keys = &self.cell_key;
-        self.order
-            .sort_unstable_by_key(|&i| (keys.get(i as usize).copied().unwrap_or(u64::MAX), i));
-        self.cell_ids.clear();
-        self.ranges.clear();
-        self.point_cell.clear();
-        self.point_cell.resize(points.len(), NONE);
-        let mut s = 0usize;
-        while s < self.order.len() {
-            let key = self.key_at(s);
-            let mut e = s + 1;
-            while e < self.order.len() && self.key_at(e) == key {
-                e += 1;
-            }
-            if key != u64::MAX {
-                let id = self.ranges.len() as u32;
-                self.cell_ids.insert(key, id);
-                self.ranges.push((s as u32, e as u32));
-                for &i in self.order.get(s..e).unwrap_or(&[]) {
-                    if let Some(pc) = self.point_cell.get_mut(i as usize) {
-                        *pc = id;
-                    }
-                }
-            }
-            s = e;
-        }
-        self.adj.clear();
-        let mut s = 0usize;
-        while s < self.order.len() {
-            let key = self.key_at(s);
-            if key == u64::MAX {
-                break;
-            }
-            let c = unpack(key);
-            let mut a = [NONE; 27];
-            a[0] = self.cell_ids.get(&key).copied().unwrap_or(NONE);
-            for (slot, d) in a.iter_mut().skip(1).zip(NEIGHBOURS_26) {
-                *slot = shifted(c, d)
-                    .and_then(|k| self.cell_ids.get(&k))
-                    .copied()
-                    .unwrap_or(NONE);
-            }
-            self.adj.push(a);
-            let (_, e) = self
-                .ranges
-                .get(self.adj.len() - 1)
-                .copied()
-                .unwrap_or((0, 0));
-            s = (e as usize).max(s + 1);
-        }
-    }
-
-    fn key_at(&self, pos: usize) -> u64 {
-        self.order
-            .get(pos)
-            .and_then(|&i| self.cell_key.get(i as usize))
-            .copied()
-            .unwrap_or(u64::MAX)
-    }
-}
-
-/// Read-only view of the grid for neighbourhood scans.
-struct Grid<'a> {
-    order: &'a [u32],
-    ranges: &'a [(u32, u32)],
-    adj: &'a [[u32; 27]],
-    points: &'a [Point],
-    eps2: f64,
-}
-
-impl Grid<'_> {
-    /// The points of one cell.
-    #[inline]
-    fn cell(&self, c: u32) -> &[u32] {
-        self.ranges
-            .get(c as usize)
-            .and_then(|&(s, e)| self.order.get(s as usize..e as usize))
-            .unwrap_or(&[])
-    }
-
-    /// Calls `f(j)` for every point `j` within `eps` of point `i` (in cell `cell`),
-    /// itself included; stops when `f` returns false.
-    #[inline]
-    fn scan(&self, i: usize, cell: u32, mut f: impl FnMut(u32) -> bool) {
-        let Some(p) = self.points.get(i) else { return };
-        let Some(adj) = self.adj.get(cell as usize) else {
-            return;
-        };
-        for &c in adj {
-            if c == NONE {
-                continue;
-            }
-            for &j in self.cell(c) {
-                let Some(q) = self.points.get(j as usize) else {
-                    continue;
-                };
-                if (q - p).norm_squared() <= self.eps2 && !f(j) {
-                    return;
-                }
-            }
-        }
-    }
-
-    /// Like [`Grid::scan`], but `f` returning false only ends the scan of the current cell.
-    #[inline]
-    fn scan_cells(&self, i: usize, cell: u32, mut f: impl FnMut(u32) -> bool) {
-        let Some(p) = self.points.get(i) else { return };
-        let Some(adj) = self.adj.get(cell as usize) else {
-            return;
-        };
-        for &c in adj {
-            if c == NONE {
-                continue;
-            }
-            for &j in self.cell(c) {
-                let Some(q) = self.points.get(j as usize) else {
-                    continue;
-                };
-                if (q - p).norm_squared() <= self.eps2 && !f(j) {
-                    break;
-                }
-            }
-        }
-    }
-
-    /// Expansion scan: calls `f(j, open)` for the neighbours `j` of point `i` (in cell
-    /// `cell`) that lie in cells still holding core points without a component (`open` counts
-    /// them per cell; `f` lowers it); a cell's scan ends when its count reaches 0.
-    #[inline]
-    fn expand(&self, i: usize, cell: u32, open: &mut [u32], mut f: impl FnMut(u32, &mut [u32])) {
-        let Some(p) = self.points.get(i) else { return };
-        let Some(adj) = self.adj.get(cell as usize) else {
-            return;
-        };
-        for &c in adj {
-            let cu = c as usize;
-            if open.get(cu).copied().unwrap_or(0) == 0 {
-                continue;
-            }
-            for &j in self.cell(c) {
-                if open.get(cu).copied().unwrap_or(0) == 0 {
-                    break;
-                }
-                let Some(q) = self.points.get(j as usize) else {
-                    continue;
-                };
-                if (q - p).norm_squared() <= self.eps2 {
-                    f(j, open);
-                }
-            }
-        }
     }
 }
 
@@ -538,6 +605,34 @@ mod tests {
             total_clusters > 60,
             "the random sets exercised few clusters"
         );
+    }
+
+    #[test]
+    fn ranges_of_one_grid_match_clustering_the_slice() {
+        let mut rng = ChaCha8Rng::seed_from_u64(11);
+        let mut pts = random_set(&mut rng, 600, 6);
+        pts[17] = Point::new(f64::NAN, 0.0, 0.0);
+        let mut shared = Dbscan::new(1.5, 4).unwrap();
+        shared.prepare(&pts);
+        let mut fresh = Dbscan::new(1.5, 4).unwrap();
+        let mut got = Clustering::default();
+        let mut clustered = 0;
+        for (p0, p1) in [
+            (0, 600),
+            (0, 1),
+            (5, 5),
+            (3, 250),
+            (100, 420),
+            (250, 600),
+            (599, 700),
+        ] {
+            shared.run_range(p0, p1, &mut got);
+            let want = fresh.run(&pts[p0.min(600)..p1.min(600)]);
+            assert_eq!(got, want, "range {p0}..{p1}");
+            assert_eq!(want, oracle(&pts[p0.min(600)..p1.min(600)], 1.5, 4));
+            clustered += want.n_clusters;
+        }
+        assert!(clustered > 5);
     }
 
     #[test]

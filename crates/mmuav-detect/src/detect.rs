@@ -81,8 +81,7 @@ pub fn detect_candidates(
 
     let clock = Instant::now();
     let mut wc = WindowClusterer::new(cfg.mid360.clone())?;
-    let bg = wc.background_for(mid360, None)?;
-    let (c, s) = wc.run(mid360, Modality::Lidar360, bg.as_ref());
+    let (c, s, bg) = wc.background_and_run(mid360, Modality::Lidar360, None)?;
     candidates.extend(c);
     stats.mid360 = s;
     stats.mid360_us = elapsed_us(clock);
@@ -94,8 +93,7 @@ pub fn detect_candidates(
 
     let clock = Instant::now();
     let mut wc = WindowClusterer::new(cfg.avia.clone())?;
-    let bg = wc.background_for(avia, ground.as_ref())?;
-    let (c, s) = wc.run(avia, Modality::Avia, bg.as_ref());
+    let (c, s, _) = wc.background_and_run(avia, Modality::Avia, ground.as_ref())?;
     candidates.extend(c);
     stats.avia = s;
     stats.avia_us = elapsed_us(clock);

@@ -2,8 +2,10 @@
 //!
 //! Frames are first cleaned once each (NaN and padding rows dropped, range limits, background
 //! suppressed) into one flat buffer of *dynamic* points, frame after frame. A window of
-//! consecutive frames is then a contiguous slice of that buffer: DBSCAN runs on it directly,
-//! with no copying, and each cluster is split back into its frames.
+//! consecutive frames is then a contiguous slice of that buffer, and the DBSCAN grid is built
+//! once over the whole buffer: each window clusters its index range of it
+//! ([`Dbscan::run_range`], no re-sorting or re-hashing per window), and each cluster is split
+//! back into its frames.
 //!
 //! Two ways to emit candidates ([`Emit`]):
 //!
@@ -196,6 +198,8 @@ pub struct WindowClusterer {
     points: Vec<Point>,
     offsets: Vec<usize>,
     members: Vec<Vec<usize>>,
+    /// Per input point: its background voxel (from building the model on these frames).
+    point_voxel: Vec<u32>,
 }
 
 impl WindowClusterer {
@@ -209,6 +213,7 @@ impl WindowClusterer {
             points: Vec::new(),
             offsets: Vec::new(),
             members: Vec::new(),
+            point_voxel: Vec::new(),
         })
     }
 
@@ -233,6 +238,33 @@ impl WindowClusterer {
         }
     }
 
+    /// [`WindowClusterer::background_for`] then [`WindowClusterer::run`] with that model, in
+    /// one go: the model's voxel of each point is kept from building, so classifying the
+    /// points needs no second look-up. Returns the model too.
+    pub fn background_and_run(
+        &mut self,
+        frames: &[Stamped<Vec<Point>>],
+        sensor: Modality,
+        ground: Option<&GroundMap>,
+    ) -> Result<(Vec<Candidate>, WindowStats, Option<BackgroundModel>), DetectError> {
+        let model = match &self.cfg.background {
+            Some(b) => {
+                let mut pv = std::mem::take(&mut self.point_voxel);
+                let m = BackgroundModel::build_tracked(
+                    frames.iter().map(|f| f.value.as_slice()),
+                    b,
+                    ground,
+                    &mut pv,
+                );
+                self.point_voxel = pv;
+                Some(m?)
+            }
+            None => None,
+        };
+        let (c, s) = self.run_inner(frames, sensor, model.as_ref(), true);
+        Ok((c, s, model))
+    }
+
     /// Clusters `frames` (times ascending) of `sensor` into candidates, in frame order (and in
     /// cluster-id order within a frame). Background points are dropped with `background`.
     pub fn run(
@@ -241,11 +273,24 @@ impl WindowClusterer {
         sensor: Modality,
         background: Option<&BackgroundModel>,
     ) -> (Vec<Candidate>, WindowStats) {
+        self.run_inner(frames, sensor, background, false)
+    }
+
+    /// `tracked`: `self.point_voxel` holds `background`'s voxel of every point of `frames`.
+    fn run_inner(
+        &mut self,
+        frames: &[Stamped<Vec<Point>>],
+        sensor: Modality,
+        background: Option<&BackgroundModel>,
+        tracked: bool,
+    ) -> (Vec<Candidate>, WindowStats) {
         let mut stats = WindowStats {
             frames: frames.len(),
             ..Default::default()
         };
-        self.clean(frames, background, &mut stats);
+        self.clean(frames, background, tracked, &mut stats);
+        // One grid for all windows: each window clusters a sub-range of it.
+        self.dbscan.prepare(&self.points);
         let n = frames.len();
         let mut out = Vec::new();
         let stride = self.cfg.stride().max(1);
@@ -281,6 +326,7 @@ impl WindowClusterer {
         &mut self,
         frames: &[Stamped<Vec<Point>>],
         background: Option<&BackgroundModel>,
+        tracked: bool,
         stats: &mut WindowStats,
     ) {
         self.points.clear();
@@ -288,8 +334,16 @@ impl WindowClusterer {
         self.offsets.push(0);
         let (r0, r1) = (self.cfg.min_range, self.cfg.max_range);
         let (r0sq, r1sq) = (r0 * r0, if r1 < 1e150 { r1 * r1 } else { f64::MAX });
+        let n_in: usize = frames.iter().map(|f| f.value.len()).sum();
+        let voxels = self
+            .point_voxel
+            .get(..n_in)
+            .filter(|v| tracked && v.len() == n_in);
+        let mut k = 0usize;
         for fr in frames {
             for p in &fr.value {
+                let voxel = voxels.and_then(|v| v.get(k)).copied();
+                k += 1;
                 if !is_real(p) {
                     continue;
                 }
@@ -298,8 +352,14 @@ impl WindowClusterer {
                 if r2 < r0sq || r2 > r1sq {
                     continue;
                 }
-                if background.is_some_and(|b| b.is_background(p)) {
-                    continue;
+                if let Some(b) = background {
+                    let bg = match voxel {
+                        Some(v) => b.is_background_in(v, p),
+                        None => b.is_background(p),
+                    };
+                    if bg {
+                        continue;
+                    }
                 }
                 self.points.push(*p);
             }
@@ -328,7 +388,7 @@ impl WindowClusterer {
         if pts.is_empty() {
             return;
         }
-        self.dbscan.run_into(pts, &mut self.clustering);
+        self.dbscan.run_range(p0, p1, &mut self.clustering);
         let n_clusters = self.clustering.n_clusters;
         stats.clusters += n_clusters;
         if n_clusters == 0 {
@@ -357,15 +417,17 @@ impl WindowClusterer {
             .map(|o| o.iter().map(|v| v - p0).collect())
             .unwrap_or_default();
         for members in self.members.iter().take(n_clusters) {
-            let mut seq_frames: Vec<Vec<Point>> = vec![Vec::new(); w1 - w0];
-            let mut fi = 0usize;
-            for &i in members {
-                while local_offsets.get(fi + 1).is_some_and(|&o| i >= o) {
-                    fi += 1;
-                }
-                if let (Some(fr), Some(p)) = (seq_frames.get_mut(fi), pts.get(i)) {
-                    fr.push(*p);
-                }
+            // Members ascend, so each frame's are one run of them (each run sized exactly).
+            let mut seq_frames: Vec<Vec<Point>> = Vec::with_capacity(w1 - w0);
+            let mut rest: &[usize] = members;
+            for fi in 0..w1 - w0 {
+                let end = local_offsets.get(fi + 1).copied().unwrap_or(usize::MAX);
+                let k = rest.partition_point(|&i| i < end);
+                let (here, later) = rest.split_at(k);
+                rest = later;
+                let mut fr = Vec::with_capacity(here.len());
+                fr.extend(here.iter().filter_map(|&i| pts.get(i)).copied());
+                seq_frames.push(fr);
             }
             let seq = ClusterSeq {
                 times: times.clone(),

@@ -313,3 +313,27 @@ fn real_sample_uav_is_kept_and_found() {
         .count();
     assert!(frames_with_uav >= mid.len() * 9 / 10, "{frames_with_uav}");
 }
+
+#[test]
+fn building_and_running_in_one_go_matches_the_two_steps() {
+    let mut s = scene(&SceneSpec::default());
+    s.frames[3].value.push(Point::new(f64::NAN, 1.0, 2.0));
+    s.frames[4].value.push(Point::new(0.0, 0.0, 0.0));
+    for cfg in [
+        WindowConfig::mid360(),
+        WindowConfig::avia(),
+        WindowConfig::original(),
+    ] {
+        let mut two = WindowClusterer::new(cfg.clone()).unwrap();
+        let bg = two.background_for(&s.frames, None).unwrap();
+        let (want, want_stats) = two.run(&s.frames, Modality::Lidar360, bg.as_ref());
+        let mut one = WindowClusterer::new(cfg).unwrap();
+        let (got, got_stats, model) = one
+            .background_and_run(&s.frames, Modality::Lidar360, None)
+            .unwrap();
+        assert_eq!(got, want);
+        assert_eq!(got_stats, want_stats);
+        assert_eq!(model.map(|m| m.stats()), bg.map(|m| m.stats()));
+        assert!(!want.is_empty());
+    }
+}
