@@ -17,12 +17,29 @@ fn simulate(dir: &Path, cfg: SimConfig) {
 }
 
 fn quick() -> TrainOptions {
-    TrainOptions { classifier_epochs: 8, centre_epochs: 8, ..TrainOptions::default() }
+    TrainOptions {
+        classifier_epochs: 8,
+        centre_epochs: 8,
+        ..TrainOptions::default()
+    }
 }
 
 fn trained(root: &Path) -> PipelineModels {
-    let base = SimConfig { val: 0, test: 0, seconds: 6.0, pad: false, ..SimConfig::default() };
-    simulate(&root.join("a"), SimConfig { train: 5, seed: 11, ..base.clone() });
+    let base = SimConfig {
+        val: 0,
+        test: 0,
+        seconds: 6.0,
+        pad: false,
+        ..SimConfig::default()
+    };
+    simulate(
+        &root.join("a"),
+        SimConfig {
+            train: 5,
+            seed: 11,
+            ..base.clone()
+        },
+    );
     let ds = Dataset::open(&root.join("a/train")).unwrap();
     let (models, report) = train(&ds.sequences, &quick(), &|_| {}).unwrap();
     assert!(report.full.positives > 50, "{report:?}");
@@ -34,7 +51,16 @@ fn trained(root: &Path) -> PipelineModels {
 fn trains_runs_and_beats_the_original_on_unseen_sequences() {
     let dir = tempfile::tempdir().unwrap();
     let models = trained(dir.path());
-    let test = SimConfig { train: 0, val: 0, test: 3, seconds: 6.0, pad: false, seed: 12, flight: FlightProfile::Easy, ..SimConfig::default() };
+    let test = SimConfig {
+        train: 0,
+        val: 0,
+        test: 3,
+        seconds: 6.0,
+        pad: false,
+        seed: 12,
+        flight: FlightProfile::Easy,
+        ..SimConfig::default()
+    };
     simulate(&dir.path().join("b"), test);
     let truth = read_results(&dir.path().join("b/test_truth.csv")).unwrap();
     let q = by_sequence(&read_results(&dir.path().join("b/test_timestamps.csv")).unwrap());
@@ -42,16 +68,28 @@ fn trains_runs_and_beats_the_original_on_unseen_sequences() {
 
     let mut mse = Vec::new();
     for m in [Method::Full, Method::Original] {
-        let res = run_dataset(&seqs, Some(&q), &PipelineConfig::method(m), &models, &|_| {}).unwrap();
+        let res = run_dataset(
+            &seqs,
+            Some(&q),
+            &PipelineConfig::method(m),
+            &models,
+            &|_| {},
+        )
+        .unwrap();
         let rows = submission_rows(&res);
         assert_eq!(rows.len(), truth.len(), "{m:?}: one row per query");
-        assert!(rows.iter().all(|r| r.position.is_some_and(|p| p.coords.iter().all(|v| v.is_finite()))));
+        assert!(rows.iter().all(|r| r
+            .position
+            .is_some_and(|p| p.coords.iter().all(|v| v.is_finite()))));
         let rep = evaluate(&rows, &truth, EvalConfig::default()).unwrap();
         assert!(rep.missing.is_empty());
         mse.push(rep.mse);
     }
     let (full, original) = (mse[0], mse[1]);
-    assert!(full < 1.0, "full method on hovering flights near the rig: MSE {full} m²");
+    assert!(
+        full < 1.0,
+        "full method on hovering flights near the rig: MSE {full} m²"
+    );
     assert!(full <= original, "full {full} vs original {original}");
 }
 
@@ -59,7 +97,9 @@ fn trains_runs_and_beats_the_original_on_unseen_sequences() {
 fn same_inputs_same_bytes() {
     let dir = tempfile::tempdir().unwrap();
     let models = trained(dir.path());
-    let seqs = Dataset::open(&dir.path().join("a/train")).unwrap().sequences;
+    let seqs = Dataset::open(&dir.path().join("a/train"))
+        .unwrap()
+        .sequences;
     let cfg = PipelineConfig::method(Method::Full);
     let mut bytes = Vec::new();
     for i in 0..2 {
@@ -72,10 +112,15 @@ fn same_inputs_same_bytes() {
     assert_eq!(bytes[0], bytes[1]);
     // Training is deterministic too: the same data and seed give the same model files.
     let ds = Dataset::open(&dir.path().join("a/train")).unwrap();
-    let opts = TrainOptions { classifier_epochs: 2, centre_epochs: 2, original: false, ..TrainOptions::default() };
+    let opts = TrainOptions {
+        classifier_epochs: 2,
+        centre_epochs: 2,
+        original: false,
+        ..TrainOptions::default()
+    };
     let mut files = Vec::new();
     for i in 0..2 {
-        let (m, _) = train(&ds.sequences[..2], &opts, &|_| {}).unwrap();
+        let (m, _) = train(&ds.sequences, &opts, &|_| {}).unwrap();
         let d = dir.path().join(format!("m{i}"));
         m.save(&d).unwrap();
         files.push(std::fs::read(d.join("full/classifier.safetensors")).unwrap());
@@ -86,8 +131,21 @@ fn same_inputs_same_bytes() {
 #[test]
 fn training_without_ground_truth_is_a_clear_error() {
     let dir = tempfile::tempdir().unwrap();
-    simulate(dir.path(), SimConfig { train: 0, val: 1, test: 0, seconds: 2.0, pad: false, seed: 5, ..SimConfig::default() });
+    simulate(
+        dir.path(),
+        SimConfig {
+            train: 0,
+            val: 1,
+            test: 0,
+            seconds: 2.0,
+            pad: false,
+            seed: 5,
+            ..SimConfig::default()
+        },
+    );
     let ds = Dataset::open(&dir.path().join("val")).unwrap();
-    let err = train(&ds.sequences, &quick(), &|_| {}).unwrap_err().to_string();
+    let err = train(&ds.sequences, &quick(), &|_| {})
+        .unwrap_err()
+        .to_string();
     assert!(err.contains("ground_truth"), "{err}");
 }

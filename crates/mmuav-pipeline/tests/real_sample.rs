@@ -15,16 +15,27 @@ fn sample() -> PathBuf {
 #[test]
 fn trajectory_follows_the_avia_returns() {
     let seq = Sequence::open(&sample()).expect("the real sample");
-    let models = PipelineModels::load(&mmuav_pipeline::models::default_dir()).expect("the shipped default models");
+    let models = PipelineModels::load(&mmuav_pipeline::models::default_dir())
+        .expect("the shipped default models");
     // Answer at every Avia frame time, so the comparison needs no interpolation.
     let (avia, _) = seq.load_points(Modality::Avia).unwrap();
     let queries: Vec<_> = avia.iter().map(|f| f.t).collect();
-    let r = run_sequence(&seq, &queries, &PipelineConfig::method(Method::Full), &models).unwrap();
+    let r = run_sequence(
+        &seq,
+        &queries,
+        &PipelineConfig::method(Method::Full),
+        &models,
+    )
+    .unwrap();
     assert!(r.fallback.is_none(), "{:?}", r.fallback);
     assert_eq!(r.positions.len(), queries.len());
     // Continuous: no jump between consecutive 0.1 s answers bigger than a UAV can fly (10 m/s).
     for w in r.positions.windows(2) {
-        assert!((w[1] - w[0]).norm() < 1.0, "jump {} m", (w[1] - w[0]).norm());
+        assert!(
+            (w[1] - w[0]).norm() < 1.0,
+            "jump {} m",
+            (w[1] - w[0]).norm()
+        );
     }
     // The Avia faces the sky: its returns within 10 m of the rig are the UAV (the far ones are
     // spurious). Where a frame has at least 3 of them, their centroid is the UAV's surface.
@@ -34,9 +45,16 @@ fn trajectory_follows_the_avia_returns() {
         if near.len() < 3 {
             continue;
         }
-        let c = near.iter().fold(mmuav_core::Vec3::zeros(), |a, q| a + q.coords) / near.len() as f64;
+        let c = near
+            .iter()
+            .fold(mmuav_core::Vec3::zeros(), |a, q| a + q.coords)
+            / near.len() as f64;
         let d = (p.coords - c).norm();
-        assert!(d < 1.0, "at {} the trajectory is {d:.2} m from the Avia returns", f.t);
+        assert!(
+            d < 1.0,
+            "at {} the trajectory is {d:.2} m from the Avia returns",
+            f.t
+        );
         checked += 1;
     }
     assert!(checked >= 25, "only {checked} Avia frames on the UAV");

@@ -1,0 +1,213 @@
+//! The `mmuav` binary as a user runs it: simulate, run, report, stats, and clear errors.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn mmuav(args: &[&str]) -> (bool, String, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_mmuav"))
+        .args(args)
+        .output()
+        .expect("run mmuav");
+    (
+        out.status.success(),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+fn sample() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/mmaud-val-seq1")
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+/// Every `src="…"` and `href="…"` of the page is a file in its folder or an in-page anchor.
+fn assert_no_broken_references(dir: &Path) -> usize {
+    let html = std::fs::read_to_string(dir.join("index.html")).unwrap();
+    let mut files = 0;
+    for attr in ["src=\"", "href=\""] {
+        for part in html.split(attr).skip(1) {
+            let target = part.split('"').next().unwrap();
+            assert!(!target.starts_with("http"), "external reference {target}");
+            if target.starts_with('#') {
+                let id = format!("id=\"{}\"", &target[1..]);
+                assert!(html.contains(&id), "anchor {target} has no target");
+                continue;
+            }
+            let p = dir.join(target);
+            assert!(p.is_file(), "{} is referenced but missing", p.display());
+            let text = std::fs::read_to_string(&p).unwrap();
+            assert!(
+                text.trim_end().ends_with("</svg>"),
+                "{} is not a whole SVG",
+                p.display()
+            );
+            files += 1;
+        }
+    }
+    files
+}
+
+#[test]
+fn report_of_the_real_sample_renders() {
+    let d = tempfile::tempdir().unwrap();
+    let (pred, trace, out) = (
+        d.path().join("r.csv"),
+        d.path().join("t.json"),
+        d.path().join("report"),
+    );
+    let (ok, _, err) = mmuav(&[
+        "run",
+        "--data",
+        s(&sample()),
+        "--out",
+        s(&pred),
+        "--trace",
+        s(&trace),
+    ]);
+    assert!(ok, "{err}");
+    let (ok, stdout, err) = mmuav(&[
+        "report",
+        "--data",
+        s(&sample()),
+        "--pred",
+        s(&pred),
+        "--trace",
+        s(&trace),
+        "--out",
+        s(&out),
+    ]);
+    assert!(ok, "{err}");
+    assert!(stdout.contains("index.html"));
+    assert!(
+        assert_no_broken_references(&out) >= 3,
+        "top view, altitude and detections at least"
+    );
+}
+
+#[test]
+fn report_of_a_simulated_split_renders_with_scores() {
+    let d = tempfile::tempdir().unwrap();
+    let sim = d.path().join("sim");
+    let (ok, _, err) = mmuav(&[
+        "simulate",
+        "--out",
+        s(&sim),
+        "--train",
+        "0",
+        "--val",
+        "0",
+        "--test",
+        "2",
+        "--seconds",
+        "4",
+        "--no-pad",
+        "--seed",
+        "3",
+    ]);
+    assert!(ok, "{err}");
+    let pred = d.path().join("r.csv");
+    let trace = d.path().join("t.json");
+    let q = sim.join("test_timestamps.csv");
+    let truth = sim.join("test_truth.csv");
+    let (ok, _, err) = mmuav(&[
+        "run",
+        "--data",
+        s(&sim.join("test")),
+        "--timestamps",
+        s(&q),
+        "--out",
+        s(&pred),
+        "--trace",
+        s(&trace),
+    ]);
+    assert!(ok, "{err}");
+    let (ok, stdout, err) = mmuav(&["eval", "--pred", s(&pred), "--truth", s(&truth)]);
+    assert!(ok, "{err}");
+    assert!(
+        stdout.contains("pose MSE") && stdout.contains("seq0002"),
+        "{stdout}"
+    );
+    let out = d.path().join("report");
+    let (ok, _, err) = mmuav(&[
+        "report",
+        "--data",
+        s(&sim.join("test")),
+        "--pred",
+        s(&pred),
+        "--truth",
+        s(&truth),
+        "--trace",
+        s(&trace),
+        "--out",
+        s(&out),
+    ]);
+    assert!(ok, "{err}");
+    // Two sequences with truth: four plots each.
+    assert!(assert_no_broken_references(&out) >= 8);
+    let html = std::fs::read_to_string(out.join("index.html")).unwrap();
+    assert!(html.contains("seq0001") && html.contains("seq0002"));
+}
+
+#[test]
+fn stats_shows_real_and_simulated_side_by_side() {
+    let d = tempfile::tempdir().unwrap();
+    let sim = d.path().join("sim");
+    let (ok, _, err) = mmuav(&[
+        "simulate",
+        "--out",
+        s(&sim),
+        "--train",
+        "1",
+        "--val",
+        "0",
+        "--test",
+        "0",
+        "--seconds",
+        "2",
+        "--flight",
+        "easy",
+    ]);
+    assert!(ok, "{err}");
+    let (ok, stdout, err) = mmuav(&["stats", s(&sample()), s(&sim.join("train"))]);
+    assert!(ok, "{err}");
+    let line = stdout
+        .lines()
+        .find(|l| l.trim_start().starts_with("rows stored"))
+        .unwrap();
+    assert_eq!(
+        line.matches("..").count(),
+        2 * 3 - 3,
+        "one column per path in every section: {line}"
+    );
+    assert!(
+        stdout.contains("3912/4190/4406"),
+        "the real sample's Mid-360 points: {stdout}"
+    );
+}
+
+#[test]
+fn bad_input_gives_a_clear_error_not_a_panic() {
+    let d = tempfile::tempdir().unwrap();
+    let missing = d.path().join("nope");
+    let (ok, _, err) = mmuav(&[
+        "run",
+        "--data",
+        s(&missing),
+        "--out",
+        s(&d.path().join("r.csv")),
+    ]);
+    assert!(!ok);
+    assert!(err.contains("nope") && !err.contains("panicked"), "{err}");
+    let bad = d.path().join("bad.csv");
+    std::fs::write(
+        &bad,
+        "Sequence,Timestamp,Position,Classification\nseq0001,abc,,\n",
+    )
+    .unwrap();
+    let (ok, _, err) = mmuav(&["eval", "--pred", s(&bad), "--truth", s(&bad)]);
+    assert!(!ok);
+    assert!(err.contains("bad.csv") && err.contains("line 2"), "{err}");
+}
