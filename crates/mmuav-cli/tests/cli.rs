@@ -31,8 +31,8 @@ fn assert_no_broken_references(dir: &Path) -> usize {
         for part in html.split(attr).skip(1) {
             let target = part.split('"').next().unwrap();
             assert!(!target.starts_with("http"), "external reference {target}");
-            if target.starts_with('#') {
-                let id = format!("id=\"{}\"", &target[1..]);
+            if let Some(anchor) = target.strip_prefix('#') {
+                let id = format!("id=\"{anchor}\"");
                 assert!(html.contains(&id), "anchor {target} has no target");
                 continue;
             }
