@@ -41,6 +41,19 @@ pub struct Row {
     pub ms_per_seq: f64,
 }
 
+impl From<Row> for mmuav_report::AblationRow {
+    fn from(r: Row) -> Self {
+        Self {
+            name: r.name,
+            mse: r.mse,
+            rmse: r.rmse,
+            precision: Some(r.precision),
+            recall: Some(r.recall),
+            ms_per_seq: Some(r.ms_per_seq),
+        }
+    }
+}
+
 pub fn run(a: Args) -> Result<()> {
     let rows = ablation(&a.data, &a.split, a.models.as_deref())?;
     print!("{}", table(&rows));

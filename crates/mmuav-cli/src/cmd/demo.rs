@@ -91,17 +91,7 @@ pub fn run(a: Args) -> Result<()> {
     let ablation_text = super::ablation::table(&rows);
 
     eprintln!("[5/5] report");
-    let ablation: Vec<AblationRow> = rows
-        .into_iter()
-        .map(|r| AblationRow {
-            name: r.name,
-            mse: r.mse,
-            rmse: r.rmse,
-            precision: Some(r.precision),
-            recall: Some(r.recall),
-            ms_per_seq: Some(r.ms_per_seq),
-        })
-        .collect();
+    let ablation: Vec<AblationRow> = rows.into_iter().map(AblationRow::from).collect();
     let notes = vec![format!(
         "simulated with seed {}: {} train, {} test sequences of {} s; method: full",
         a.seed, a.train, a.test, a.seconds

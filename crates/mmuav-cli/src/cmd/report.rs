@@ -68,16 +68,7 @@ pub fn run(a: Args) -> Result<()> {
                 &std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?,
             )
             .with_context(|| format!("{}: not ablation rows", p.display()))?;
-            rows.into_iter()
-                .map(|r| AblationRow {
-                    name: r.name,
-                    mse: r.mse,
-                    rmse: r.rmse,
-                    precision: Some(r.precision),
-                    recall: Some(r.recall),
-                    ms_per_seq: Some(r.ms_per_seq),
-                })
-                .collect()
+            rows.into_iter().map(AblationRow::from).collect()
         }
         None => Vec::new(),
     };
