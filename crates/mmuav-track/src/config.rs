@@ -9,7 +9,8 @@ use crate::deleter::{CompositeDeleter, TracePart};
 use crate::error::TrackError;
 use crate::hypothesiser::Gate;
 use crate::initiator::MOfNInitiator;
-use crate::models::{SensorNoise, SensorNoiseConfig};
+use crate::merger::MergeConfig;
+use crate::models::{SensorNoise, SensorNoiseConfig, SensorSet};
 
 /// How time-sorted detections are cut into scans.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -177,6 +178,17 @@ pub struct StitchConfig {
     pub gate: f64,
     /// Largest time gap between fragments, seconds.
     pub max_gap_s: f64,
+    /// Sensors whose hits *support* a fragment: its supported span runs from its first to
+    /// its last hit by one of them (the whole fragment if it has none). Fragments that
+    /// overlap in time may still be joined when only their unsupported parts overlap (a
+    /// radar-only head of the later one, a radar-only tail of the earlier one); the
+    /// overlapping unsupported parts are then dropped. Empty: fragments never overlap.
+    #[serde(default = "default_anchor_sensors")]
+    pub anchor_sensors: SensorSet,
+}
+
+fn default_anchor_sensors() -> SensorSet {
+    SensorSet::of(&[Modality::Lidar360, Modality::Avia])
 }
 
 impl Default for StitchConfig {
@@ -184,6 +196,7 @@ impl Default for StitchConfig {
         Self {
             gate: 16.27,
             max_gap_s: 5.0,
+            anchor_sensors: default_anchor_sensors(),
         }
     }
 }
@@ -212,6 +225,8 @@ pub struct TrackerConfig {
     pub keep_unconfirmed: bool,
     pub selection: SelectionConfig,
     pub stitching: StitchConfig,
+    /// Track coalescence: duplicate tracks on one object are merged.
+    pub merging: MergeConfig,
 }
 
 impl Default for TrackerConfig {
@@ -229,6 +244,7 @@ impl Default for TrackerConfig {
             keep_unconfirmed: false,
             selection: SelectionConfig::default(),
             stitching: StitchConfig::default(),
+            merging: MergeConfig::default(),
         }
     }
 }
@@ -236,7 +252,8 @@ impl Default for TrackerConfig {
 impl TrackerConfig {
     /// The original code's tracker: CV Kalman with q = 0.15, R = 0.001 I for every sensor,
     /// a 3 m Euclidean gate, deletion when the (full 6x6) covariance trace exceeds 30, a track
-    /// from every unassociated detection, confirmed at once (no M-of-N), lidar only.
+    /// from every unassociated detection, confirmed at once (no M-of-N), lidar only, no track
+    /// merging.
     ///
     /// The original's prior velocity uncertainty is not documented; 1 m/s per axis is
     /// assumed here.
@@ -268,6 +285,7 @@ impl TrackerConfig {
                 min_extent_m: 0.0,
             },
             stitching: StitchConfig::default(),
+            merging: MergeConfig::disabled(),
         }
     }
 
@@ -322,6 +340,7 @@ impl TrackerConfig {
         if !(self.stitching.gate > 0.0 && self.stitching.max_gap_s >= 0.0) {
             return bad("stitching gate must be > 0 and max_gap_s >= 0");
         }
+        self.merging.validate().map_err(TrackError::InvalidConfig)?;
         Ok(())
     }
 }

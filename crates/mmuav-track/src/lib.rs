@@ -10,6 +10,8 @@
 //!   Hungarian algorithm ([`hungarian`]);
 //! * [`Initiator`] ([`MOfNInitiator`]): single-point initiation, M-of-N confirmation;
 //! * [`Deleter`] ([`CompositeDeleter`]): covariance trace, consecutive misses, coast time;
+//! * [`TrackMerger`] ([`CoalescenceMerger`]): track coalescence, duplicates that follow one
+//!   object for several scans are merged into the one with the longer confirmed history;
 //! * [`Smoother`] ([`RtsSmoother`]): fixed-interval Rauch–Tung–Striebel;
 //! * [`Tracker`]: scans, association, the track lifecycle; [`best_track`], [`stitch`] and
 //!   [`best_trajectory`] pick and assemble the UAV's trajectory.
@@ -24,6 +26,7 @@ pub mod error;
 pub mod hungarian;
 pub mod hypothesiser;
 pub mod initiator;
+pub mod merger;
 pub mod models;
 pub mod predictor;
 pub mod selection;
@@ -42,6 +45,7 @@ pub use error::TrackError;
 pub use hungarian::{Hungarian, HungarianError};
 pub use hypothesiser::{Gate, GatingHypothesiser, Hypothesis, Hypothesiser, PairScore};
 pub use initiator::{Confirmation, Initiator, MOfNInitiator};
+pub use merger::{CoalescenceMerger, Merge, MergeConfig, TrackMerger};
 pub use models::{
     ConstantVelocity, GaussianState, MeasMatrix, MeasVector, MeasurementModel, SensorNoise,
     SensorNoiseConfig, SensorSet, StateMatrix, StateVector,

@@ -338,6 +338,15 @@ impl SensorSet {
     pub fn is_empty(self) -> bool {
         self.0 == 0
     }
+
+    /// The set of `sensors`.
+    pub fn of(sensors: &[Modality]) -> Self {
+        let mut s = Self::EMPTY;
+        for &m in sensors {
+            s.insert(m);
+        }
+        s
+    }
 }
 
 #[cfg(test)]

@@ -7,19 +7,24 @@
 //! * [`stitch`]: from a seed track, repeatedly joins the confirmed fragment that starts after
 //!   the chain's last hit (or ends before its first step) within `max_gap_s`, whose boundary
 //!   state agrees with the chain's predicted by the motion model within a chi-square gate;
-//!   the closest such fragment wins.
+//!   the closest such fragment wins. Fragments that overlap in time are joined too when only
+//!   their parts unsupported by the anchor sensors (the lidars by default) overlap: the
+//!   earlier one then ends at its last lidar hit, the later one starts at its first (a track
+//!   born from a radar return elsewhere that took over the target keeps no wrong head).
 
 use nalgebra::Cholesky;
 use serde::{Deserialize, Serialize};
 
 use crate::config::{SelectionConfig, StitchConfig, TrackerConfig};
 use crate::error::TrackError;
+use crate::models::SensorSet;
 use crate::models::{symmetrise, ConstantVelocity, GaussianState};
 use crate::smoother::{RtsSmoother, Smoother};
-use crate::track::{Track, TrackId, TrackPoint};
+use crate::track::{PointKind, StepKind, Track, TrackId, TrackPoint, TrackStep};
 
-/// The best track by the rule above; ties go to the lower id. `None` when no confirmed track
-/// has enough hits.
+/// The best track by the rule above; ties go to the lower id. Tracks deleted as duplicates
+/// ([`crate::DeleteReason::Merged`]) are never picked: their survivor stands for them. `None` when
+/// no confirmed track has enough hits.
 pub fn best_track<'a, I>(tracks: I, selection: &SelectionConfig) -> Option<&'a Track>
 where
     I: IntoIterator<Item = &'a Track>,
@@ -31,7 +36,7 @@ where
         Some(c) => cand.score > c.score || (cand.score == c.score && cand.id < c.id),
     };
     for t in tracks {
-        if !t.confirmed || t.hits < selection.min_hits || t.score.is_nan() {
+        if !t.confirmed || t.hits < selection.min_hits || t.score.is_nan() || t.is_merged() {
             continue;
         }
         if better(t, best_any) {
@@ -68,14 +73,90 @@ fn boundary_distance(
     d2.is_finite().then_some(d2)
 }
 
-fn last_hit_state(t: &Track) -> Option<&GaussianState> {
-    t.last_hit_index()
-        .and_then(|i| t.steps.get(i))
-        .map(|s| &s.filtered)
+/// The parts of a fragment that stitching uses: step indices of its last hit and of its first
+/// and last supported hit (by an anchor sensor; first step and last hit without any).
+#[derive(Debug, Clone, Copy)]
+struct Span {
+    core_first: usize,
+    core_last: usize,
+    last_hit: usize,
+}
+
+fn span(t: &Track, anchors: SensorSet) -> Option<Span> {
+    let last_hit = t.last_hit_index()?;
+    let anchored =
+        |s: &TrackStep| matches!(s.kind, StepKind::Hit { sensor, .. } if anchors.contains(sensor));
+    Some(
+        match (
+            t.steps.iter().position(anchored),
+            t.steps.iter().rposition(anchored),
+        ) {
+            (Some(a), Some(b)) => Span {
+                core_first: a,
+                core_last: b,
+                last_hit,
+            },
+            _ => Span {
+                core_first: 0,
+                core_last: last_hit,
+                last_hit,
+            },
+        },
+    )
+}
+
+/// A possible join of `a` (earlier) and `b` (later): squared boundary distance, last step of
+/// `a` and first step of `b` used.
+#[derive(Debug, Clone, Copy)]
+struct Join {
+    d2: f64,
+    a_to: usize,
+    b_from: usize,
+}
+
+/// `a` then `b`: end to end when `b` starts after `a`'s last hit, else (or when that fails the
+/// gate) supported span to supported span when those do not overlap.
+fn join(
+    model: &ConstantVelocity,
+    cfg: &StitchConfig,
+    a: (&Track, Span),
+    b: (&Track, Span),
+) -> Option<Join> {
+    let try_join = |a_to: usize, b_from: usize| -> Option<Join> {
+        let end = &a.0.steps.get(a_to)?.filtered;
+        let first = &b.0.steps.get(b_from)?.filtered;
+        if first.t <= end.t || first.t.secs_since(end.t) > cfg.max_gap_s {
+            return None;
+        }
+        let d2 = boundary_distance(model, end, first)?;
+        (d2 <= cfg.gate).then_some(Join { d2, a_to, b_from })
+    };
+    try_join(a.1.last_hit, 0).or_else(|| {
+        let (a_to, b_from) = (a.1.core_last, b.1.core_first);
+        if a_to == a.1.last_hit && b_from == 0 {
+            None
+        } else {
+            try_join(a_to, b_from)
+        }
+    })
+}
+
+/// One fragment of a chain: track index and the steps used.
+#[derive(Debug, Clone, Copy)]
+struct Piece {
+    track: usize,
+    from: usize,
+    to: usize,
 }
 
 /// Joins compatible fragments around `seed` (see the module doc). Fragments are points up to
 /// their last hit, smoothed by `smoother` when given.
+///
+/// A fragment may also be joined to one it overlaps in time when only their unsupported parts
+/// overlap (see [`StitchConfig::anchor_sensors`]): e.g. a track born from a radar return
+/// elsewhere that then took over the target, after the target's lidar-supported track was
+/// pulled away. The earlier fragment is then cut after its last supported hit and the later
+/// one starts at its first supported hit.
 pub fn stitch(
     tracks: &[Track],
     seed: TrackId,
@@ -87,97 +168,114 @@ pub fn stitch(
         .iter()
         .position(|t| t.id == seed)
         .ok_or(TrackError::BadHistory("seed track not found"))?;
-    let usable = |t: &Track| t.confirmed && t.last_hit_index().is_some();
+    let spans: Vec<Option<Span>> = tracks.iter().map(|t| span(t, cfg.anchor_sensors)).collect();
+    let usable = |i: usize| tracks[i].confirmed && spans[i].is_some();
+    let seed_span = spans[seed_idx].ok_or(TrackError::BadHistory("seed track without hit"))?;
     let mut used = vec![false; tracks.len()];
     used[seed_idx] = true;
-    let mut chain = std::collections::VecDeque::from([seed_idx]);
+    let mut chain = std::collections::VecDeque::from([Piece {
+        track: seed_idx,
+        from: 0,
+        to: seed_span.last_hit,
+    }]);
 
     // Forward.
     while let Some(&last) = chain.back() {
-        let Some(end) = last_hit_state(&tracks[last]) else {
-            break;
-        };
-        let mut best: Option<(f64, usize)> = None;
+        let Some(ls) = spans[last.track] else { break };
+        let mut best: Option<(Join, usize)> = None;
         for (i, c) in tracks.iter().enumerate() {
-            if used[i] || !usable(c) {
+            if used[i] || !usable(i) {
                 continue;
             }
-            let Some(first) = c.steps.first().map(|s| &s.filtered) else {
+            let Some(cs) = spans[i] else { continue };
+            let Some(j) = join(model, cfg, (&tracks[last.track], ls), (c, cs)) else {
                 continue;
             };
-            if first.t <= end.t || first.t.secs_since(end.t) > cfg.max_gap_s {
-                continue;
-            }
-            if let Some(d2) = boundary_distance(model, end, first) {
-                let key = (d2, first.t, c.id);
-                let better = match best {
-                    None => true,
-                    Some((bd, bi)) => {
-                        let b = &tracks[bi];
-                        key < (bd, b.start_time().unwrap_or(first.t), b.id)
-                    }
-                };
-                if d2 <= cfg.gate && better {
-                    best = Some((d2, i));
+            let key = (j.d2, c.start_time(), c.id);
+            let better = match &best {
+                None => true,
+                Some((bj, bi)) => {
+                    let b = &tracks[*bi];
+                    key < (bj.d2, b.start_time(), b.id)
                 }
+            };
+            if better {
+                best = Some((j, i));
             }
         }
         match best {
-            Some((_, i)) => {
+            Some((j, i)) => {
                 used[i] = true;
-                chain.push_back(i);
+                if let Some(l) = chain.back_mut() {
+                    l.to = j.a_to.min(l.to);
+                }
+                chain.push_back(Piece {
+                    track: i,
+                    from: j.b_from,
+                    to: spans[i].map_or(0, |s| s.last_hit),
+                });
             }
             None => break,
         }
     }
     // Backward.
-    while let Some(&first_idx) = chain.front() {
-        let Some(start) = tracks[first_idx].steps.first().map(|s| &s.filtered) else {
-            break;
-        };
-        let mut best: Option<(f64, usize)> = None;
+    while let Some(&first) = chain.front() {
+        let Some(fs) = spans[first.track] else { break };
+        let mut best: Option<(Join, usize)> = None;
         for (i, c) in tracks.iter().enumerate() {
-            if used[i] || !usable(c) {
+            if used[i] || !usable(i) {
                 continue;
             }
-            let Some(end) = last_hit_state(c) else {
+            let Some(cs) = spans[i] else { continue };
+            let Some(j) = join(model, cfg, (c, cs), (&tracks[first.track], fs)) else {
                 continue;
             };
-            if end.t >= start.t || start.t.secs_since(end.t) > cfg.max_gap_s {
-                continue;
-            }
-            if let Some(d2) = boundary_distance(model, end, start) {
-                let better = match best {
-                    None => true,
-                    Some((bd, bi)) => (d2, c.id) < (bd, tracks[bi].id),
-                };
-                if d2 <= cfg.gate && better {
-                    best = Some((d2, i));
-                }
+            let better = match &best {
+                None => true,
+                Some((bj, bi)) => (j.d2, c.id) < (bj.d2, tracks[*bi].id),
+            };
+            if better {
+                best = Some((j, i));
             }
         }
         match best {
-            Some((_, i)) => {
+            // The first piece keeps its end: it can only have been cut by a later join,
+            // and b_from never passes the supported span.
+            Some((j, i)) if j.b_from <= first.to => {
                 used[i] = true;
-                chain.push_front(i);
+                if let Some(f) = chain.front_mut() {
+                    f.from = j.b_from.max(f.from);
+                }
+                chain.push_front(Piece {
+                    track: i,
+                    from: 0,
+                    to: j.a_to,
+                });
             }
-            None => break,
+            _ => break,
         }
     }
 
     let mut points = Vec::new();
     let mut track_ids = Vec::with_capacity(chain.len());
-    for &i in &chain {
-        let t = &tracks[i];
+    for piece in &chain {
+        let t = &tracks[piece.track];
         track_ids.push(t.id);
-        let n = t.last_hit_index().map_or(0, |k| k + 1);
+        let steps = t
+            .steps
+            .get(piece.from..=piece.to)
+            .ok_or(TrackError::BadHistory("stitch piece out of range"))?;
         match smoother {
             Some(sm) => {
-                let mut p = t.smoothed_points(sm)?;
-                p.truncate(n);
-                points.extend(p);
+                let smoothed = sm.smooth(steps)?;
+                points.extend(
+                    steps
+                        .iter()
+                        .zip(smoothed)
+                        .map(|(s, g)| TrackPoint::from_state(&g, PointKind::of(&s.kind))),
+                );
             }
-            None => points.extend(t.points_until_last_hit()),
+            None => points.extend(steps.iter().map(TrackPoint::from_step)),
         }
     }
     Ok(Stitched { track_ids, points })

@@ -60,6 +60,8 @@ pub enum DeleteReason {
     CoastTime,
     /// A tentative track that can no longer reach M hits in its first N scans.
     NotConfirmed,
+    /// A duplicate of track `into` (track coalescence, see [`crate::merger`]).
+    Merged { into: TrackId },
 }
 
 /// When and why a track ended.
@@ -161,6 +163,18 @@ impl Track {
 
     pub fn is_alive(&self) -> bool {
         self.deleted.is_none()
+    }
+
+    /// The track this one was merged into as a duplicate, if so.
+    pub fn merged_into(&self) -> Option<TrackId> {
+        match self.deleted?.reason {
+            DeleteReason::Merged { into } => Some(into),
+            _ => None,
+        }
+    }
+
+    pub fn is_merged(&self) -> bool {
+        self.merged_into().is_some()
     }
 
     pub fn start_time(&self) -> Option<Timestamp> {

@@ -1,6 +1,6 @@
 //! The `Tracker`: cuts time-sorted detections into scans and, scan by scan, predicts every
 //! live track, builds gated hypotheses, associates, updates (or records a miss), confirms
-//! (M-of-N), deletes and initiates. Deleted tracks are kept with their whole history.
+//! (M-of-N), deletes, merges duplicates and initiates. Deleted tracks are kept with their whole history.
 //!
 //! Per scan the work is `O(T log D + T * candidates)`: detections are sorted by `x` once per
 //! scan time and each track only looks at those inside its gate's search radius, so
@@ -15,6 +15,7 @@ use crate::deleter::Deleter;
 use crate::error::TrackError;
 use crate::hypothesiser::{GatingHypothesiser, Hypothesis, Hypothesiser};
 use crate::initiator::{Confirmation, Initiator};
+use crate::merger::{CoalescenceMerger, Merge, TrackMerger};
 use crate::models::{GaussianState, MeasMatrix, MeasurementModel, SensorSet, StateMatrix};
 use crate::predictor::{KalmanPredictor, Predictor};
 use crate::smoother::RtsSmoother;
@@ -57,6 +58,7 @@ struct Scratch {
     preds: Vec<GaussianState>,
     hyps: Vec<Hypothesis>,
     assignment: Vec<Option<usize>>,
+    merges: Vec<Merge>,
     used: Vec<bool>,
     gated: Vec<bool>,
 }
@@ -71,6 +73,7 @@ pub struct Tracker {
     associator: Box<dyn DataAssociator>,
     initiator: Box<dyn Initiator>,
     deleter: Box<dyn Deleter>,
+    merger: Box<dyn TrackMerger>,
     live: Vec<Track>,
     finished: Vec<Track>,
     next_id: u64,
@@ -109,6 +112,7 @@ impl Tracker {
             associator: Box::new(GnnAssociator::new()),
             initiator: Box::new(config.initiation.initiator()),
             deleter: Box::new(config.deletion.deleter()),
+            merger: Box::new(CoalescenceMerger::new(config.merging)),
             config,
             live: Vec::new(),
             finished: Vec::new(),
@@ -145,6 +149,10 @@ impl Tracker {
     }
     pub fn with_deleter(mut self, d: Box<dyn Deleter>) -> Self {
         self.deleter = d;
+        self
+    }
+    pub fn with_merger(mut self, m: Box<dyn TrackMerger>) -> Self {
+        self.merger = m;
         self
     }
 
@@ -472,6 +480,26 @@ impl Tracker {
                         reason,
                     });
                 }
+            }
+        }
+
+        // Track coalescence: duplicates are deleted in favour of their survivor.
+        self.merger.merge(
+            &self.live,
+            self.predictor.as_ref(),
+            scan[0].t,
+            scan_end,
+            &mut s.merges,
+        );
+        for m in &s.merges {
+            let Some(into) = self.live.get(m.survivor).map(|t| t.id) else {
+                continue;
+            };
+            if let Some(t) = self.live.get_mut(m.absorbed) {
+                t.deleted = Some(Deletion {
+                    t: scan_end,
+                    reason: DeleteReason::Merged { into },
+                });
             }
         }
 
