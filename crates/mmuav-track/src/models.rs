@@ -138,14 +138,17 @@ impl SensorNoise {
         }
     }
 
-    /// The rig's 77 GHz radar: 0.3 m range, 1.5 deg azimuth and elevation, at the origin.
+    /// The rig's 77 GHz radar: 0.3 m range, 1.5 deg azimuth and elevation, at the origin, with
+    /// a 0.3 m floor in every direction: near the rig the angular noise alone would claim a few
+    /// centimetres across the line of sight, finer than the radar resolves (on the real sample a
+    /// reflector 0.35 m from the UAV pulled a lidar track away with that claim).
     pub fn radar_default() -> Self {
         Self::Polar {
             origin: [0.0; 3],
             range_sigma: 0.3,
             azimuth_sigma: 1.5_f64.to_radians(),
             elevation_sigma: 1.5_f64.to_radians(),
-            floor_variance: 1e-4,
+            floor_variance: 0.09,
         }
     }
 
@@ -368,7 +371,13 @@ mod tests {
 
     #[test]
     fn polar_noise_grows_with_range_and_is_radial() {
-        let n = SensorNoise::radar_default();
+        let n = SensorNoise::Polar {
+            origin: [0.0; 3],
+            range_sigma: 0.3,
+            azimuth_sigma: 1.5_f64.to_radians(),
+            elevation_sigma: 1.5_f64.to_radians(),
+            floor_variance: 1e-4,
+        };
         let near = n.covariance(&Point::new(10.0, 0.0, 0.0));
         let far = n.covariance(&Point::new(100.0, 0.0, 0.0));
         // Along the line of sight: range variance (+ floor), independent of range.
