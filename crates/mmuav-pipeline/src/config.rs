@@ -142,11 +142,17 @@ impl PipelineConfig {
         if !stages.fusion {
             detect.radar = None;
         }
-        let tracker = if stages.fusion {
+        let mut tracker = if stages.fusion {
             TrackerConfig::default()
         } else {
             TrackerConfig::original()
         };
+        if stages.fusion {
+            // The tracker's default takes tracks that never move 2 m for static clutter. Here
+            // the background model and the classifier have removed static structure already,
+            // and a UAV hovering near the rig (the real sample) must win on its score.
+            tracker.selection.min_extent_m = 0.0;
+        }
         let smooth = match stages.finish {
             Finish::Original => SmoothConfig::original(),
             Finish::Spline => SmoothConfig::default(),
