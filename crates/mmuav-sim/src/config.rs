@@ -127,6 +127,15 @@ pub struct SimConfig {
     pub lidar_bias_scale: f64,
     /// Whole seconds of the first sequence's start clock (ROS time).
     pub start_time_s: i64,
+    /// Smallest acceptable observed fraction of a sequence (the fraction of its ground-truth
+    /// times at which some sensor has UAV returns, see [`crate::observe`]). A drawn flight
+    /// that gives less is redrawn from the sequence's next flight sub-seed, up to
+    /// `flight_attempts` flights; if none qualifies the best is kept (and reported). The
+    /// flight kind, UAV type, scene and clutter stay. 0 disables the check (every sequence
+    /// keeps its first flight, as before the check existed).
+    pub min_observed_fraction: f64,
+    /// Most flights drawn per sequence when `min_observed_fraction` > 0 (the first included).
+    pub flight_attempts: usize,
 }
 
 impl Default for SimConfig {
@@ -144,12 +153,20 @@ impl Default for SimConfig {
             radar: RadarConfig::default(),
             lidar_bias_scale: 1.0,
             start_time_s: 1_706_255_621,
+            min_observed_fraction: DEFAULT_MIN_OBSERVED_FRACTION,
+            flight_attempts: DEFAULT_FLIGHT_ATTEMPTS,
         }
     }
 }
 
 /// Longest sequence accepted, seconds.
 pub const MAX_SECONDS: f64 = 3600.0;
+/// Default [`SimConfig::min_observed_fraction`].
+pub const DEFAULT_MIN_OBSERVED_FRACTION: f64 = 0.6;
+/// Default [`SimConfig::flight_attempts`].
+pub const DEFAULT_FLIGHT_ATTEMPTS: usize = 12;
+/// Largest [`SimConfig::flight_attempts`] accepted.
+pub const MAX_FLIGHT_ATTEMPTS: usize = 1000;
 
 impl SimConfig {
     /// Checks the settings; the message says which one is wrong.
@@ -211,6 +228,13 @@ impl SimConfig {
             return Err(format!(
                 "lidar_bias_scale must be finite and at most 10, got {}",
                 self.lidar_bias_scale
+            ));
+        }
+        prob("min_observed_fraction", self.min_observed_fraction)?;
+        if !(1..=MAX_FLIGHT_ATTEMPTS).contains(&self.flight_attempts) {
+            return Err(format!(
+                "flight_attempts must be in 1..={MAX_FLIGHT_ATTEMPTS}, got {}",
+                self.flight_attempts
             ));
         }
         if !(0..=4_000_000_000).contains(&self.start_time_s) {

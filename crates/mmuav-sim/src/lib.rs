@@ -10,15 +10,21 @@
 //! frame draws from its own `ChaCha8Rng` (see [`seed`]), so results do not depend on how many
 //! sequences are generated or on the thread count.
 //!
+//! Sequences are drawn to be observable, like MMAUD's (recorded with the rig set up to watch
+//! the UAV): a flight that leaves the UAV unseen for most of the sequence is redrawn (see
+//! [`SimConfig::min_observed_fraction`] and [`observe`]); stretches out of view remain.
+//!
 //! Modules: [`config`] (settings), [`seed`] (seeding and splits), [`clock`] (sensor clocks),
 //! [`scene`] (static world and ray casting), [`flight`] (UAV trajectories), [`actors`]
 //! (walkers, cars, birds), [`world`] (one sequence's world, lidar bias), [`sensors`] (one
-//! module per sensor), [`sequence`] (in-memory sequences), [`writer`] (the dataset on disk).
+//! module per sensor), [`observe`] (how well the UAV is observed), [`sequence`] (in-memory
+//! sequences), [`writer`] (the dataset on disk).
 
 pub mod actors;
 pub mod clock;
 pub mod config;
 pub mod flight;
+pub mod observe;
 pub mod scene;
 pub mod seed;
 pub mod sensors;
@@ -28,6 +34,7 @@ pub mod writer;
 
 pub use config::{ClutterConfig, FlightProfile, RadarConfig, SimConfig};
 pub use flight::{FlightKind, Trajectory};
+pub use observe::observed_fraction;
 pub use seed::Split;
 pub use sensors::Frame;
 pub use sequence::{

@@ -70,6 +70,16 @@ pub fn stream_seed(sequence_seed: u64, tag: &str) -> u64 {
     splitmix64(sequence_seed ^ fnv1a(tag))
 }
 
+/// Sub-seed `k` of a stream (`k` = 0 is the stream itself), e.g. the k-th redraw of a
+/// sequence's flight.
+pub fn sub_seed(stream_seed: u64, k: u64) -> u64 {
+    if k == 0 {
+        stream_seed
+    } else {
+        splitmix64(stream_seed ^ splitmix64(k.wrapping_add(0x5EED_0000_F00D)))
+    }
+}
+
 /// A generator for one component.
 pub fn rng(stream_seed: u64) -> ChaCha8Rng {
     ChaCha8Rng::seed_from_u64(stream_seed)

@@ -1,10 +1,20 @@
 //! One simulated sequence in memory: the world is drawn from the sequence's seed, then every
 //! sensor and the total station observe it. Nothing touches the disk.
+//!
+//! Flights are drawn to be observable: when [`SimConfig::min_observed_fraction`] is above 0,
+//! a flight whose sequence would have a smaller observed fraction (see [`crate::observe`]) is
+//! redrawn from the next sub-seed of the sequence's flight stream ([`seed::sub_seed`]), up to
+//! [`SimConfig::flight_attempts`] flights; the first that qualifies is kept, else the best one.
+//! Everything else (flight kind, UAV type, scene, clutter, sensor streams) stays, and the
+//! check depends only on the sequence's own seed, so a sequence is still the same whatever
+//! the thread count or the number of sequences generated. A sequence whose first flight
+//! qualifies is byte-identical to what it was without the check.
 
 use crate::actors::Actor;
 use crate::clock::{self, TRUTH_CLOCK};
 use crate::config::SimConfig;
 use crate::flight::{FlightKind, Trajectory};
+use crate::observe;
 use crate::scene::Scene;
 use crate::seed::{self, Split};
 use crate::sensors::{self, avia::Avia, mid360::Mid360, radar::Radar, Frame, PointSensor};
@@ -33,6 +43,14 @@ pub struct SimSequence {
     pub truth: Vec<Stamped<Point>>,
     /// The world (scene, trajectory, actors) that produced the frames.
     pub world: World,
+    /// Fraction of the ground-truth times at which some sensor has UAV returns nearby,
+    /// measured on the frames above ([`crate::observe::observed_fraction`]).
+    pub observed_fraction: f64,
+    /// Flights drawn for this sequence (1: the first one was kept).
+    pub flight_attempts: usize,
+    /// Whether no drawn flight reached [`SimConfig::min_observed_fraction`] (the best was
+    /// kept).
+    pub observability_fallback: bool,
 }
 
 impl SimSequence {
@@ -78,7 +96,8 @@ fn start_time(cfg: &SimConfig, split: Split, index: usize, frac_us: i64) -> Time
 }
 
 /// A sequence before any sensor ran: the world, the ground truth samples and the seeds.
-/// Cheap to build (no ray casting); [`SequencePlan::observe`] runs one sensor over it.
+/// Cheap to build (at most a few frames that may see the UAV, for the observability check);
+/// [`SequencePlan::observe`] runs one sensor over it.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SequencePlan {
     pub split: Split,
@@ -92,9 +111,28 @@ pub struct SequencePlan {
     pub seed: u64,
     pub truth: Vec<Stamped<Point>>,
     pub world: World,
+    /// Flights drawn (1: the first one was kept).
+    pub flight_attempts: usize,
+    /// Whether no drawn flight reached `min_observed_fraction` (the best was kept).
+    pub observability_fallback: bool,
 }
 
 impl SequencePlan {
+    /// The observed fraction the sequence will have with the sensors of `cfg`, computed
+    /// cheaply and exactly without simulating it ([`crate::observe::check_world`]): equal to
+    /// [`SimSequence::observed_fraction`] of the simulated sequence.
+    pub fn observability(&self, cfg: &SimConfig) -> f64 {
+        let (mid, avia, radar) = sensor_models(cfg);
+        let times: Vec<Timestamp> = self.truth.iter().map(|s| s.t).collect();
+        crate::observe::check_world(
+            &self.world,
+            self.seed,
+            self.duration_us,
+            &times,
+            (&mid, &avia, &radar),
+        )
+    }
+
     /// Runs one sensor over the sequence (deterministic; the sensor's stream is keyed by its
     /// modality, so sensors are independent of each other).
     pub fn observe<S: PointSensor>(&self, sensor: &S) -> Vec<Frame> {
@@ -146,8 +184,20 @@ pub fn sensor_models(cfg: &SimConfig) -> (Mid360, Avia, Radar) {
 }
 
 /// Draws the world and ground truth of sequence `index` (0-based) of `split`, without
-/// running the sensors. Deterministic in (config, split, index).
+/// running the sensors over the whole sequence (the observability check, when enabled, casts
+/// rays at the UAV and runs the frames that may see it). Deterministic in (config, split,
+/// index).
 pub fn plan_sequence(cfg: &SimConfig, split: Split, index: usize) -> SequencePlan {
+    plan_and_check(cfg, split, index).0
+}
+
+/// [`plan_sequence`] and, where the observability check kept the first flight that
+/// qualified, what the check found (its frames are the sequence's own, for reuse).
+fn plan_and_check(
+    cfg: &SimConfig,
+    split: Split,
+    index: usize,
+) -> (SequencePlan, Option<observe::Check>) {
     let sseed = seed::sequence_seed(cfg.seed, split, index);
     let mut meta = seed::rng(seed::stream_seed(sseed, "meta"));
     let seconds = if cfg.seconds.is_finite() {
@@ -162,13 +212,17 @@ pub fn plan_sequence(cfg: &SimConfig, split: Split, index: usize) -> SequencePla
     let flight = FlightKind::draw(cfg.flight, &mut meta);
 
     let scene = Scene::generate(&mut seed::rng(seed::stream_seed(sseed, "scene")));
-    let trajectory = Trajectory::generate(
-        flight,
-        start,
-        seconds,
-        &scene.ground,
-        &mut seed::rng(seed::stream_seed(sseed, "flight")),
-    );
+    let flight_stream = seed::stream_seed(sseed, "flight");
+    let draw_flight = |attempt: usize, ground: &crate::scene::Ground| {
+        Trajectory::generate(
+            flight,
+            start,
+            seconds,
+            ground,
+            &mut seed::rng(seed::sub_seed(flight_stream, attempt as u64)),
+        )
+    };
+    let trajectory = draw_flight(0, &scene.ground);
     let clutter = crate::config::ClutterConfig {
         walkers: sane(cfg.clutter.walkers, 0.0, 100.0),
         cars: sane(cfg.clutter.cars, 0.0, 100.0),
@@ -176,7 +230,7 @@ pub fn plan_sequence(cfg: &SimConfig, split: Split, index: usize) -> SequencePla
         ..cfg.clutter.clone()
     };
     let actors = Actor::generate(&clutter, &mut seed::rng(seed::stream_seed(sseed, "actors")));
-    let world = World {
+    let mut world = World {
         scene,
         uav,
         flight,
@@ -186,11 +240,57 @@ pub fn plan_sequence(cfg: &SimConfig, split: Split, index: usize) -> SequencePla
         lidar_bias_scale: sane(cfg.lidar_bias_scale, -10.0, 10.0),
     };
     let mut clock_rng = seed::rng(seed::stream_seed(sseed, "truth-clock"));
-    let truth = clock::ticks(start, duration_us, &TRUTH_CLOCK, &mut clock_rng)
+    let times = clock::ticks(start, duration_us, &TRUTH_CLOCK, &mut clock_rng);
+
+    let min_fraction = sane(cfg.min_observed_fraction, 0.0, 1.0);
+    let (reusable, flight_attempts, observability_fallback) = if min_fraction > 0.0 {
+        let (mid, avia, radar) = sensor_models(cfg);
+        let check = |w: &World| {
+            observe::check(
+                w,
+                sseed,
+                duration_us,
+                &times,
+                (&mid, &avia, &radar),
+                Some(min_fraction),
+            )
+        };
+        let most = cfg
+            .flight_attempts
+            .clamp(1, crate::config::MAX_FLIGHT_ATTEMPTS);
+        // The most promising flight so far: highest upper bound, then lower bound.
+        let mut best: Option<((f64, f64), Trajectory)> = None;
+        let mut kept = None;
+        for attempt in 0..most {
+            if attempt > 0 {
+                world.trajectory = draw_flight(attempt, &world.scene.ground);
+            }
+            let c = check(&world);
+            if c.passes {
+                kept = Some((c, attempt + 1));
+                break;
+            }
+            let score = (c.upper, c.lower);
+            if best.as_ref().is_none_or(|b| score > b.0) {
+                best = Some((score, world.trajectory.clone()));
+            }
+        }
+        match (kept, best) {
+            (Some((c, n)), _) => (Some(c), n, false),
+            (None, Some((_, tr))) => {
+                world.trajectory = tr;
+                (None, most, true)
+            }
+            (None, None) => (None, most, true),
+        }
+    } else {
+        (None, 1, false)
+    };
+    let truth = times
         .into_iter()
         .map(|t| Stamped::new(t, world.trajectory.position_at(t)))
         .collect();
-    SequencePlan {
+    let plan = SequencePlan {
         split,
         index,
         name: sequence_name(index),
@@ -201,18 +301,33 @@ pub fn plan_sequence(cfg: &SimConfig, split: Split, index: usize) -> SequencePla
         seed: sseed,
         truth,
         world,
-    }
+        flight_attempts,
+        observability_fallback,
+    };
+    (plan, reusable)
 }
 
 /// Simulates sequence `index` (0-based) of `split`: the plan and every sensor.
 /// Deterministic in (config, split, index). Out-of-range settings are clamped here;
 /// [`crate::write_dataset`] rejects them instead.
 pub fn simulate_sequence(cfg: &SimConfig, split: Split, index: usize) -> SimSequence {
-    let plan = plan_sequence(cfg, split, index);
+    let (plan, checked) = plan_and_check(cfg, split, index);
     let (mid, avia, radar) = sensor_models(cfg);
-    let lidar_360 = plan.observe(&mid);
-    let avia = plan.observe(&avia);
-    let radar = plan.observe(&radar);
+    // The frames the observability check already ran are reused (they are the same frames).
+    let (lidar_360, avia, radar) = match checked {
+        Some(c) => (
+            sensors::run_reusing(&mid, &plan.world, plan.seed, plan.duration_us, c.lidar_360),
+            sensors::run_reusing(&avia, &plan.world, plan.seed, plan.duration_us, c.avia),
+            c.radar,
+        ),
+        None => (
+            plan.observe(&mid),
+            plan.observe(&avia),
+            plan.observe(&radar),
+        ),
+    };
+    let times: Vec<Timestamp> = plan.truth.iter().map(|s| s.t).collect();
+    let observed_fraction = observe::observed_fraction(&times, &lidar_360, &avia, &radar);
     SimSequence {
         split: plan.split,
         index: plan.index,
@@ -226,5 +341,8 @@ pub fn simulate_sequence(cfg: &SimConfig, split: Split, index: usize) -> SimSequ
         radar,
         truth: plan.truth,
         world: plan.world,
+        observed_fraction,
+        flight_attempts: plan.flight_attempts,
+        observability_fallback: plan.observability_fallback,
     }
 }

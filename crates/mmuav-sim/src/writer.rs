@@ -30,6 +30,20 @@ pub struct SequenceSummary {
     pub radar_frames: usize,
     pub truth_samples: usize,
     pub files: usize,
+    /// Fraction of the ground-truth times at which some sensor has UAV returns nearby (see
+    /// [`crate::observe`]).
+    #[serde(default)]
+    pub observed_fraction: f64,
+    /// Flights drawn for the sequence (1: the first was kept).
+    #[serde(default = "one")]
+    pub flight_attempts: usize,
+    /// Whether no drawn flight reached `min_observed_fraction` (the best was kept).
+    #[serde(default)]
+    pub observability_fallback: bool,
+}
+
+fn one() -> usize {
+    1
 }
 
 /// What was written.
@@ -159,6 +173,9 @@ pub fn write_dataset(
                     radar_frames: seq.radar.len(),
                     truth_samples: seq.truth.len(),
                     files,
+                    observed_fraction: seq.observed_fraction,
+                    flight_attempts: seq.flight_attempts,
+                    observability_fallback: seq.observability_fallback,
                 },
                 q,
                 t,

@@ -31,6 +31,29 @@ pub struct Avia {
 
 const SUBSTEPS: usize = 10;
 
+impl Avia {
+    /// Whether any ray of the frame at `t` could meet the UAV (its bounding sphere reaches
+    /// into the cone within range at some sub-step). `false` means the frame has no UAV
+    /// return; cheap (no ray casting).
+    pub fn uav_may_be_in_view(&self, world: &World, t: Timestamp) -> bool {
+        let period = self.clock().period_us;
+        let half = HALF_ANGLE_DEG.to_radians();
+        (0..SUBSTEPS).any(|j| {
+            let dt = (j as i64 * 2 + 1) * period / (2 * SUBSTEPS as i64);
+            let (c, r) = world.uav_object(t.offset(dt)).shape.bound();
+            let dist = c.coords.norm();
+            if !dist.is_finite() || dist - r > self.max_range_m {
+                return false;
+            }
+            if dist <= r + 0.1 {
+                return true;
+            }
+            let off_axis = (c.z / dist).clamp(-1.0, 1.0).acos();
+            off_axis - (r / dist).clamp(0.0, 1.0).asin() <= half + 1e-3
+        })
+    }
+}
+
 impl PointSensor for Avia {
     fn modality(&self) -> Modality {
         Modality::Avia
@@ -64,6 +87,7 @@ impl PointSensor for Avia {
         let cos_max = HALF_ANGLE_DEG.to_radians().cos();
         let mut points = Vec::new();
         let mut slots = Vec::new();
+        let mut uav_points = 0;
         for i in 0..ROWS {
             let (u1, u2) = r2(i, o1, o2);
             let cz = 1.0 - u2 * (1.0 - cos_max);
@@ -100,6 +124,7 @@ impl PointSensor for Avia {
             ) {
                 points.push(p);
                 slots.push(i as u32);
+                uav_points += usize::from(obj.kind == HitKind::Uav);
             }
         }
         // Spurious far returns: a burst around one direction, along the ray.
@@ -126,6 +151,7 @@ impl PointSensor for Avia {
             points,
             slots,
             rows: ROWS,
+            uav_points,
         }
     }
 }

@@ -25,6 +25,10 @@ pub struct Frame {
     pub slots: Vec<u32>,
     /// Rows of the padded array the real driver writes (points.len() where there is none).
     pub rows: usize,
+    /// How many of `points` are returns from the UAV (the sensor knows what each ray or
+    /// detection hit; ghosts, clutter and spurious returns are not counted). Not written to
+    /// disk: the simulator uses it to measure how well the UAV is observed.
+    pub uav_points: usize,
 }
 
 impl Frame {
@@ -64,6 +68,70 @@ pub trait PointSensor: Sync {
     }
 }
 
+/// When one sensor ticks over a sequence, and the random stream of its frames.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Schedule {
+    /// The sensor's stream seed within the sequence (keyed by its modality).
+    pub stream: u64,
+    /// The frame stamps.
+    pub ticks: Vec<Timestamp>,
+}
+
+impl Schedule {
+    /// The schedule of `sensor` in the sequence with seed `sequence_seed`.
+    pub fn of<S: PointSensor>(
+        sensor: &S,
+        world: &World,
+        sequence_seed: u64,
+        duration_us: i64,
+    ) -> Self {
+        let stream = seed::stream_seed(sequence_seed, sensor.modality().short());
+        let mut clock_rng = seed::rng(seed::stream_seed(stream, "clock"));
+        let ticks = clock::ticks(world.start, duration_us, &sensor.clock(), &mut clock_rng);
+        Self { stream, ticks }
+    }
+
+    /// The random stream of frame `k`.
+    pub fn frame_rng(&self, k: usize) -> ChaCha8Rng {
+        seed::frame_rng(self.stream, k)
+    }
+
+    /// Frame `k` exactly as [`run`] simulates it before [`PointSensor::finish`] (`None` past
+    /// the last tick).
+    pub fn frame<S: PointSensor>(&self, sensor: &S, world: &World, k: usize) -> Option<Frame> {
+        let t = *self.ticks.get(k)?;
+        Some(sensor.frame(world, t, &mut self.frame_rng(k)))
+    }
+}
+
+/// [`run`], taking the frames in `known` (by index) as already simulated: they must be
+/// exactly the frames `run` would make before [`PointSensor::finish`] (same sensor, world and
+/// seed), e.g. those of the observability check.
+pub(crate) fn run_reusing<S: PointSensor>(
+    sensor: &S,
+    world: &World,
+    sequence_seed: u64,
+    duration_us: i64,
+    mut known: Vec<Option<Frame>>,
+) -> Vec<Frame> {
+    let sched = Schedule::of(sensor, world, sequence_seed, duration_us);
+    known.resize(sched.ticks.len(), None);
+    let frames: Vec<Frame> = sched
+        .ticks
+        .par_iter()
+        .zip(known.into_par_iter())
+        .enumerate()
+        .map(|(k, (&t, f))| {
+            f.filter(|f| f.t == t)
+                .unwrap_or_else(|| sensor.frame(world, t, &mut sched.frame_rng(k)))
+        })
+        .collect();
+    sensor.finish(
+        frames,
+        &mut seed::rng(seed::stream_seed(sched.stream, "finish")),
+    )
+}
+
 /// Runs `sensor` over the sequence: ticks its clock and simulates every frame.
 pub fn run<S: PointSensor>(
     sensor: &S,
@@ -71,13 +139,15 @@ pub fn run<S: PointSensor>(
     sequence_seed: u64,
     duration_us: i64,
 ) -> Vec<Frame> {
-    let stream = seed::stream_seed(sequence_seed, sensor.modality().short());
-    let mut clock_rng = seed::rng(seed::stream_seed(stream, "clock"));
-    let ticks = clock::ticks(world.start, duration_us, &sensor.clock(), &mut clock_rng);
-    let frames: Vec<Frame> = ticks
+    let sched = Schedule::of(sensor, world, sequence_seed, duration_us);
+    let frames: Vec<Frame> = sched
+        .ticks
         .par_iter()
         .enumerate()
-        .map(|(k, &t)| sensor.frame(world, t, &mut seed::frame_rng(stream, k)))
+        .map(|(k, &t)| sensor.frame(world, t, &mut sched.frame_rng(k)))
         .collect();
-    sensor.finish(frames, &mut seed::rng(seed::stream_seed(stream, "finish")))
+    sensor.finish(
+        frames,
+        &mut seed::rng(seed::stream_seed(sched.stream, "finish")),
+    )
 }

@@ -104,7 +104,8 @@ impl PointSensor for Radar {
     }
 
     fn frame(&self, world: &World, t: Timestamp, rng: &mut ChaCha8Rng) -> Frame {
-        let mut pts: Vec<Point> = Vec::new();
+        // Every point with whether it is a return from the UAV itself.
+        let mut pts: Vec<(Point, bool)> = Vec::new();
         let s = world.secs(t);
         // The UAV: scatterers on its body.
         let c = world.uav_at(t);
@@ -121,7 +122,7 @@ impl PointSensor for Radar {
                         rng.random_range(-1.0..1.0) * ax.z,
                     );
                     if let Some(p) = self.noisy(&(c + off), rng) {
-                        pts.push(p);
+                        pts.push((p, true));
                     }
                 }
                 if rng.random::<f64>() < self.ghost_prob {
@@ -130,7 +131,7 @@ impl PointSensor for Radar {
                     if self.in_view(&mirror, 15.0) {
                         for _ in 0..1 + poisson(0.5, rng) {
                             if let Some(p) = self.noisy(&mirror, rng) {
-                                pts.push(p);
+                                pts.push((p, false));
                             }
                         }
                     }
@@ -151,7 +152,7 @@ impl PointSensor for Radar {
             if rng.random::<f64>() < pd * Self::detection_prob(1.0, p.coords.norm()) / 0.92 {
                 for _ in 0..1 + poisson(extra, rng) {
                     if let Some(q) = self.noisy(&p, rng) {
-                        pts.push(q);
+                        pts.push((q, false));
                     }
                 }
             }
@@ -164,20 +165,26 @@ impl PointSensor for Radar {
                 self.cfg.boresight_az_deg.to_radians() + rng.random_range(-1.0..=1.0) * half_az;
             let el = self.cfg.tilt_deg.to_radians() + rng.random_range(-1.0..=1.0) * half_el;
             let r = rng.random_range(3.0..=self.cfg.max_range_m.max(3.5));
-            pts.push(Point::new(
-                r * el.cos() * az.cos(),
-                r * el.cos() * az.sin(),
-                r * el.sin(),
+            pts.push((
+                Point::new(
+                    r * el.cos() * az.cos(),
+                    r * el.cos() * az.sin(),
+                    r * el.sin(),
+                ),
+                false,
             ));
         }
+        // The shuffle draws depend on the length only, so tagging does not change the stream.
         pts.shuffle(rng);
         pts.truncate(self.cfg.max_points);
         let n = pts.len();
+        let uav_points = pts.iter().filter(|p| p.1).count();
         Frame {
             t,
-            points: pts,
+            points: pts.into_iter().map(|p| p.0).collect(),
             slots: (0..n as u32).collect(),
             rows: n,
+            uav_points,
         }
     }
 
@@ -189,6 +196,7 @@ impl PointSensor for Radar {
                     cur.points.clone_from(&prev.points);
                     cur.slots.clone_from(&prev.slots);
                     cur.rows = prev.rows;
+                    cur.uav_points = prev.uav_points;
                 }
             }
         }
