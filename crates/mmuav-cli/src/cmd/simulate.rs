@@ -107,5 +107,20 @@ pub fn simulate(cfg: &SimConfig, out: &std::path::Path) -> Result<mmuav_sim::Dat
         out.display(),
         summary.files
     );
+    let fr: Vec<f64> = summary
+        .sequences
+        .iter()
+        .map(|s| s.observed_fraction)
+        .collect();
+    if !fr.is_empty() {
+        let min = fr.iter().copied().fold(f64::INFINITY, f64::min);
+        let mean = fr.iter().sum::<f64>() / fr.len() as f64;
+        let fallbacks = summary
+            .sequences
+            .iter()
+            .filter(|s| s.observability_fallback)
+            .count();
+        eprintln!("UAV in some sensor's view at {:.0} % of the truth times on average (lowest sequence {:.0} %, {fallbacks} below the minimum)", 100.0 * mean, 100.0 * min);
+    }
     Ok(summary)
 }
