@@ -117,6 +117,9 @@ pub struct PipelineConfig {
     pub detect: DetectConfig,
     /// Candidates whose classifier probability is below this are dropped.
     pub threshold: f32,
+    /// The score given to every radar candidate instead of the classifier's (`None`: classify
+    /// them like the lidar's).
+    pub radar_prior: Option<f32>,
     pub tracker: TrackerConfig,
     pub smooth: SmoothConfig,
 }
@@ -152,6 +155,9 @@ impl PipelineConfig {
             // the background model and the classifier have removed static structure already,
             // and a UAV hovering near the rig (the real sample) must win on its score.
             tracker.selection.min_extent_m = 0.0;
+            // Radar clutter can string three returns into a confirmed track; the UAV's track
+            // has many more hits.
+            tracker.selection.min_hits = 8;
         }
         let smooth = match stages.finish {
             Finish::Original => SmoothConfig::original(),
@@ -169,6 +175,7 @@ impl PipelineConfig {
             stages,
             detect,
             threshold: 0.5,
+            radar_prior: stages.fusion.then_some(0.5),
             tracker,
             smooth,
         }

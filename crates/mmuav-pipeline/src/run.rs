@@ -3,8 +3,7 @@
 //! detect → score and correct (classifier, centre, bias) → track (the configured tracker, the
 //! best track by score, stitched with its compatible fragments; RTS-smoothed for
 //! [`Finish::Rts`]) → complete, smooth and extrapolate → evaluate at the queries. When no track
-//! is found, the answer falls back to the median of the kept detections, or to the rig's origin
-//! where there are none; [`SequenceResult::fallback`] says so.
+//! is found, the answer falls back to the rig's origin; [`SequenceResult::fallback`] says so.
 
 use std::time::Instant;
 
@@ -128,17 +127,13 @@ pub fn run_loaded(
     let hold = if fitted.is_some() {
         Point::origin()
     } else {
-        let src: Vec<Point> = if track.is_empty() {
-            kept.iter().map(|d| d.position).collect()
-        } else {
-            track.iter().map(|s| s.value).collect()
-        };
+        // Without a track, the scattered kept detections are no better a guess than the rig.
+        let src: Vec<Point> = track.iter().map(|s| s.value).collect();
         let p = median(&src);
         if fallback.is_none() {
             fallback = Some(match (&p, track.is_empty()) {
-                (Some(_), true) => "no track: the median of the kept detections".to_string(),
-                (Some(_), false) => "track too short: its median".to_string(),
-                (None, _) => "no detection at all: the rig's origin".to_string(),
+                (Some(_), _) => "track too short: its median".to_string(),
+                (None, _) => "no track: the rig's origin".to_string(),
             });
         }
         p.unwrap_or_else(Point::origin)

@@ -42,6 +42,17 @@ pub fn score(
         }
         _ => vec![1.0; cands.len()],
     };
+    let mut probs = probs;
+    if let Some(p) = cfg.radar_prior {
+        // Radar clusters are one to a few returns: the lidar-trained classifier has little to
+        // judge them by. They go to the tracker with a neutral score; its M-of-N birth, gating
+        // and track score sort the UAV from the clutter.
+        for (c, q) in cands.iter().zip(probs.iter_mut()) {
+            if c.sensor == Modality::Radar {
+                *q = p;
+            }
+        }
+    }
     let lidar: Vec<usize> = (0..cands.len())
         .filter(|&i| is_lidar(cands[i].sensor))
         .collect();

@@ -2,8 +2,8 @@
 //!
 //! Labels come from the truth, interpolated to each candidate's time ([`crate::label::Truth`]):
 //! a candidate is the UAV when its centroid lies within `label_distance_m` of the truth (for
-//! radar, within the larger of that and `radar_label_fraction` × range, since radar noise grows
-//! with range). Candidates at times the truth does not cover are left out. Clutter candidates
+//! radar, within the larger of that and `radar_label_fraction` × range: the radar's 1.5° angle
+//! noise puts a true return up to ~3σ ≈ 0.08 × range off the UAV). Candidates at times the truth does not cover are left out. Clutter candidates
 //! far outnumber the UAV's; they are thinned evenly (every k-th, no randomness) to at most
 //! `max_negatives_per_positive` per UAV sample, so training stays fast and balanced.
 //!
@@ -48,7 +48,7 @@ impl Default for TrainOptions {
     fn default() -> Self {
         Self {
             label_distance_m: 1.5,
-            radar_label_fraction: 0.03,
+            radar_label_fraction: 0.08,
             truth_max_gap_us: 500_000,
             max_negatives_per_positive: 4,
             classifier_epochs: 25,
