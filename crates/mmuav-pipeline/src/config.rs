@@ -33,6 +33,20 @@ pub enum Finish {
     Rts,
 }
 
+/// How the ends beyond the first and last detection are extrapolated: the end velocity,
+/// bounded to a UAV's top speed, decaying with a time constant long enough for a cruising UAV
+/// (tuned on the development splits, seeds 99 and 4242).
+fn extrapolation() -> Extrapolation {
+    Extrapolation::BoundedVelocity {
+        max_speed: 12.0,
+        tau_s: TAU_S,
+        window_s: 1.0,
+        ground_z: None,
+    }
+}
+
+const TAU_S: f64 = 6.0;
+
 /// Which improvements are switched on.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub struct Stages {
@@ -161,13 +175,16 @@ impl PipelineConfig {
         }
         let smooth = match stages.finish {
             Finish::Original => SmoothConfig::original(),
-            Finish::Spline => SmoothConfig::default(),
+            Finish::Spline => SmoothConfig {
+                extrapolation: extrapolation(),
+                ..SmoothConfig::default()
+            },
             Finish::Rts => SmoothConfig {
                 smoothing: Smoothing {
                     factor: SmoothingFactor::PerPoint(0.0025),
                     ..Smoothing::default()
                 },
-                extrapolation: Extrapolation::default(),
+                extrapolation: extrapolation(),
                 ..SmoothConfig::default()
             },
         };
