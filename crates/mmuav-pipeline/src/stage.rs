@@ -19,6 +19,12 @@ pub struct Scored {
     pub keep: Vec<bool>,
 }
 
+/// A radar candidate and a lidar candidate are the same object when they are this close in time
+/// and within `RADAR_MATCH_M + RADAR_MATCH_PER_M × range` of each other (radar angle noise).
+const RADAR_MATCH_US: i64 = 150_000;
+const RADAR_MATCH_M: f64 = 1.5;
+const RADAR_MATCH_PER_M: f64 = 0.05;
+
 fn is_lidar(m: Modality) -> bool {
     matches!(m, Modality::Lidar360 | Modality::Avia)
 }
@@ -45,12 +51,28 @@ pub fn score(
     let mut probs = probs;
     if let Some(p) = cfg.radar_prior {
         // Radar clusters are one to a few returns: the lidar-trained classifier has little to
-        // judge them by. They go to the tracker with a neutral score; its M-of-N birth, gating
-        // and track score sort the UAV from the clutter.
+        // judge them by. Where the lidars saw something at the same place and time, the radar
+        // return takes the lidar's verdict (a walker the Mid-360 saw and rejected is no UAV
+        // for the radar either); elsewhere (beyond the lidars' reach) it goes to the tracker
+        // with a neutral score, and M-of-N birth, gating and the track score sort it out.
+        let lidar_probs = probs.clone();
+        let mut by_time: Vec<usize> = (0..cands.len())
+            .filter(|&i| is_lidar(cands[i].sensor))
+            .collect();
+        by_time.sort_by_key(|&i| cands[i].t);
         for (c, q) in cands.iter().zip(probs.iter_mut()) {
-            if c.sensor == Modality::Radar {
-                *q = p;
+            if c.sensor != Modality::Radar {
+                continue;
             }
+            let reach = RADAR_MATCH_M + RADAR_MATCH_PER_M * c.centroid.coords.norm();
+            let from = by_time.partition_point(|&i| cands[i].t.since(c.t) < -RADAR_MATCH_US);
+            let verdict = by_time[from..]
+                .iter()
+                .take_while(|&&i| cands[i].t.since(c.t) <= RADAR_MATCH_US)
+                .filter(|&&i| (cands[i].centroid - c.centroid).norm() <= reach)
+                .filter_map(|&i| lidar_probs.get(i).copied())
+                .fold(None, |m: Option<f32>, v| Some(m.map_or(v, |m| m.max(v))));
+            *q = verdict.unwrap_or(p);
         }
     }
     let lidar: Vec<usize> = (0..cands.len())
