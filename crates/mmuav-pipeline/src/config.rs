@@ -169,9 +169,6 @@ impl PipelineConfig {
             // the background model and the classifier have removed static structure already,
             // and a UAV hovering near the rig (the real sample) must win on its score.
             tracker.selection.min_extent_m = 0.0;
-            // Radar clutter can string three returns into a confirmed track; the UAV's track
-            // has many more hits.
-            tracker.selection.min_hits = 8;
         }
         let smooth = match stages.finish {
             Finish::Original => SmoothConfig::original(),

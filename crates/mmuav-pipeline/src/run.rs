@@ -96,7 +96,12 @@ pub fn run_loaded(
     timings.score_us = us(clock);
 
     let clock = Instant::now();
-    let tracks = track_detections(cfg.tracker.clone(), &kept)?;
+    let mut tracks = track_detections(cfg.tracker.clone(), &kept)?;
+    if cfg.stages.fusion {
+        // A track whose score (a log-likelihood ratio) is not positive is likelier clutter than
+        // a target: radar clutter can string a few returns into a confirmed track.
+        tracks.retain(|t| t.score > 0.0);
+    }
     let stitched = best_trajectory(&tracks, &cfg.tracker, cfg.stages.finish == Finish::Rts)?;
     drop(tracks);
     let track: Vec<Stamped<Point>> = stitched
