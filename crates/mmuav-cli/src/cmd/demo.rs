@@ -21,9 +21,9 @@ pub struct Args {
     /// Working folder (created): data/, models/, results, report/.
     #[arg(long, default_value = "mmuav-demo")]
     pub dir: PathBuf,
-    #[arg(long, default_value_t = 12)]
+    #[arg(long, default_value_t = 24)]
     pub train: usize,
-    #[arg(long, default_value_t = 6)]
+    #[arg(long, default_value_t = 8)]
     pub test: usize,
     #[arg(long, default_value_t = 10.0)]
     pub seconds: f64,
