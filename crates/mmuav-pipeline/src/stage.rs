@@ -48,6 +48,9 @@ pub fn score(
         }
         _ => vec![1.0; cands.len()],
     };
+    let lidar: Vec<usize> = (0..cands.len())
+        .filter(|&i| is_lidar(cands[i].sensor))
+        .collect();
     let mut probs = probs;
     if let Some(p) = cfg.radar_prior {
         // Radar clusters are one to a few returns: the lidar-trained classifier has little to
@@ -56,9 +59,7 @@ pub fn score(
         // for the radar either); elsewhere (beyond the lidars' reach) it goes to the tracker
         // with a neutral score, and M-of-N birth, gating and the track score sort it out.
         let lidar_probs = probs.clone();
-        let mut by_time: Vec<usize> = (0..cands.len())
-            .filter(|&i| is_lidar(cands[i].sensor))
-            .collect();
+        let mut by_time = lidar.clone();
         by_time.sort_by_key(|&i| cands[i].t);
         for (c, q) in cands.iter().zip(probs.iter_mut()) {
             if c.sensor != Modality::Radar {
@@ -75,9 +76,6 @@ pub fn score(
             *q = verdict.unwrap_or(p);
         }
     }
-    let lidar: Vec<usize> = (0..cands.len())
-        .filter(|&i| is_lidar(cands[i].sensor))
-        .collect();
     let mut positions: Vec<mmuav_core::Point> = cands.iter().map(|c| c.centroid).collect();
     if let (Some(reg), true) = (&set.centre, cfg.stages.centre) {
         // Only the candidates that pass the threshold need a centre.
