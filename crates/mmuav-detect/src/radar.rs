@@ -13,8 +13,12 @@
 //! 3. Points in the radar's **static background** are dropped (optional): a
 //!    [`BackgroundModel`] over the distinct clouds, with each cloud its own time block, no
 //!    free-floating exemption (radar clutter is point-like too) and a high presence threshold.
-//! 4. The rest are **merged**: points within `merge_radius_m` of each other (transitively) form
-//!    one candidate at their mean.
+//! 4. The rest are **merged**: points closer than `merge_radius_m + merge_per_m × range` to each
+//!    other (transitively) form one candidate at their mean. The range term follows the
+//!    radar's angular noise: far away one target's scatter points lie metres apart across the
+//!    line of sight, and their mean is a better measurement than any one of them (the tracker
+//!    divides the radar's noise by the candidate's point count). A cloud holds at most ~20
+//!    points, so the merge is a plain pairwise union-find rather than an index.
 //!
 //! Each candidate's [`ClusterSeq`] spans `seq_half_frames` distinct clouds either side, holding
 //! the surviving points within `seq_radius_m` of the candidate's centroid in each.
@@ -23,7 +27,6 @@ use mmuav_core::{Modality, Point, Stamped, Timestamp};
 use serde::{Deserialize, Serialize};
 
 use crate::background::{BackgroundConfig, BackgroundModel, GroundMap};
-use crate::dbscan::Dbscan;
 use crate::error::{non_negative, positive, DetectError};
 use crate::features::{mean, ClusterSeq};
 use crate::voxel::is_real;
@@ -33,8 +36,12 @@ use crate::window::Candidate;
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default)]
 pub struct RadarConfig {
-    /// Points within this distance (transitively) merge into one candidate, metres.
+    /// Points within this distance (transitively) merge into one candidate, metres...
     pub merge_radius_m: f64,
+    /// ...plus this much per metre of range (the cross-range spread of the radar's angular
+    /// noise: 1.5 deg is 0.026 m per metre, and two returns of one target differ by about
+    /// twice that).
+    pub merge_per_m: f64,
     /// Points more than this below the ground are multipath ghosts, metres.
     pub ghost_margin_m: f64,
     /// Ground height when no ground map is given, metres.
@@ -55,6 +62,7 @@ impl Default for RadarConfig {
     fn default() -> Self {
         Self {
             merge_radius_m: 0.8,
+            merge_per_m: 0.1,
             ghost_margin_m: 0.3,
             ground_z: -1.6,
             drop_repeats: true,
@@ -83,6 +91,7 @@ impl RadarConfig {
 
     pub fn validate(&self) -> Result<(), DetectError> {
         positive("merge_radius_m", self.merge_radius_m)?;
+        non_negative("merge_per_m", self.merge_per_m)?;
         non_negative("ghost_margin_m", self.ghost_margin_m)?;
         if !self.ground_z.is_finite() {
             return Err(DetectError::config(
@@ -176,7 +185,6 @@ pub fn radar_candidates(
     }
 
     // Merge and emit.
-    let mut db = Dbscan::new(cfg.merge_radius_m, 1)?;
     let mut out = Vec::new();
     let r2 = cfg.seq_radius_m * cfg.seq_radius_m;
     let h = cfg.seq_half_frames;
@@ -184,8 +192,7 @@ pub fn radar_candidates(
         if cloud.is_empty() {
             continue;
         }
-        let cl = db.run(cloud);
-        for members in cl.members() {
+        for members in merge_groups(cloud, cfg.merge_radius_m, cfg.merge_per_m) {
             let points: Vec<Point> = members
                 .iter()
                 .filter_map(|&j| cloud.get(j))
@@ -224,6 +231,43 @@ pub fn radar_candidates(
     }
     stats.candidates = out.len();
     Ok((out, stats))
+}
+
+/// Groups of `cloud` (indices, each ascending; groups in order of their first index) whose
+/// points are transitively closer than `radius + per_m × range` (the pair's mean range).
+fn merge_groups(cloud: &[Point], radius: f64, per_m: f64) -> Vec<Vec<usize>> {
+    fn root(parent: &mut [usize], mut i: usize) -> usize {
+        while parent[i] != i {
+            parent[i] = parent[parent[i]];
+            i = parent[i];
+        }
+        i
+    }
+    let n = cloud.len();
+    let mut parent: Vec<usize> = (0..n).collect();
+    let range: Vec<f64> = cloud.iter().map(|p| p.coords.norm()).collect();
+    for i in 0..n {
+        for j in i + 1..n {
+            let reach = radius + per_m * 0.5 * (range[i] + range[j]);
+            if (cloud[i] - cloud[j]).norm_squared() <= reach * reach {
+                let (a, b) = (root(&mut parent, i), root(&mut parent, j));
+                parent[a.max(b)] = a.min(b);
+            }
+        }
+    }
+    let mut groups: Vec<Vec<usize>> = Vec::new();
+    let mut slot: Vec<Option<usize>> = vec![None; n];
+    for i in 0..n {
+        let r = root(&mut parent, i);
+        match slot[r] {
+            Some(g) => groups[g].push(i),
+            None => {
+                slot[r] = Some(groups.len());
+                groups.push(vec![i]);
+            }
+        }
+    }
+    groups
 }
 
 /// Bit-for-bit equal clouds (NaN-safe: compares bits, not values).

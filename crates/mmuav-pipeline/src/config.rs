@@ -47,6 +47,12 @@ fn extrapolation() -> Extrapolation {
 
 const TAU_S: f64 = 6.0;
 
+/// Classifier probability a candidate needs to extend a confirmed track. Near zero: whatever
+/// the classifier thinks of one window, a detection that the kinematics put on a confirmed
+/// UAV track is most likely that UAV (the classifier's verdicts on one object over time are
+/// not independent: a sparse UAV far overhead stays "bird-like" for seconds).
+const CONTINUATION_THRESHOLD: f32 = 0.0;
+
 /// Which improvements are switched on.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub struct Stages {
@@ -129,8 +135,15 @@ impl Stages {
 pub struct PipelineConfig {
     pub stages: Stages,
     pub detect: DetectConfig,
-    /// Candidates whose classifier probability is below this are dropped.
+    /// Candidates whose classifier probability is below this start no track (and, without
+    /// `continuation_threshold`, are dropped).
     pub threshold: f32,
+    /// Hysteresis: candidates scoring at least this (but under `threshold`) still go to the
+    /// tracker, where only an already confirmed track may take them (see
+    /// `TrackerConfig::continuation_min_score`); they keep their centroid (no centre
+    /// regression). `None`: everything under `threshold` is dropped.
+    #[serde(default)]
+    pub continuation_threshold: Option<f32>,
     /// The score given to every radar candidate instead of the classifier's (`None`: classify
     /// them like the lidar's).
     pub radar_prior: Option<f32>,
@@ -164,11 +177,15 @@ impl PipelineConfig {
         } else {
             TrackerConfig::original()
         };
+        let threshold = 0.5;
+        let continuation_threshold = stages.fusion.then_some(CONTINUATION_THRESHOLD);
         if stages.fusion {
             // The tracker's default takes tracks that never move 2 m for static clutter. Here
             // the background model and the classifier have removed static structure already,
             // and a UAV hovering near the rig (the real sample) must win on its score.
             tracker.selection.min_extent_m = 0.0;
+            tracker.initiation.min_detection_score = f64::from(threshold);
+            tracker.continuation_min_score = continuation_threshold.map(f64::from);
         }
         let smooth = match stages.finish {
             Finish::Original => SmoothConfig::original(),
@@ -188,7 +205,8 @@ impl PipelineConfig {
         Self {
             stages,
             detect,
-            threshold: 0.5,
+            threshold,
+            continuation_threshold,
             radar_prior: stages.fusion.then_some(0.5),
             tracker,
             smooth,

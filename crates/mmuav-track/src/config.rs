@@ -227,6 +227,14 @@ pub struct TrackerConfig {
     pub stitching: StitchConfig,
     /// Track coalescence: duplicate tracks on one object are merged.
     pub merging: MergeConfig,
+    /// Hysteresis on the detection score. `None`: every detection may update every track.
+    /// `Some(s)`: a tentative track takes only detections that could start a track (score at
+    /// least `initiation.min_detection_score`), a confirmed one any detection scoring at least
+    /// `s`. A confirmed UAV track then lives through a stretch the classifier doubts (a sparse
+    /// UAV far overhead that starts to move looks like a bird for a while), while doubtful
+    /// detections alone never make a track.
+    #[serde(default)]
+    pub continuation_min_score: Option<f64>,
 }
 
 impl Default for TrackerConfig {
@@ -245,6 +253,7 @@ impl Default for TrackerConfig {
             selection: SelectionConfig::default(),
             stitching: StitchConfig::default(),
             merging: MergeConfig::default(),
+            continuation_min_score: None,
         }
     }
 }
@@ -286,6 +295,7 @@ impl TrackerConfig {
             },
             stitching: StitchConfig::default(),
             merging: MergeConfig::disabled(),
+            continuation_min_score: None,
         }
     }
 

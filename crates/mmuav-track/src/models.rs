@@ -154,9 +154,17 @@ impl SensorNoise {
 
     /// `R` for a measurement at `z`.
     pub fn covariance(&self, z: &Point) -> MeasMatrix {
+        self.covariance_of_mean(z, 1)
+    }
+
+    /// `R` for the mean of `n` independent measurements at `z` (`n` 0 counts as 1): the
+    /// sensor's noise divided by `n`; a polar model's floor is not divided.
+    pub fn covariance_of_mean(&self, z: &Point, n: usize) -> MeasMatrix {
+        let k = 1.0 / n.max(1) as f64;
         match self {
             SensorNoise::Cartesian { variance } => {
                 MeasMatrix::from_diagonal(&MeasVector::new(variance[0], variance[1], variance[2]))
+                    * k
             }
             SensorNoise::Polar {
                 origin,
@@ -189,7 +197,7 @@ impl SensorNoise {
                     azimuth_sigma * azimuth_sigma,
                     elevation_sigma * elevation_sigma,
                 ));
-                let rr = j * s * j.transpose() + MeasMatrix::identity() * *floor_variance;
+                let rr = j * s * j.transpose() * k + MeasMatrix::identity() * *floor_variance;
                 symmetrise(&rr)
             }
         }
@@ -251,6 +259,15 @@ pub struct SensorNoiseConfig {
     pub radar: SensorNoise,
     /// Any other modality (image-derived positions and the like).
     pub other: SensorNoise,
+    /// Whether a radar detection is the mean of its `n_points` returns (the radar stage merges
+    /// a target's scatter points): its polar noise is then divided by the count (the floor
+    /// stays). The returns' noise is independent, so their mean is that much better.
+    #[serde(default = "default_true")]
+    pub radar_mean_of_points: bool,
+}
+
+fn default_true() -> bool {
+    true
 }
 
 impl Default for SensorNoiseConfig {
@@ -260,6 +277,7 @@ impl Default for SensorNoiseConfig {
             avia: SensorNoise::isotropic(0.1),
             radar: SensorNoise::radar_default(),
             other: SensorNoise::isotropic(2.0),
+            radar_mean_of_points: true,
         }
     }
 }
@@ -272,6 +290,7 @@ impl SensorNoiseConfig {
             avia: noise.clone(),
             radar: noise.clone(),
             other: noise,
+            radar_mean_of_points: false,
         }
     }
 
@@ -294,8 +313,12 @@ impl SensorNoiseConfig {
 
 impl MeasurementModel for SensorNoiseConfig {
     fn noise(&self, detection: &Detection) -> MeasMatrix {
-        self.for_sensor(detection.sensor)
-            .covariance(&detection.position)
+        let model = self.for_sensor(detection.sensor);
+        if self.radar_mean_of_points && detection.sensor == Modality::Radar {
+            model.covariance_of_mean(&detection.position, detection.n_points)
+        } else {
+            model.covariance(&detection.position)
+        }
     }
 }
 

@@ -101,6 +101,11 @@ pub struct Track {
     pub score: f64,
     /// Sensors that have hit this track.
     pub sensors: SensorSet,
+    /// Sensors that have hit this track with a detection that could have started a track
+    /// (scoring at least the initiation threshold): the sensors whose own detector vouches
+    /// for the object. Only they may extend it with doubtful detections (see
+    /// `TrackerConfig::continuation_min_score`).
+    pub trusted: SensorSet,
     /// Time of the last hit.
     pub last_hit: Timestamp,
 }
@@ -142,6 +147,7 @@ impl Track {
             deleted: None,
             score,
             sensors,
+            trusted: sensors,
             last_hit: t,
         }
     }

@@ -6,7 +6,7 @@
 //! scan time and each track only looks at those inside its gate's search radius, so
 //! far clutter costs almost nothing. All buffers are reused between scans.
 
-use mmuav_core::{Detection, Timestamp};
+use mmuav_core::{Detection, Modality, Timestamp};
 use serde::{Deserialize, Serialize};
 
 use crate::associator::{DataAssociator, GnnAssociator};
@@ -342,10 +342,18 @@ impl Tracker {
         let s = &mut self.s;
         s.preds.clear();
         s.hyps.clear();
+        let min_birth = self.config.initiation.min_detection_score;
         for (ti, track) in self.live.iter().enumerate() {
             let state = track
                 .state()
                 .ok_or(TrackError::BadHistory("live track without steps"))?;
+            // Hysteresis: the score a detection of `sensor` needs to update this track.
+            let cont = self.config.continuation_min_score;
+            let min_score = |sensor: Modality| match cont {
+                None => f64::NEG_INFINITY,
+                Some(c) if track.confirmed && track.trusted.contains(sensor) => c,
+                Some(_) => min_birth,
+            };
             let first_hyp = s.hyps.len();
             for g in &s.groups {
                 let pred = self.predictor.predict(state, g.t);
@@ -356,7 +364,10 @@ impl Tracker {
                 let hi = xs.partition_point(|&x| x <= px + radius);
                 for &d in &s.order[g.start + lo..g.start + hi] {
                     let p = &scan[d].position;
-                    if (p.y - py).abs() > radius || (p.z - pz).abs() > radius {
+                    if (p.y - py).abs() > radius
+                        || (p.z - pz).abs() > radius
+                        || scan[d].score < min_score(scan[d].sensor)
+                    {
                         continue;
                     }
                     if let Some(ps) =
@@ -434,6 +445,9 @@ impl Tracker {
                         track.consecutive_misses = 0;
                         track.last_hit = d.t;
                         track.sensors.insert(d.sensor);
+                        if d.score >= cfg.initiation.min_detection_score {
+                            track.trusted.insert(d.sensor);
+                        }
                         track.score += cfg.score.hit(innov.log_likelihood(), d.score);
                     }
                     Err(_) => self.stats.numerical_failures += 1,
@@ -473,7 +487,11 @@ impl Tracker {
                     Confirmation::Pending => {}
                 }
             }
-            if track.deleted.is_none() {
+            // Deletion is judged on scans that count for the track: a scan of a sensor blind
+            // to it must not decide its fate (else a radar-only track would be judged at every
+            // lidar frame, mid-way between radar messages, and die of a covariance that the
+            // next radar message would have found normal).
+            if track.deleted.is_none() && counts {
                 if let Some(reason) = self.deleter.check(track, &cov_now, scan_end) {
                     track.deleted = Some(Deletion {
                         t: scan_end,

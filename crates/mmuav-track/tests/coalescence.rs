@@ -250,6 +250,7 @@ fn hijacked_tracks() -> Vec<Track> {
             confirmed: true,
             score,
             sensors,
+            trusted: sensors,
             last_hit,
             steps,
         }

@@ -27,7 +27,8 @@ pub fn det(t_us: i64, p: Point, sensor: Modality) -> Detection {
         position: p,
         sensor,
         score: 1.0,
-        n_points: 5,
+        // A radar detection here is one noisy return (its noise is not a mean's).
+        n_points: if sensor == Modality::Radar { 1 } else { 5 },
     }
 }
 
