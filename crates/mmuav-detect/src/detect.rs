@@ -66,6 +66,9 @@ pub struct DetectStats {
 pub struct Detections {
     pub candidates: Vec<Candidate>,
     pub stats: DetectStats,
+    /// The ground the Mid-360's background model estimated (`None` without Mid-360 frames or
+    /// with the estimate off).
+    pub ground: Option<GroundMap>,
 }
 
 /// Runs the detection stage on one sequence's three point sensors (each's frames ascending in
@@ -85,8 +88,9 @@ pub fn detect_candidates(
     candidates.extend(c);
     stats.mid360 = s;
     stats.mid360_us = elapsed_us(clock);
-    let ground: Option<GroundMap> = if cfg.share_ground {
-        bg.as_ref().and_then(|b| b.ground().cloned())
+    let estimated: Option<GroundMap> = bg.as_ref().and_then(|b| b.ground().cloned());
+    let ground = if cfg.share_ground {
+        estimated.clone()
     } else {
         None
     };
@@ -108,7 +112,11 @@ pub fn detect_candidates(
 
     // Stable: ties keep sensor order, then production order.
     candidates.sort_by_key(|c| c.t);
-    Ok(Detections { candidates, stats })
+    Ok(Detections {
+        candidates,
+        stats,
+        ground: estimated,
+    })
 }
 
 fn elapsed_us(since: Instant) -> u64 {

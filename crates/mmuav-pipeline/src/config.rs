@@ -16,9 +16,11 @@ use serde::{Deserialize, Serialize};
 #[serde(rename_all = "snake_case")]
 pub enum Method {
     Original,
+    /// This project's method (RTS-smoothed track, bounded-velocity extrapolation).
     Full,
-    /// `full` with the RTS smoother instead of the smoothing spline.
-    FullRts,
+    /// `full` with the paper's finish instead of the RTS smoother: AR(3) completion and a
+    /// smoothing spline (sized to the noise) over the filtered track.
+    FullSpline,
 }
 
 /// How the chosen track becomes positions at the query times.
@@ -79,13 +81,16 @@ impl Stages {
         fusion: false,
         finish: Finish::Original,
     };
+    /// The full method. Its finish is the RTS smoother: on the development splits (seeds 5150
+    /// and 6160, 70 test sequences) it halved the spline's error where far radar-only
+    /// stretches dominate (its gain is the radar's noise model applied backwards in time).
     pub const FULL: Stages = Stages {
         detection: true,
         classifier: true,
         centre: true,
         bias: true,
         fusion: true,
-        finish: Finish::Spline,
+        finish: Finish::Rts,
     };
 
     /// The ablation rows: the original, then one improvement added at a time.
@@ -120,7 +125,7 @@ impl Stages {
                 },
             ),
             (
-                "  (RTS smoother instead of the spline)",
+                "+ RTS smoother instead of the spline (full)",
                 Stages {
                     finish: Finish::Rts,
                     ..f
@@ -156,8 +161,8 @@ impl PipelineConfig {
         match m {
             Method::Original => Self::from_stages(Stages::ORIGINAL),
             Method::Full => Self::from_stages(Stages::FULL),
-            Method::FullRts => Self::from_stages(Stages {
-                finish: Finish::Rts,
+            Method::FullSpline => Self::from_stages(Stages {
+                finish: Finish::Spline,
                 ..Stages::FULL
             }),
         }

@@ -80,7 +80,8 @@ pub fn run_loaded(
 ) -> Result<SequenceResult, PipelineError> {
     let mut timings = Timings::default();
     let clock = Instant::now();
-    let cands = detect_candidates(&data.mid360, &data.avia, &data.radar, &cfg.detect)?.candidates;
+    let detected = detect_candidates(&data.mid360, &data.avia, &data.radar, &cfg.detect)?;
+    let (cands, ground) = (detected.candidates, detected.ground);
     timings.detect_us = us(clock);
 
     let clock = Instant::now();
@@ -116,8 +117,18 @@ pub fn run_loaded(
 
     let clock = Instant::now();
     let mut fallback = None;
+    // The UAV cannot be extrapolated into the ground: where the Mid-360 found it, the lower of
+    // its heights under the track's two ends (plus a UAV's half height) bounds the ends.
+    let mut smooth = cfg.smooth.clone();
+    if let (Some(g), Some(first), Some(last)) = (&ground, track.first(), track.last()) {
+        let floor = g
+            .height_at(first.value.x, first.value.y)
+            .min(g.height_at(last.value.x, last.value.y))
+            + GROUND_CLEARANCE_M;
+        smooth.extrapolation = smooth.extrapolation.with_ground(floor);
+    }
     let fitted = if track.len() >= 2 {
-        match SmoothedTrajectory::fit(&track, &cfg.smooth) {
+        match SmoothedTrajectory::fit(&track, &smooth) {
             Ok(f) => Some(f),
             Err(e) => {
                 fallback = Some(format!(
@@ -173,6 +184,9 @@ pub fn run_loaded(
         timings,
     })
 }
+
+/// Height of a landed UAV's centre above the ground, metres.
+const GROUND_CLEARANCE_M: f64 = 0.2;
 
 /// Per-axis median.
 fn median(points: &[Point]) -> Option<Point> {

@@ -66,6 +66,27 @@ pub enum Extrapolation {
     Ar,
 }
 
+impl Extrapolation {
+    /// The same extrapolation with `z >= ground_z` where it has a ground bound (the
+    /// bounded-velocity model); the others are returned unchanged.
+    pub fn with_ground(self, ground: f64) -> Self {
+        match self {
+            Self::BoundedVelocity {
+                max_speed,
+                tau_s,
+                window_s,
+                ..
+            } if ground.is_finite() => Self::BoundedVelocity {
+                max_speed,
+                tau_s,
+                window_s,
+                ground_z: Some(ground),
+            },
+            other => other,
+        }
+    }
+}
+
 impl Default for Extrapolation {
     fn default() -> Self {
         Self::BoundedVelocity {

@@ -39,8 +39,9 @@ pub enum MethodArg {
     Original,
     /// This project's method.
     Full,
-    /// The full method with the RTS smoother instead of the smoothing spline.
-    FullRts,
+    /// The full method with the paper's AR(3) + smoothing-spline finish instead of the RTS
+    /// smoother.
+    FullSpline,
 }
 
 impl From<MethodArg> for Method {
@@ -48,7 +49,7 @@ impl From<MethodArg> for Method {
         match m {
             MethodArg::Original => Method::Original,
             MethodArg::Full => Method::Full,
-            MethodArg::FullRts => Method::FullRts,
+            MethodArg::FullSpline => Method::FullSpline,
         }
     }
 }
