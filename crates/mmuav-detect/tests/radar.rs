@@ -119,3 +119,52 @@ fn empty_and_invalid_input() {
     };
     assert!(radar_candidates(&frames, &bad, None).is_err());
 }
+
+/// Far away one target's returns lie metres apart across the line of sight (1.5 deg of
+/// angular noise is 3 m at 120 m): they merge into one candidate, while two targets far apart
+/// at the same range, and two returns 2 m apart near the rig, stay separate.
+#[test]
+fn merging_reach_grows_with_range() {
+    let t = Timestamp::from_micros(1_706_255_621_000_000);
+    let far = Point::new(-100.0, 60.0, 30.0);
+    let across = mmuav_core::Vec3::new(0.6, 1.0, 0.0).normalize();
+    let cloud = vec![
+        far + across * 3.0,
+        far - across * 2.5,
+        far + mmuav_core::Vec3::new(0.0, 0.0, 3.2),
+        // another target 30 m away at the same range
+        Point::new(-60.0, 100.0, 30.0),
+        // two returns 2 m apart, 10 m from the rig
+        Point::new(8.0, 6.0, 1.0),
+        Point::new(8.0, 8.0, 1.0),
+    ];
+    let cfg = RadarConfig {
+        static_map: None,
+        ..RadarConfig::default()
+    };
+    let (cands, _) = radar_candidates(
+        &[Stamped::new(t, cloud.clone())],
+        &cfg,
+        Some(&GroundMap::flat(GROUND)),
+    )
+    .unwrap();
+    let mut sizes: Vec<usize> = cands.iter().map(|c| c.points.len()).collect();
+    sizes.sort_unstable();
+    assert_eq!(sizes, vec![1, 1, 1, 3], "{cands:?}");
+    let merged = cands.iter().find(|c| c.points.len() == 3).unwrap();
+    let mean = Point::from((cloud[0].coords + cloud[1].coords + cloud[2].coords) / 3.0);
+    assert!((merged.centroid - mean).norm() < 1e-9);
+
+    // Without the range term the far returns stay apart, as before.
+    let fixed = RadarConfig {
+        merge_per_m: 0.0,
+        ..cfg
+    };
+    let (cands, _) = radar_candidates(
+        &[Stamped::new(t, cloud)],
+        &fixed,
+        Some(&GroundMap::flat(GROUND)),
+    )
+    .unwrap();
+    assert_eq!(cands.len(), 6);
+}

@@ -84,3 +84,30 @@ fn filter_beats_measurements_and_rts_beats_filter() {
     assert_eq!(pts.len(), track.steps.len());
     assert!(pts.iter().all(|p| p.kind == PointKind::Hit(Modality::Avia)));
 }
+
+/// The mean of n radar returns: the polar part of the noise divided by n, the floor kept.
+#[test]
+fn radar_noise_of_a_mean_of_returns() {
+    use mmuav_track::MeasurementModel;
+    let noise = mmuav_track::SensorNoise::radar_default();
+    let floor = match &noise {
+        mmuav_track::SensorNoise::Polar { floor_variance, .. } => *floor_variance,
+        _ => unreachable!(),
+    };
+    let z = Point::new(-90.0, 50.0, 25.0);
+    let one = noise.covariance(&z);
+    let four = noise.covariance_of_mean(&z, 4);
+    let id = mmuav_track::MeasMatrix::identity();
+    let expect = (one - id * floor) / 4.0 + id * floor;
+    assert!((four - expect).norm() < 1e-9 * one.norm());
+    assert_eq!(noise.covariance_of_mean(&z, 0), one);
+
+    // The tracker uses it for radar detections (n_points), not for the lidars'.
+    let cfg = mmuav_track::SensorNoiseConfig::default();
+    let mut d = det(0, z, Modality::Radar);
+    d.n_points = 4;
+    assert!((cfg.noise(&d) - four).norm() < 1e-12);
+    let mut l = det(0, z, Modality::Avia);
+    l.n_points = 40;
+    assert_eq!(cfg.noise(&l), cfg.avia.covariance(&z));
+}

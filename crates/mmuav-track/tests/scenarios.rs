@@ -496,3 +496,103 @@ fn fragments_are_stitched_and_decoys_are_not() {
     assert_eq!(smooth.track_ids, stitched.track_ids);
     assert_eq!(smooth.points.len(), stitched.points.len());
 }
+
+/// A lidar target 30 m up at 10 Hz whose detector is sure for 2 s and then doubts (score 0.01)
+/// for 3 s: with hysteresis its confirmed track lives on through the doubt; doubtful
+/// detections alone start nothing; a doubtful detection of a sensor that never vouched for the
+/// track does not extend it.
+#[test]
+fn score_hysteresis_keeps_confirmed_tracks_only() {
+    let truth = |t: f64| Point::new(-4.0, 0.5 + 1.5 * t, 30.0);
+    let mut rng = ChaCha8Rng::seed_from_u64(21);
+    let mut dets = Vec::new();
+    for k in 0..50 {
+        let t = k * 100_000;
+        let mut d = det(t, noisy(&mut rng, truth(secs_of(t)), 0.05), Modality::Avia);
+        d.score = if k < 20 { 0.99 } else { 0.01 };
+        dets.push(d);
+    }
+    // A doubtful object elsewhere, seen all along.
+    for k in 0..50 {
+        let t = k * 100_000 + 5_000;
+        let mut d = det(
+            t,
+            noisy(
+                &mut rng,
+                Point::new(20.0, -10.0 + 0.8 * secs_of(t), 1.0),
+                0.05,
+            ),
+            Modality::Lidar360,
+        );
+        d.score = 0.01;
+        dets.push(d);
+    }
+    // Doubtful radar returns on the target (the radar never vouched for it).
+    for k in 0..30 {
+        let t = 2_000_000 + k * 100_000 + 50_000;
+        let mut d = det(t, truth(secs_of(t)), Modality::Radar);
+        d.score = 0.01;
+        dets.push(d);
+    }
+    dets.sort_by_key(|d| d.t);
+
+    let mut cfg = TrackerConfig::default();
+    cfg.sensors.avia = SensorNoise::isotropic(0.05);
+    cfg.initiation.min_detection_score = 0.5;
+    cfg.continuation_min_score = Some(0.0);
+    let tracks = mmuav_track::track_detections(cfg.clone(), &dets).unwrap();
+    let confirmed: Vec<_> = tracks.iter().filter(|t| t.confirmed).collect();
+    assert_eq!(
+        confirmed.len(),
+        1,
+        "only the vouched-for target: {confirmed:?}"
+    );
+    let t = confirmed[0];
+    assert_eq!(t.hits, 50, "every Avia detection, none of the radar's");
+    assert!(!t.sensors.contains(Modality::Radar));
+    assert_eq!(t.trusted, t.sensors);
+
+    // Without hysteresis (the birth threshold for everything) the track ends with the doubt.
+    let mut strict = cfg.clone();
+    strict.continuation_min_score = None;
+    let kept: Vec<_> = dets.iter().filter(|d| d.score >= 0.5).cloned().collect();
+    let tracks = mmuav_track::track_detections(strict, &kept).unwrap();
+    assert!(tracks.iter().all(|t| t.hits <= 20));
+}
+
+/// A radar-only track is judged on radar scans only: lidar frames of an unrelated object at
+/// 10 Hz between its 2 Hz radar messages must not delete it mid-gap.
+#[test]
+fn deletion_ignores_scans_of_blind_sensors() {
+    let mut rng = ChaCha8Rng::seed_from_u64(5);
+    let far = |t: f64| Point::new(-120.0 + 2.0 * t, 40.0, 15.0);
+    let mut dets = Vec::new();
+    for k in 0..20 {
+        let t = k * 500_000;
+        dets.push(det(
+            t,
+            noisy(&mut rng, far(secs_of(t)), 1.0),
+            Modality::Radar,
+        ));
+    }
+    for k in 0..100 {
+        let t = k * 100_000 + 1_000;
+        dets.push(det(
+            t,
+            noisy(&mut rng, Point::new(5.0, 5.0 + 0.5 * secs_of(t), 0.5), 0.05),
+            Modality::Lidar360,
+        ));
+    }
+    dets.sort_by_key(|d| d.t);
+    let tracks = mmuav_track::track_detections(TrackerConfig::default(), &dets).unwrap();
+    let radar: Vec<_> = tracks
+        .iter()
+        .filter(|t| t.confirmed && t.sensors.contains(Modality::Radar))
+        .collect();
+    assert_eq!(radar.len(), 1, "{radar:?}");
+    assert_eq!(radar[0].hits, 20);
+}
+
+fn secs_of(t_us: i64) -> f64 {
+    t_us as f64 / 1e6
+}
