@@ -119,7 +119,7 @@ pub fn run_loaded(
     let mut fallback = None;
     // The UAV cannot be extrapolated into the ground: where the Mid-360 found it, the lower of
     // its heights under the track's two ends (plus a UAV's half height) bounds the ends.
-    let mut smooth = cfg.smooth.clone();
+    let mut smooth = cfg.smooth;
     if let (Some(g), Some(first), Some(last)) = (&ground, track.first(), track.last()) {
         let floor = g
             .height_at(first.value.x, first.value.y)
