@@ -1,8 +1,10 @@
-//! Prints the tracks the default tracker builds from a `mmuav run --trace` file's kept detections.
+//! Prints the tracks the `full` method's tracker builds from a `mmuav run --trace` file's
+//! detections (kept as the method keeps them), the best one and the stitched chain.
 //! `cargo run --release -p mmuav-pipeline --example tracks -- TRACE.json [SEQUENCE]`
 
-use mmuav_core::Detection;
-use mmuav_track::{best_track, track_detections, TrackerConfig};
+use mmuav_core::{Detection, Modality};
+use mmuav_pipeline::{Method, PipelineConfig};
+use mmuav_track::{best_track, best_trajectory, track_detections};
 
 #[derive(serde::Deserialize)]
 struct Seq {
@@ -14,7 +16,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let args: Vec<String> = std::env::args().collect();
     let path = args.get(1).ok_or("usage: tracks TRACE.json [SEQUENCE]")?;
     let seqs: Vec<Seq> = serde_json::from_str(&std::fs::read_to_string(path)?)?;
-    let cfg = TrackerConfig::default();
+    let full = PipelineConfig::method(Method::Full);
+    let cfg = full.tracker.clone();
+    let cont = full.continuation_threshold.unwrap_or(full.threshold);
     for s in seqs
         .iter()
         .filter(|s| args.get(2).is_none_or(|n| *n == s.name))
@@ -22,19 +26,29 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         let kept: Vec<Detection> = s
             .detections
             .iter()
-            .filter(|d| d.score >= 0.5)
+            .filter(|d| {
+                let min = if d.sensor == Modality::Radar {
+                    full.threshold
+                } else {
+                    cont
+                };
+                d.score >= f64::from(min)
+            })
             .cloned()
             .collect();
-        let tracks = track_detections(cfg.clone(), &kept)?;
+        let mut tracks = track_detections(cfg.clone(), &kept)?;
+        tracks.retain(|t| t.score > 0.0);
         let best = best_track(&tracks, &cfg.selection).map(|t| t.id);
+        let chain = best_trajectory(&tracks, &cfg, true)?.map(|s| s.track_ids);
         println!(
-            "{}: {} kept detections, {} tracks, best {:?}",
+            "{}: {} kept detections, {} tracks, best {:?}, stitched {:?}",
             s.name,
             kept.len(),
             tracks.len(),
-            best
+            best,
+            chain
         );
-        for t in &tracks {
+        for t in tracks.iter().filter(|t| t.confirmed) {
             let pts = t.points();
             let (Some(a), Some(b)) = (pts.first(), pts.last()) else {
                 continue;

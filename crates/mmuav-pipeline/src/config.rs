@@ -49,11 +49,12 @@ fn extrapolation() -> Extrapolation {
 
 const TAU_S: f64 = 6.0;
 
-/// Classifier probability a candidate needs to extend a confirmed track. Near zero: whatever
+/// Classifier probability a candidate needs to extend a confirmed track, when the hysteresis is
+/// on ([`PipelineConfig::continuation_threshold`]). Near zero: whatever
 /// the classifier thinks of one window, a detection that the kinematics put on a confirmed
 /// UAV track is most likely that UAV (the classifier's verdicts on one object over time are
 /// not independent: a sparse UAV far overhead stays "bird-like" for seconds).
-const CONTINUATION_THRESHOLD: f32 = 0.0;
+pub const CONTINUATION_THRESHOLD: f32 = 0.0;
 
 /// Which improvements are switched on.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -183,7 +184,11 @@ impl PipelineConfig {
             TrackerConfig::original()
         };
         let threshold = 0.5;
-        let continuation_threshold = stages.fusion.then_some(CONTINUATION_THRESHOLD);
+        // Hysteresis is off by default (`continuation_threshold` turns it on, e.g. with
+        // `CONTINUATION_THRESHOLD`): on 100 development sequences (seeds 5150, 6160, 31415) it
+        // saved a sparse overhead UAV the classifier turns against (98.7 -> 0.3 m²) but let a
+        // bird the classifier once accepted outscore a sparse UAV (4.5 -> 1146 m²).
+        let continuation_threshold: Option<f32> = None;
         if stages.fusion {
             // The tracker's default takes tracks that never move 2 m for static clutter. Here
             // the background model and the classifier have removed static structure already,

@@ -232,7 +232,8 @@ pub struct TrackerConfig {
     /// least `initiation.min_detection_score`), a confirmed one any detection scoring at least
     /// `s`. A confirmed UAV track then lives through a stretch the classifier doubts (a sparse
     /// UAV far overhead that starts to move looks like a bird for a while), while doubtful
-    /// detections alone never make a track.
+    /// detections alone never make a track. A doubted hit never raises the track score (it
+    /// adds `min(0, increment)`): the score ranks tracks by the evidence that vouched for them.
     #[serde(default)]
     pub continuation_min_score: Option<f64>,
 }

@@ -448,7 +448,14 @@ impl Tracker {
                         if d.score >= cfg.initiation.min_detection_score {
                             track.trusted.insert(d.sensor);
                         }
-                        track.score += cfg.score.hit(innov.log_likelihood(), d.score);
+                        let inc = cfg.score.hit(innov.log_likelihood(), d.score);
+                        // A detection taken only through the hysteresis keeps the track alive
+                        // but adds no evidence for it (it may lower the score): else a bird
+                        // the classifier let through once would outscore the UAV on the
+                        // kinematics of its doubted detections.
+                        let doubted = cfg.continuation_min_score.is_some()
+                            && !(d.score >= cfg.initiation.min_detection_score);
+                        track.score += if doubted { inc.min(0.0) } else { inc };
                     }
                     Err(_) => self.stats.numerical_failures += 1,
                 }
