@@ -454,7 +454,7 @@ impl Tracker {
                         // the classifier let through once would outscore the UAV on the
                         // kinematics of its doubted detections.
                         let doubted = cfg.continuation_min_score.is_some()
-                            && !(d.score >= cfg.initiation.min_detection_score);
+                            && (d.score.is_nan() || d.score < cfg.initiation.min_detection_score);
                         track.score += if doubted { inc.min(0.0) } else { inc };
                     }
                     Err(_) => self.stats.numerical_failures += 1,
