@@ -1,6 +1,7 @@
 //! Shared types of mmuav: time in integer microseconds, 3-D points, sensor modalities and the
 //! UAV types. Every other crate speaks in these.
 
+pub mod disjoint;
 pub mod modality;
 pub mod time;
 pub mod uav;

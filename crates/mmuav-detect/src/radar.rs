@@ -23,7 +23,7 @@
 //! Each candidate's [`ClusterSeq`] spans `seq_half_frames` distinct clouds either side, holding
 //! the surviving points within `seq_radius_m` of the candidate's centroid in each.
 
-use mmuav_core::{Modality, Point, Stamped, Timestamp};
+use mmuav_core::{disjoint, Modality, Point, Stamped, Timestamp};
 use serde::{Deserialize, Serialize};
 
 use crate::background::{BackgroundConfig, BackgroundModel, GroundMap};
@@ -236,13 +236,6 @@ pub fn radar_candidates(
 /// Groups of `cloud` (indices, each ascending; groups in order of their first index) whose
 /// points are transitively closer than `radius + per_m × range` (the pair's mean range).
 fn merge_groups(cloud: &[Point], radius: f64, per_m: f64) -> Vec<Vec<usize>> {
-    fn root(parent: &mut [usize], mut i: usize) -> usize {
-        while parent[i] != i {
-            parent[i] = parent[parent[i]];
-            i = parent[i];
-        }
-        i
-    }
     let n = cloud.len();
     let mut parent: Vec<usize> = (0..n).collect();
     let range: Vec<f64> = cloud.iter().map(|p| p.coords.norm()).collect();
@@ -250,15 +243,14 @@ fn merge_groups(cloud: &[Point], radius: f64, per_m: f64) -> Vec<Vec<usize>> {
         for j in i + 1..n {
             let reach = radius + per_m * 0.5 * (range[i] + range[j]);
             if (cloud[i] - cloud[j]).norm_squared() <= reach * reach {
-                let (a, b) = (root(&mut parent, i), root(&mut parent, j));
-                parent[a.max(b)] = a.min(b);
+                disjoint::union(&mut parent, i, j);
             }
         }
     }
     let mut groups: Vec<Vec<usize>> = Vec::new();
     let mut slot: Vec<Option<usize>> = vec![None; n];
     for i in 0..n {
-        let r = root(&mut parent, i);
+        let r = disjoint::find(&mut parent, i);
         match slot[r] {
             Some(g) => groups[g].push(i),
             None => {

@@ -5,6 +5,8 @@
 //! tracks and detections (clusters are independent, so this is exact and keeps the matrices
 //! small when clutter is far from the tracks).
 
+use mmuav_core::disjoint;
+
 use crate::error::TrackError;
 use crate::hungarian::Hungarian;
 use crate::hypothesiser::Hypothesis;
@@ -46,14 +48,6 @@ impl GnnAssociator {
     }
 }
 
-fn find(parent: &mut [usize], mut x: usize) -> usize {
-    while parent[x] != x {
-        parent[x] = parent[parent[x]];
-        x = parent[x];
-    }
-    x
-}
-
 impl DataAssociator for GnnAssociator {
     fn associate(
         &mut self,
@@ -76,20 +70,15 @@ impl DataAssociator for GnnAssociator {
             if h.track >= n_tracks || h.detection >= n_detections {
                 return Err(TrackError::BadHistory("hypothesis index out of range"));
             }
-            let a = find(&mut self.parent, h.track);
-            let b = find(&mut self.parent, n_tracks + h.detection);
-            if a != b {
-                // Smaller root wins: deterministic.
-                let (lo, hi) = if a < b { (a, b) } else { (b, a) };
-                self.parent[hi] = lo;
-            }
+            // Smaller root wins: deterministic.
+            disjoint::union(&mut self.parent, h.track, n_tracks + h.detection);
         }
         // Hypotheses grouped by cluster root, then by track, then by detection.
         self.order.clear();
         self.order.extend(0..hypotheses.len());
         self.roots.clear();
         for h in hypotheses {
-            let r = find(&mut self.parent, h.track);
+            let r = disjoint::find(&mut self.parent, h.track);
             self.roots.push(r);
         }
         let roots = &self.roots;
