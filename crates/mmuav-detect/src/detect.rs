@@ -89,22 +89,18 @@ pub fn detect_candidates(
     stats.mid360 = s;
     stats.mid360_us = elapsed_us(clock);
     let estimated: Option<GroundMap> = bg.as_ref().and_then(|b| b.ground().cloned());
-    let ground = if cfg.share_ground {
-        estimated.clone()
-    } else {
-        None
-    };
+    let ground = estimated.as_ref().filter(|_| cfg.share_ground);
 
     let clock = Instant::now();
     let mut wc = WindowClusterer::new(cfg.avia.clone())?;
-    let (c, s, _) = wc.background_and_run(avia, Modality::Avia, ground.as_ref())?;
+    let (c, s, _) = wc.background_and_run(avia, Modality::Avia, ground)?;
     candidates.extend(c);
     stats.avia = s;
     stats.avia_us = elapsed_us(clock);
 
     if let Some(rc) = &cfg.radar {
         let clock = Instant::now();
-        let (c, s) = radar_candidates(radar, rc, ground.as_ref())?;
+        let (c, s) = radar_candidates(radar, rc, ground)?;
         candidates.extend(c);
         stats.radar = s;
         stats.radar_us = elapsed_us(clock);
