@@ -2,9 +2,10 @@
 //! detections (kept as the method keeps them), the best one and the stitched chain.
 //! `cargo run --release -p mmuav-pipeline --example tracks -- TRACE.json [SEQUENCE]`
 
-use mmuav_core::{Detection, Modality};
+use mmuav_core::Detection;
+use mmuav_pipeline::run::track_stage;
 use mmuav_pipeline::{Method, PipelineConfig};
-use mmuav_track::{best_track, best_trajectory, track_detections};
+use mmuav_track::best_track;
 
 #[derive(serde::Deserialize)]
 struct Seq {
@@ -17,8 +18,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let path = args.get(1).ok_or("usage: tracks TRACE.json [SEQUENCE]")?;
     let seqs: Vec<Seq> = serde_json::from_str(&std::fs::read_to_string(path)?)?;
     let full = PipelineConfig::method(Method::Full);
-    let cfg = full.tracker.clone();
-    let cont = full.continuation_threshold.unwrap_or(full.threshold);
+    let cfg = full.tracker_config();
     for s in seqs
         .iter()
         .filter(|s| args.get(2).is_none_or(|n| *n == s.name))
@@ -26,20 +26,12 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         let kept: Vec<Detection> = s
             .detections
             .iter()
-            .filter(|d| {
-                let min = if d.sensor == Modality::Radar {
-                    full.threshold
-                } else {
-                    cont
-                };
-                d.score >= f64::from(min)
-            })
+            .filter(|d| d.score >= f64::from(full.keep_threshold(d.sensor)))
             .cloned()
             .collect();
-        let mut tracks = track_detections(cfg.clone(), &kept)?;
-        tracks.retain(|t| t.score > 0.0);
+        let (tracks, stitched) = track_stage(&kept, &full)?;
         let best = best_track(&tracks, &cfg.selection).map(|t| t.id);
-        let chain = best_trajectory(&tracks, &cfg, true)?.map(|s| s.track_ids);
+        let chain = stitched.map(|s| s.track_ids);
         println!(
             "{}: {} kept detections, {} tracks, best {:?}, stitched {:?}",
             s.name,

@@ -6,6 +6,7 @@
 //! a smoothing spline with s = 0.5 and linear extrapolation. `full` is this project's method.
 //! The ablation ([`Stages::ladder`]) adds one improvement at a time between the two.
 
+use mmuav_core::Modality;
 use mmuav_detect::DetectConfig;
 use mmuav_smooth::{Extrapolation, SmoothConfig, Smoothing, SmoothingFactor};
 use mmuav_track::TrackerConfig;
@@ -183,19 +184,11 @@ impl PipelineConfig {
         } else {
             TrackerConfig::original()
         };
-        let threshold = 0.5;
-        // Hysteresis is off by default (`continuation_threshold` turns it on, e.g. with
-        // `CONTINUATION_THRESHOLD`): on 100 development sequences (seeds 5150, 6160, 31415) it
-        // saved a sparse overhead UAV the classifier turns against (98.7 -> 0.3 m²) but let a
-        // bird the classifier once accepted outscore a sparse UAV (4.5 -> 1146 m²).
-        let continuation_threshold: Option<f32> = None;
         if stages.fusion {
             // The tracker's default takes tracks that never move 2 m for static clutter. Here
             // the background model and the classifier have removed static structure already,
             // and a UAV hovering near the rig (the real sample) must win on its score.
             tracker.selection.min_extent_m = 0.0;
-            tracker.initiation.min_detection_score = f64::from(threshold);
-            tracker.continuation_min_score = continuation_threshold.map(f64::from);
         }
         let smooth = match stages.finish {
             Finish::Original => SmoothConfig::original(),
@@ -215,11 +208,40 @@ impl PipelineConfig {
         Self {
             stages,
             detect,
-            threshold,
-            continuation_threshold,
+            threshold: 0.5,
+            // Hysteresis is off by default (`Some(CONTINUATION_THRESHOLD)` turns it on): on 100
+            // development sequences (seeds 5150, 6160, 31415) it saved a sparse overhead UAV
+            // the classifier turns against (98.7 -> 0.3 m²) but let a bird the classifier once
+            // accepted outscore a sparse UAV (4.5 -> 1146 m²).
+            continuation_threshold: None,
             radar_prior: stages.fusion.then_some(0.5),
             tracker,
             smooth,
+        }
+    }
+
+    /// The tracker as this configuration runs it: `tracker`, with the fused tracker's birth
+    /// and hysteresis thresholds taken from `threshold` and `continuation_threshold` (they are
+    /// set there only, so the two cannot disagree).
+    pub fn tracker_config(&self) -> TrackerConfig {
+        let mut t = self.tracker.clone();
+        if self.stages.fusion {
+            t.initiation.min_detection_score = f64::from(self.threshold);
+            t.continuation_min_score = self.continuation_threshold.map(f64::from);
+        }
+        t
+    }
+
+    /// The classifier probability a candidate of `sensor` needs to reach the tracker. With
+    /// the hysteresis on, a lidar candidate needs only `continuation_threshold`; a radar
+    /// return's score is only a prior or a lidar verdict at its place, and one the lidars
+    /// rejected extends nothing, so it always needs `threshold`.
+    pub fn keep_threshold(&self, sensor: Modality) -> f32 {
+        match self.continuation_threshold {
+            Some(k) if matches!(sensor, Modality::Lidar360 | Modality::Avia) => {
+                k.min(self.threshold)
+            }
+            _ => self.threshold,
         }
     }
 
@@ -227,5 +249,32 @@ impl PipelineConfig {
     /// original clustering (they were trained on its clusters).
     pub fn uses_original_models(&self) -> bool {
         !self.stages.detection
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The hysteresis is switched in one place: the tracker and the keep rule follow it.
+    #[test]
+    fn hysteresis_follows_the_pipeline_thresholds() {
+        let mut cfg = PipelineConfig::method(Method::Full);
+        let t = cfg.tracker_config();
+        assert_eq!(t.continuation_min_score, None);
+        assert_eq!(t.initiation.min_detection_score, 0.5);
+        assert_eq!(cfg.keep_threshold(Modality::Avia), 0.5);
+
+        cfg.continuation_threshold = Some(CONTINUATION_THRESHOLD);
+        let t = cfg.tracker_config();
+        assert_eq!(t.continuation_min_score, Some(0.0));
+        assert_eq!(t.initiation.min_detection_score, 0.5);
+        assert_eq!(cfg.keep_threshold(Modality::Avia), 0.0);
+        assert_eq!(cfg.keep_threshold(Modality::Lidar360), 0.0);
+        assert_eq!(cfg.keep_threshold(Modality::Radar), 0.5);
+
+        // The original tracker is left as the original code had it.
+        let orig = PipelineConfig::method(Method::Original);
+        assert_eq!(orig.tracker_config(), orig.tracker);
     }
 }

@@ -11,7 +11,7 @@ use mmuav_core::{Detection, Modality, Point, Stamped, Timestamp, UavType};
 use mmuav_detect::detect_candidates;
 use mmuav_io::Sequence;
 use mmuav_smooth::SmoothedTrajectory;
-use mmuav_track::{best_trajectory, track_detections};
+use mmuav_track::{best_trajectory, track_detections, Stitched, Track};
 use serde::Serialize;
 
 use crate::sensors::SensorData;
@@ -97,14 +97,7 @@ pub fn run_loaded(
     timings.score_us = us(clock);
 
     let clock = Instant::now();
-    let mut tracks = track_detections(cfg.tracker.clone(), &kept)?;
-    if cfg.stages.fusion {
-        // A track whose score (a log-likelihood ratio) is not positive is likelier clutter than
-        // a target: radar clutter can string a few returns into a confirmed track.
-        tracks.retain(|t| t.score > 0.0);
-    }
-    let stitched = best_trajectory(&tracks, &cfg.tracker, cfg.stages.finish == Finish::Rts)?;
-    drop(tracks);
+    let (_, stitched) = track_stage(&kept, cfg)?;
     let track: Vec<Stamped<Point>> = stitched
         .map(|s| {
             s.points
@@ -183,6 +176,23 @@ pub fn run_loaded(
         fallback,
         timings,
     })
+}
+
+/// The tracking stage: every track the configured tracker builds from `kept` (less, with
+/// fusion, those whose score is not positive) and the UAV's stitched trajectory.
+pub fn track_stage(
+    kept: &[Detection],
+    cfg: &PipelineConfig,
+) -> Result<(Vec<Track>, Option<Stitched>), PipelineError> {
+    let tracker = cfg.tracker_config();
+    let mut tracks = track_detections(tracker.clone(), kept)?;
+    if cfg.stages.fusion {
+        // A track whose score (a log-likelihood ratio) is not positive is likelier clutter than
+        // a target: radar clutter can string a few returns into a confirmed track.
+        tracks.retain(|t| t.score > 0.0);
+    }
+    let stitched = best_trajectory(&tracks, &tracker, cfg.stages.finish == Finish::Rts)?;
+    Ok((tracks, stitched))
 }
 
 /// Height of a landed UAV's centre above the ground, metres.

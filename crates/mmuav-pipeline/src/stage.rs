@@ -108,13 +108,7 @@ pub fn score(
             score: f64::from(*prob),
             n_points: c.points.len(),
         });
-        // Hysteresis is for the lidars' classifier: a radar return's score is only a prior or
-        // a lidar verdict at its place, and one the lidars rejected extends nothing.
-        let min = match cfg.continuation_threshold {
-            Some(k) if is_lidar(c.sensor) => k.min(cfg.threshold),
-            _ => cfg.threshold,
-        };
-        out.keep.push(*prob >= min);
+        out.keep.push(*prob >= cfg.keep_threshold(c.sensor));
     }
     Ok(out)
 }
