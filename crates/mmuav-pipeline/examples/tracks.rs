@@ -30,7 +30,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             .cloned()
             .collect();
         let (tracks, stitched) = track_stage(&kept, &full)?;
-        let best = best_track(&tracks, &cfg.selection).map(|t| t.id);
+        let best = best_track(&tracks, &cfg.selection).map(|t| t.id());
         let chain = stitched.map(|s| s.track_ids);
         println!(
             "{}: {} kept detections, {} tracks, best {:?}, stitched {:?}",
@@ -40,14 +40,14 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             best,
             chain
         );
-        for t in tracks.iter().filter(|t| t.confirmed) {
+        for t in tracks.iter().filter(|t| t.is_confirmed()) {
             let pts = t.points();
             let (Some(a), Some(b)) = (pts.first(), pts.last()) else {
                 continue;
             };
             println!(
                 "  {:?} hits {:3} misses {:3} confirmed {} score {:8.1} extent {:5.2} sensors {:?} {:.2}s..{:.2}s  {:?} -> {:?}",
-                t.id, t.hits, t.misses, t.confirmed, t.score, t.extent(), t.sensors,
+                t.id(), t.hits(), t.misses(), t.is_confirmed(), t.score(), t.extent(), t.sensors(),
                 a.t.secs_since(kept[0].t), b.t.secs_since(kept[0].t),
                 a.position.coords.as_slice().iter().map(|v| (v * 10.0).round() / 10.0).collect::<Vec<_>>(),
                 b.position.coords.as_slice().iter().map(|v| (v * 10.0).round() / 10.0).collect::<Vec<_>>()

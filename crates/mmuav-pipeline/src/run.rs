@@ -11,7 +11,7 @@ use mmuav_core::{Detection, Modality, Point, Stamped, Timestamp, UavType};
 use mmuav_detect::detect_candidates;
 use mmuav_io::Sequence;
 use mmuav_smooth::SmoothedTrajectory;
-use mmuav_track::{best_trajectory, track_detections, Stitched, Track};
+use mmuav_track::{Stitched, Track, Tracker};
 use serde::Serialize;
 
 use crate::sensors::SensorData;
@@ -184,14 +184,16 @@ pub fn track_stage(
     kept: &[Detection],
     cfg: &PipelineConfig,
 ) -> Result<(Vec<Track>, Option<Stitched>), PipelineError> {
-    let tracker = cfg.tracker_config();
-    let mut tracks = track_detections(tracker.clone(), kept)?;
+    let mut tracker = Tracker::new(cfg.tracker_config())?;
+    tracker.process(kept)?;
+    let picker = tracker.picker();
+    let mut tracks = tracker.into_tracks();
     if cfg.stages.fusion {
         // A track whose score (a log-likelihood ratio) is not positive is likelier clutter than
         // a target: radar clutter can string a few returns into a confirmed track.
-        tracks.retain(|t| t.score > 0.0);
+        tracks.retain(|t| t.score() > 0.0);
     }
-    let stitched = best_trajectory(&tracks, &tracker, cfg.stages.finish == Finish::Rts)?;
+    let stitched = picker.trajectory(&tracks, cfg.stages.finish == Finish::Rts)?;
     Ok((tracks, stitched))
 }
 

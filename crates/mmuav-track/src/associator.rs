@@ -1,9 +1,14 @@
 //! The `DataAssociator` concept: chooses at most one detection per track and at most one track
-//! per detection from the gated hypotheses. `GnnAssociator` is global nearest neighbour: the
-//! assignment of minimum total cost, where leaving a track unassigned costs the hypothesiser's
-//! miss cost, solved exactly with the Hungarian algorithm on each connected cluster of
-//! tracks and detections (clusters are independent, so this is exact and keeps the matrices
-//! small when clutter is far from the tracks).
+//! per detection from the gated hypotheses.
+//!
+//! * [`GnnAssociator`] is global nearest neighbour: the assignment of minimum total cost, where
+//!   leaving a track unassigned costs the hypothesiser's miss cost, solved exactly with the
+//!   Hungarian algorithm on each connected cluster of tracks and detections (clusters are
+//!   independent, so this is exact and keeps the matrices small when clutter is far from the
+//!   tracks).
+//! * [`GreedyAssociator`] is Stone Soup's `NearestNeighbour`: the cheapest remaining pair
+//!   first, as long as it is cheaper than a miss. Cheaper, not optimal: where two tracks
+//!   compete for a detection, the first one to claim it keeps it.
 
 use mmuav_core::disjoint;
 
@@ -153,6 +158,61 @@ impl DataAssociator for GnnAssociator {
     }
 }
 
+/// Greedy nearest neighbour: hypotheses in order of cost (ties: lower track, then lower
+/// detection index), each taken when its track and detection are both still free and it
+/// costs less than a miss.
+#[derive(Debug, Clone, Default)]
+pub struct GreedyAssociator {
+    order: Vec<usize>,
+    taken: Vec<bool>,
+}
+
+impl GreedyAssociator {
+    pub fn new() -> Self {
+        Self::default()
+    }
+}
+
+impl DataAssociator for GreedyAssociator {
+    fn associate(
+        &mut self,
+        n_tracks: usize,
+        n_detections: usize,
+        hypotheses: &[Hypothesis],
+        miss_cost: f64,
+        out: &mut Vec<Option<usize>>,
+    ) -> Result<(), TrackError> {
+        out.clear();
+        out.resize(n_tracks, None);
+        if hypotheses
+            .iter()
+            .any(|h| h.track >= n_tracks || h.detection >= n_detections)
+        {
+            return Err(TrackError::BadHistory("hypothesis index out of range"));
+        }
+        self.order.clear();
+        self.order
+            .extend((0..hypotheses.len()).filter(|&i| hypotheses[i].cost < miss_cost));
+        self.order.sort_unstable_by(|&a, &b| {
+            let (x, y) = (&hypotheses[a], &hypotheses[b]);
+            x.cost
+                .total_cmp(&y.cost)
+                .then(x.track.cmp(&y.track))
+                .then(x.detection.cmp(&y.detection))
+        });
+        self.taken.clear();
+        self.taken.resize(n_detections, false);
+        for &i in &self.order {
+            let h = &hypotheses[i];
+            if out[h.track].is_none() && !self.taken[h.detection] {
+                out[h.track] = Some(i);
+                self.taken[h.detection] = true;
+            }
+        }
+        Ok(())
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -256,5 +316,30 @@ mod tests {
             .associate(2, 2, &hyps, 10.0, &mut out)
             .unwrap();
         assert_eq!(out, vec![Some(1), Some(2)]);
+    }
+
+    #[test]
+    fn greedy_takes_the_cheapest_pair_first() {
+        let h = |track, detection, cost| Hypothesis {
+            track,
+            detection,
+            cost,
+            mahalanobis_sq: cost,
+            distance: cost,
+        };
+        // The GNN answer of `prefers_global_over_greedy` is not the greedy one: track 0 takes
+        // detection 0 (cost 1), track 1 is left with a miss.
+        let hyps = [h(0, 0, 1.0), h(0, 1, 2.0), h(1, 0, 1.5)];
+        let mut out = Vec::new();
+        let mut g = GreedyAssociator::new();
+        g.associate(2, 2, &hyps, 10.0, &mut out).unwrap();
+        assert_eq!(out, vec![Some(0), None]);
+        // A pair dearer than a miss is never taken.
+        g.associate(2, 2, &hyps, 1.2, &mut out).unwrap();
+        assert_eq!(out, vec![Some(0), None]);
+        g.associate(2, 2, &hyps, 0.5, &mut out).unwrap();
+        assert_eq!(out, vec![None, None]);
+        // Out-of-range indices are an error.
+        assert!(g.associate(1, 2, &hyps, 10.0, &mut out).is_err());
     }
 }

@@ -33,11 +33,42 @@ pub trait Deleter: Send + Sync {
 /// The three deletion rules; `None` disables a rule.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct CompositeDeleter {
+    /// Largest covariance trace (of `trace_part`) a track may have.
     pub max_covariance_trace: Option<f64>,
     pub trace_part: TracePart,
+    /// Most counted misses in a row.
     pub max_consecutive_misses: Option<u32>,
     /// Seconds without hit.
     pub max_coast_s: Option<f64>,
+}
+
+impl Default for CompositeDeleter {
+    fn default() -> Self {
+        Self {
+            max_covariance_trace: Some(50.0),
+            trace_part: TracePart::Position,
+            max_consecutive_misses: None,
+            max_coast_s: Some(1.5),
+        }
+    }
+}
+
+impl CompositeDeleter {
+    pub(crate) fn validate(&self) -> Result<(), String> {
+        if self
+            .max_covariance_trace
+            .is_some_and(|v| v.is_nan() || v <= 0.0)
+        {
+            return Err("max_covariance_trace must be > 0".into());
+        }
+        if self.max_consecutive_misses == Some(0) {
+            return Err("max_consecutive_misses must be >= 1".into());
+        }
+        if self.max_coast_s.is_some_and(|v| v.is_nan() || v < 0.0) {
+            return Err("max_coast_s must be >= 0".into());
+        }
+        Ok(())
+    }
 }
 
 impl Deleter for CompositeDeleter {
@@ -58,12 +89,12 @@ impl Deleter for CompositeDeleter {
             }
         }
         if let Some(k) = self.max_consecutive_misses {
-            if track.consecutive_misses >= k {
+            if track.consecutive_misses() >= k {
                 return Some(DeleteReason::ConsecutiveMisses);
             }
         }
         if let Some(coast) = self.max_coast_s {
-            if now.secs_since(track.last_hit) > coast {
+            if now.secs_since(track.last_hit()) > coast {
                 return Some(DeleteReason::CoastTime);
             }
         }

@@ -4,6 +4,8 @@
 
 use mmuav_core::Detection;
 
+use serde::{Deserialize, Serialize};
+
 use crate::models::{GaussianState, MeasMatrix, StateMatrix, StateVector};
 
 /// Outcome of the confirmation logic for a tentative track.
@@ -16,8 +18,12 @@ pub enum Confirmation {
 
 /// Starts and confirms tracks (Stone Soup's `Initiator`).
 pub trait Initiator: Send + Sync {
-    /// Whether `detection` may start a track at all.
-    fn accepts(&self, detection: &Detection) -> bool;
+    /// Whether an unassociated `detection` may start a track; `in_gate` says whether it lay
+    /// inside some live track's gate.
+    fn accepts(&self, detection: &Detection, in_gate: bool) -> bool;
+    /// Whether `detection` is one its sensor's detector vouches for (it scores enough to
+    /// start a track, wherever it lies).
+    fn vouches(&self, detection: &Detection) -> bool;
     /// The first state of a track born from `detection` with measurement noise `r`.
     fn initial_state(&self, detection: &Detection, r: &MeasMatrix) -> GaussianState;
     /// Confirmation verdict for a tentative track with `hits` hits in `scans` counted scans.
@@ -25,22 +31,56 @@ pub trait Initiator: Send + Sync {
 }
 
 /// Single-point initiation (position from the detection, velocity zero with standard deviation
-/// `velocity_sigma` per axis) with M-of-N confirmation.
-#[derive(Debug, Clone, Copy, PartialEq)]
+/// `initial_velocity_sigma` per axis) with M-of-N confirmation.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct MOfNInitiator {
-    /// Hits needed (M >= 1).
-    pub m: u32,
-    /// Within the first N counted scans (N >= M).
-    pub n: u32,
-    /// Prior velocity standard deviation, m/s.
-    pub velocity_sigma: f64,
+    /// M: hits needed for confirmation (M >= 1).
+    pub confirm_hits: u32,
+    /// N: within this many counted scans from birth (N >= M).
+    pub confirm_window: u32,
+    /// Prior velocity standard deviation of a new track, m/s.
+    pub initial_velocity_sigma: f64,
     /// Detections scoring below this start no track.
-    pub min_score: f64,
+    pub min_detection_score: f64,
+    /// Unassociated detections inside the gate of an existing track start no track (they are
+    /// taken as split or duplicate returns of that track, not as a new object).
+    pub suppress_in_gates: bool,
+}
+
+impl Default for MOfNInitiator {
+    fn default() -> Self {
+        Self {
+            confirm_hits: 3,
+            confirm_window: 5,
+            initial_velocity_sigma: 10.0,
+            min_detection_score: 0.0,
+            suppress_in_gates: true,
+        }
+    }
+}
+
+impl MOfNInitiator {
+    pub(crate) fn validate(&self) -> Result<(), String> {
+        if self.confirm_hits == 0 || self.confirm_window < self.confirm_hits {
+            return Err("M-of-N needs 1 <= M <= N".into());
+        }
+        if !(self.initial_velocity_sigma.is_finite() && self.initial_velocity_sigma > 0.0) {
+            return Err("initial_velocity_sigma must be finite and > 0".into());
+        }
+        if self.min_detection_score.is_nan() {
+            return Err("min_detection_score is NaN".into());
+        }
+        Ok(())
+    }
 }
 
 impl Initiator for MOfNInitiator {
-    fn accepts(&self, detection: &Detection) -> bool {
-        detection.score >= self.min_score
+    fn accepts(&self, detection: &Detection, in_gate: bool) -> bool {
+        !(self.suppress_in_gates && in_gate) && self.vouches(detection)
+    }
+
+    fn vouches(&self, detection: &Detection) -> bool {
+        detection.score >= self.min_detection_score
     }
 
     fn initial_state(&self, detection: &Detection, r: &MeasMatrix) -> GaussianState {
@@ -48,7 +88,7 @@ impl Initiator for MOfNInitiator {
         let mean = StateVector::from_column_slice(&[p.x, p.y, p.z, 0.0, 0.0, 0.0]);
         let mut cov = StateMatrix::zeros();
         cov.fixed_view_mut::<3, 3>(0, 0).copy_from(r);
-        let vv = self.velocity_sigma * self.velocity_sigma;
+        let vv = self.initial_velocity_sigma * self.initial_velocity_sigma;
         for i in 3..6 {
             cov[(i, i)] = vv;
         }
@@ -56,9 +96,10 @@ impl Initiator for MOfNInitiator {
     }
 
     fn confirmation(&self, hits: u32, scans: u32) -> Confirmation {
-        if hits >= self.m && scans <= self.n.max(self.m) {
+        let (m, n) = (self.confirm_hits, self.confirm_window);
+        if hits >= m && scans <= n.max(m) {
             Confirmation::Confirmed
-        } else if hits + self.n.saturating_sub(scans) < self.m {
+        } else if hits + n.saturating_sub(scans) < m {
             Confirmation::Rejected
         } else {
             Confirmation::Pending
@@ -73,10 +114,11 @@ mod tests {
     #[test]
     fn m_of_n() {
         let i = MOfNInitiator {
-            m: 3,
-            n: 5,
-            velocity_sigma: 1.0,
-            min_score: 0.0,
+            confirm_hits: 3,
+            confirm_window: 5,
+            initial_velocity_sigma: 1.0,
+            min_detection_score: 0.0,
+            suppress_in_gates: true,
         };
         assert_eq!(i.confirmation(1, 1), Confirmation::Pending);
         assert_eq!(i.confirmation(3, 3), Confirmation::Confirmed);
@@ -84,7 +126,11 @@ mod tests {
         assert_eq!(i.confirmation(2, 4), Confirmation::Pending);
         assert_eq!(i.confirmation(1, 4), Confirmation::Rejected);
         assert_eq!(i.confirmation(2, 5), Confirmation::Rejected);
-        let one = MOfNInitiator { m: 1, n: 1, ..i };
+        let one = MOfNInitiator {
+            confirm_hits: 1,
+            confirm_window: 1,
+            ..i
+        };
         assert_eq!(one.confirmation(1, 1), Confirmation::Confirmed);
     }
 }

@@ -5,16 +5,20 @@
 //! * [`Updater`] ([`KalmanUpdater`]): Kalman update, returning the innovation;
 //! * [`MeasurementModel`] ([`SensorNoiseConfig`]): measurement noise per sensor (Cartesian
 //!   for the lidars, range/angle for the radar);
-//! * [`Hypothesiser`] ([`GatingHypothesiser`]): chi-square or Euclidean gating;
-//! * [`DataAssociator`] ([`GnnAssociator`]): global nearest neighbour by a hand-written
-//!   Hungarian algorithm ([`hungarian`]);
+//! * [`Hypothesiser`] ([`GatingHypothesiser`], [`HysteresisHypothesiser`] around it):
+//!   pre-gating by a search radius, chi-square or Euclidean gating, the association cost and
+//!   the track score ([`ScoreConfig`]);
+//! * [`DataAssociator`] ([`GnnAssociator`], [`GreedyAssociator`]): global nearest neighbour by a
+//!   hand-written Hungarian algorithm ([`hungarian`]), or greedy nearest neighbour;
 //! * [`Initiator`] ([`MOfNInitiator`]): single-point initiation, M-of-N confirmation;
 //! * [`Deleter`] ([`CompositeDeleter`]): covariance trace, consecutive misses, coast time;
 //! * [`TrackMerger`] ([`CoalescenceMerger`]): track coalescence, duplicates that follow one
 //!   object for several scans are merged into the one with the longer confirmed history;
-//! * [`Smoother`] ([`RtsSmoother`]): fixed-interval Rauch–Tung–Striebel;
-//! * [`Tracker`]: scans, association, the track lifecycle; [`best_track`], [`stitch`] and
-//!   [`best_trajectory`] pick and assemble the UAV's trajectory.
+//! * [`Smoother`] ([`RtsSmoother`]): fixed-interval Rauch–Tung–Striebel with the tracker's
+//!   predictor;
+//! * [`Tracker`]: cuts detections into scans and runs the parts on each; a [`Track`] changes
+//!   only through its lifecycle methods; [`TrajectoryPicker`] ([`Tracker::picker`]),
+//!   [`best_track`] and [`stitch`] pick and assemble the UAV's trajectory.
 //!
 //! [`TrackerConfig::default`] is the cluttered-data configuration,
 //! [`TrackerConfig::original`] the UG2+ 2024 winner's.
@@ -35,15 +39,15 @@ pub mod track;
 pub mod tracker;
 pub mod updater;
 
-pub use associator::{DataAssociator, GnnAssociator};
-pub use config::{
-    DeletionConfig, InitiationConfig, ScanPolicy, ScoreConfig, SelectionConfig, StitchConfig,
-    TrackerConfig,
-};
+pub use associator::{DataAssociator, GnnAssociator, GreedyAssociator};
+pub use config::{ScanPolicy, SelectionConfig, StitchConfig, TrackerConfig};
 pub use deleter::{CompositeDeleter, Deleter, TracePart};
 pub use error::TrackError;
 pub use hungarian::{Hungarian, HungarianError};
-pub use hypothesiser::{Gate, GatingHypothesiser, Hypothesis, Hypothesiser, PairScore};
+pub use hypothesiser::{
+    Candidates, Gate, GatingHypothesiser, Hypothesis, Hypothesiser, HysteresisHypothesiser,
+    PairScore, ScoreConfig,
+};
 pub use initiator::{Confirmation, Initiator, MOfNInitiator};
 pub use merger::{CoalescenceMerger, Merge, MergeConfig, TrackMerger};
 pub use models::{
@@ -51,10 +55,11 @@ pub use models::{
     SensorNoiseConfig, SensorSet, StateMatrix, StateVector,
 };
 pub use predictor::{KalmanPredictor, Predictor};
-pub use selection::{best_track, best_trajectory, stitch, Stitched};
+pub use selection::{best_track, stitch, Stitched, TrajectoryPicker};
 pub use smoother::{RtsSmoother, Smoother};
 pub use track::{
-    DeleteReason, Deletion, PointKind, StepKind, Track, TrackId, TrackPoint, TrackStatus, TrackStep,
+    DeleteReason, Deletion, Hit, PointKind, StepKind, Track, TrackId, TrackPoint, TrackStatus,
+    TrackStep,
 };
 pub use tracker::{track_detections, Tracker, TrackerStats};
 pub use updater::{Innovation, KalmanUpdater, Updater};

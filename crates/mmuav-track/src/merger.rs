@@ -156,16 +156,16 @@ fn pair_distance(a: &GaussianState, b: &GaussianState) -> Option<(f64, f64)> {
 
 /// `Less` when `a` should survive a merge with `b` (see the module doc).
 pub fn survivor_order(a: &Track, b: &Track) -> Ordering {
-    b.confirmed
-        .cmp(&a.confirmed)
-        .then_with(|| match (a.confirmed_at, b.confirmed_at) {
+    b.is_confirmed()
+        .cmp(&a.is_confirmed())
+        .then_with(|| match (a.confirmed_at(), b.confirmed_at()) {
             (Some(x), Some(y)) => x.cmp(&y),
             _ => Ordering::Equal,
         })
         .then_with(|| a.start_time().cmp(&b.start_time()))
-        .then_with(|| b.hits.cmp(&a.hits))
-        .then_with(|| b.score.total_cmp(&a.score))
-        .then_with(|| a.id.cmp(&b.id))
+        .then_with(|| b.hits().cmp(&a.hits()))
+        .then_with(|| b.score().total_cmp(&a.score()))
+        .then_with(|| a.id().cmp(&b.id()))
 }
 
 impl TrackMerger for CoalescenceMerger {
@@ -185,10 +185,10 @@ impl TrackMerger for CoalescenceMerger {
         }
         self.cand.clear();
         for (i, t) in live.iter().enumerate() {
-            if t.deleted.is_some() || (cfg.only_confirmed && !t.confirmed) {
+            if !t.is_alive() || (cfg.only_confirmed && !t.is_confirmed()) {
                 continue;
             }
-            if scan_end.secs_since(t.last_hit) > cfg.max_since_hit_s {
+            if scan_end.secs_since(t.last_hit()) > cfg.max_since_hit_s {
                 continue;
             }
             let Some(state) = t.state() else { continue };
@@ -211,9 +211,13 @@ impl TrackMerger for CoalescenceMerger {
                     break;
                 }
                 let (ta, tb) = (&live[ia], &live[*ib]);
-                let hit_now = ta.last_hit >= scan_start || tb.last_hit >= scan_start;
-                let (lo, hi) = if ta.id < tb.id { (ta, tb) } else { (tb, ta) };
-                let old = self.streak(lo.id, hi.id);
+                let hit_now = ta.last_hit() >= scan_start || tb.last_hit() >= scan_start;
+                let (lo, hi) = if ta.id() < tb.id() {
+                    (ta.id(), tb.id())
+                } else {
+                    (tb.id(), ta.id())
+                };
+                let old = self.streak(lo, hi);
                 let close = pair_distance(pa, pb)
                     .is_some_and(|(d2, d)| d2 <= cfg.gate && d <= cfg.max_distance_m);
                 let n = match (close, hit_now) {
@@ -222,7 +226,7 @@ impl TrackMerger for CoalescenceMerger {
                     (false, _) => 0,
                 };
                 if n > 0 {
-                    self.next.push((lo.id, hi.id, n));
+                    self.next.push((lo, hi, n));
                 }
                 if n >= cfg.consecutive_scans {
                     ready.push((n, ia, *ib));
@@ -237,15 +241,15 @@ impl TrackMerger for CoalescenceMerger {
             b.0.cmp(&a.0)
                 .then_with(|| {
                     live[a.1]
-                        .id
-                        .min(live[a.2].id)
-                        .cmp(&live[b.1].id.min(live[b.2].id))
+                        .id()
+                        .min(live[a.2].id())
+                        .cmp(&live[b.1].id().min(live[b.2].id()))
                 })
                 .then_with(|| {
                     live[a.1]
-                        .id
-                        .max(live[a.2].id)
-                        .cmp(&live[b.1].id.max(live[b.2].id))
+                        .id()
+                        .max(live[a.2].id())
+                        .cmp(&live[b.1].id().max(live[b.2].id()))
                 })
         });
         self.taken.clear();
@@ -265,7 +269,7 @@ impl TrackMerger for CoalescenceMerger {
         }
         self.ready = ready;
         if !out.is_empty() {
-            let gone: Vec<TrackId> = out.iter().map(|m| live[m.absorbed].id).collect();
+            let gone: Vec<TrackId> = out.iter().map(|m| live[m.absorbed].id()).collect();
             self.streaks
                 .retain(|(a, b, _)| !gone.contains(a) && !gone.contains(b));
         }
@@ -277,38 +281,53 @@ mod tests {
     use super::*;
     use crate::models::{StateMatrix, StateVector};
     use crate::predictor::KalmanPredictor;
+    use crate::track::{StepKind, TrackStep};
     use mmuav_core::{Modality, Point};
 
-    fn track(id: u64, born_us: i64, x: f64) -> Track {
+    fn step(t_us: i64, x: f64, hit: bool) -> TrackStep {
         let mut mean = StateVector::zeros();
         mean[0] = x;
-        let s = GaussianState::new(
-            Timestamp::from_micros(born_us),
-            mean,
-            StateMatrix::identity() * 0.01,
-        );
-        let mut t = Track::born(
-            TrackId(id),
-            s,
-            Modality::Lidar360,
-            Point::new(x, 0.0, 0.0),
-            1.0,
-            0.0,
-        );
-        t.confirmed = true;
-        t.confirmed_at = Some(Timestamp::from_micros(born_us));
-        t
+        let t = Timestamp::from_micros(t_us);
+        let state = GaussianState::new(t, mean, StateMatrix::identity() * 0.01);
+        TrackStep {
+            t,
+            kind: if hit {
+                StepKind::Hit {
+                    sensor: Modality::Lidar360,
+                    measurement: Point::new(x, 0.0, 0.0),
+                    detection_score: 1.0,
+                    mahalanobis_sq: 0.0,
+                }
+            } else {
+                StepKind::Miss
+            },
+            predicted: None,
+            filtered: state,
+        }
+    }
+
+    fn rebuilt(id: TrackId, steps: Vec<TrackStep>, score: f64, confirmed_at: i64) -> Track {
+        Track::from_history(
+            id,
+            steps,
+            score,
+            Some(Timestamp::from_micros(confirmed_at)),
+            None,
+        )
+        .unwrap()
+    }
+
+    /// A confirmed track born at `born_us` at `x`.
+    fn track(id: u64, born_us: i64, x: f64) -> Track {
+        rebuilt(TrackId(id), vec![step(born_us, x, true)], 0.0, born_us)
     }
 
     /// Moves the track to `x` with a hit at `t_us`.
     fn hit(t: &mut Track, t_us: i64, x: f64) {
-        let mut s = t.steps[0].clone();
-        s.t = Timestamp::from_micros(t_us);
-        s.filtered.t = s.t;
-        s.filtered.mean[0] = x;
-        t.steps.push(s);
-        t.hits += 1;
-        t.last_hit = Timestamp::from_micros(t_us);
+        let mut steps = t.steps().to_vec();
+        steps.push(step(t_us, x, true));
+        let born = t.confirmed_at().map_or(0, |c| c.micros());
+        *t = rebuilt(t.id(), steps, t.score(), born);
     }
 
     #[test]
@@ -353,8 +372,12 @@ mod tests {
         }
         // A track without a hit for longer than max_since_hit_s is not merged, even on top
         // of another.
-        hit(&mut live[1], 700_000, 0.0);
-        live[1].last_hit = Timestamp::from_micros(300_000);
+        live[1] = rebuilt(
+            TrackId(1),
+            vec![step(300_000, 5.0, true), step(700_000, 0.0, false)],
+            0.0,
+            0,
+        );
         for k in 7..12 {
             let t = 100_000 * k;
             hit(&mut live[0], t, 0.0);
@@ -372,14 +395,13 @@ mod tests {
     #[test]
     fn survivor_is_the_longer_confirmed_history() {
         let a = track(3, 0, 0.0);
-        let mut b = track(1, 100_000, 0.0);
-        b.hits = 50;
-        b.score = 1e3;
+        let b_steps = (0..50).map(|k| step(100_000 + k, 0.0, true)).collect();
+        let b = rebuilt(TrackId(1), b_steps, 1e3, 100_000);
+        assert_eq!(b.hits(), 50);
         // Confirmed earlier wins over more hits, higher score and lower id.
         assert_eq!(survivor_order(&a, &b), Ordering::Less);
-        let mut c = a.clone();
-        c.confirmed = false;
-        c.confirmed_at = None;
+        let c = Track::from_history(a.id(), a.steps().to_vec(), a.score(), None, None).unwrap();
+        assert!(!c.is_confirmed());
         assert_eq!(survivor_order(&c, &b), Ordering::Greater);
     }
 }

@@ -15,12 +15,14 @@
 use nalgebra::Cholesky;
 use serde::{Deserialize, Serialize};
 
-use crate::config::{SelectionConfig, StitchConfig, TrackerConfig};
+use std::sync::Arc;
+
+use crate::config::{SelectionConfig, StitchConfig};
 use crate::error::TrackError;
-use crate::models::SensorSet;
-use crate::models::{symmetrise, ConstantVelocity, GaussianState};
+use crate::models::{symmetrise, GaussianState, SensorSet};
+use crate::predictor::Predictor;
 use crate::smoother::{RtsSmoother, Smoother};
-use crate::track::{PointKind, StepKind, Track, TrackId, TrackPoint, TrackStep};
+use crate::track::{StepKind, Track, TrackId, TrackPoint, TrackStep};
 
 /// The best track by the rule above; ties go to the lower id. Tracks deleted as duplicates
 /// ([`crate::DeleteReason::Merged`]) are never picked: their survivor stands for them. `None` when
@@ -33,10 +35,11 @@ where
     let mut best_any: Option<&Track> = None;
     let better = |cand: &Track, cur: Option<&Track>| match cur {
         None => true,
-        Some(c) => cand.score > c.score || (cand.score == c.score && cand.id < c.id),
+        Some(c) => cand.score() > c.score() || (cand.score() == c.score() && cand.id() < c.id()),
     };
     for t in tracks {
-        if !t.confirmed || t.hits < selection.min_hits || t.score.is_nan() || t.is_merged() {
+        if !t.is_confirmed() || t.hits() < selection.min_hits || t.score().is_nan() || t.is_merged()
+        {
             continue;
         }
         if better(t, best_any) {
@@ -61,7 +64,7 @@ pub struct Stitched {
 /// Squared Mahalanobis distance between the positions of `earlier` predicted to the time of
 /// `later` and `later`, with both covariances summed. `None` if not computable.
 fn boundary_distance(
-    model: &ConstantVelocity,
+    model: &dyn Predictor,
     earlier: &GaussianState,
     later: &GaussianState,
 ) -> Option<f64> {
@@ -88,8 +91,8 @@ fn span(t: &Track, anchors: SensorSet) -> Option<Span> {
         |s: &TrackStep| matches!(s.kind, StepKind::Hit { sensor, .. } if anchors.contains(sensor));
     Some(
         match (
-            t.steps.iter().position(anchored),
-            t.steps.iter().rposition(anchored),
+            t.steps().iter().position(anchored),
+            t.steps().iter().rposition(anchored),
         ) {
             (Some(a), Some(b)) => Span {
                 core_first: a,
@@ -117,14 +120,14 @@ struct Join {
 /// `a` then `b`: end to end when `b` starts after `a`'s last hit, else (or when that fails the
 /// gate) supported span to supported span when those do not overlap.
 fn join(
-    model: &ConstantVelocity,
+    model: &dyn Predictor,
     cfg: &StitchConfig,
     a: (&Track, Span),
     b: (&Track, Span),
 ) -> Option<Join> {
     let try_join = |a_to: usize, b_from: usize| -> Option<Join> {
-        let end = &a.0.steps.get(a_to)?.filtered;
-        let first = &b.0.steps.get(b_from)?.filtered;
+        let end = &a.0.steps().get(a_to)?.filtered;
+        let first = &b.0.steps().get(b_from)?.filtered;
         if first.t <= end.t || first.t.secs_since(end.t) > cfg.max_gap_s {
             return None;
         }
@@ -160,16 +163,16 @@ struct Piece {
 pub fn stitch(
     tracks: &[Track],
     seed: TrackId,
-    model: &ConstantVelocity,
+    model: &dyn Predictor,
     cfg: &StitchConfig,
     smoother: Option<&dyn Smoother>,
 ) -> Result<Stitched, TrackError> {
     let seed_idx = tracks
         .iter()
-        .position(|t| t.id == seed)
+        .position(|t| t.id() == seed)
         .ok_or(TrackError::BadHistory("seed track not found"))?;
     let spans: Vec<Option<Span>> = tracks.iter().map(|t| span(t, cfg.anchor_sensors)).collect();
-    let usable = |i: usize| tracks[i].confirmed && spans[i].is_some();
+    let usable = |i: usize| tracks[i].is_confirmed() && spans[i].is_some();
     let seed_span = spans[seed_idx].ok_or(TrackError::BadHistory("seed track without hit"))?;
     let mut used = vec![false; tracks.len()];
     used[seed_idx] = true;
@@ -191,12 +194,12 @@ pub fn stitch(
             let Some(j) = join(model, cfg, (&tracks[last.track], ls), (c, cs)) else {
                 continue;
             };
-            let key = (j.d2, c.start_time(), c.id);
+            let key = (j.d2, c.start_time(), c.id());
             let better = match &best {
                 None => true,
                 Some((bj, bi)) => {
                     let b = &tracks[*bi];
-                    key < (bj.d2, b.start_time(), b.id)
+                    key < (bj.d2, b.start_time(), b.id())
                 }
             };
             if better {
@@ -232,7 +235,7 @@ pub fn stitch(
             };
             let better = match &best {
                 None => true,
-                Some((bj, bi)) => (j.d2, c.id) < (bj.d2, tracks[*bi].id),
+                Some((bj, bi)) => (j.d2, c.id()) < (bj.d2, tracks[*bi].id()),
             };
             if better {
                 best = Some((j, i));
@@ -260,39 +263,74 @@ pub fn stitch(
     let mut track_ids = Vec::with_capacity(chain.len());
     for piece in &chain {
         let t = &tracks[piece.track];
-        track_ids.push(t.id);
+        track_ids.push(t.id());
         let steps = t
-            .steps
+            .steps()
             .get(piece.from..=piece.to)
             .ok_or(TrackError::BadHistory("stitch piece out of range"))?;
         match smoother {
-            Some(sm) => {
-                let smoothed = sm.smooth(steps)?;
-                points.extend(
-                    steps
-                        .iter()
-                        .zip(smoothed)
-                        .map(|(s, g)| TrackPoint::from_state(&g, PointKind::of(&s.kind))),
-                );
-            }
+            Some(sm) => points.extend(sm.smooth_points(steps)?),
             None => points.extend(steps.iter().map(TrackPoint::from_step)),
         }
     }
     Ok(Stitched { track_ids, points })
 }
 
-/// The UAV's trajectory: the best track (by `config.selection`) stitched with its compatible
-/// fragments (by `config.stitching`), RTS-smoothed when `smooth`. `None` without a best track.
-pub fn best_trajectory(
-    tracks: &[Track],
-    config: &TrackerConfig,
-    smooth: bool,
-) -> Result<Option<Stitched>, TrackError> {
-    let Some(best) = best_track(tracks, &config.selection) else {
-        return Ok(None);
-    };
-    let model = ConstantVelocity::new(config.process_noise_q);
-    let rts = RtsSmoother::new(config.process_noise_q);
-    let smoother: Option<&dyn Smoother> = if smooth { Some(&rts) } else { None };
-    stitch(tracks, best.id, &model, &config.stitching, smoother).map(Some)
+/// Picks and assembles the UAV's trajectory from a tracker's tracks, with the tracker's own
+/// predictor (see [`crate::Tracker::picker`]): the best track (by `selection`) stitched with
+/// its compatible fragments (by `stitching`), RTS-smoothed on request.
+#[derive(Clone)]
+pub struct TrajectoryPicker {
+    predictor: Arc<dyn Predictor>,
+    pub selection: SelectionConfig,
+    pub stitching: StitchConfig,
+}
+
+impl std::fmt::Debug for TrajectoryPicker {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("TrajectoryPicker")
+            .field("selection", &self.selection)
+            .field("stitching", &self.stitching)
+            .finish_non_exhaustive()
+    }
+}
+
+impl TrajectoryPicker {
+    pub fn new(
+        predictor: Arc<dyn Predictor>,
+        selection: SelectionConfig,
+        stitching: StitchConfig,
+    ) -> Self {
+        Self {
+            predictor,
+            selection,
+            stitching,
+        }
+    }
+
+    /// The best track among `tracks` (see [`best_track`]).
+    pub fn best_track<'a>(&self, tracks: &'a [Track]) -> Option<&'a Track> {
+        best_track(tracks, &self.selection)
+    }
+
+    /// The UAV's trajectory, RTS-smoothed when `smooth`; `None` without a best track.
+    pub fn trajectory(
+        &self,
+        tracks: &[Track],
+        smooth: bool,
+    ) -> Result<Option<Stitched>, TrackError> {
+        let Some(best) = self.best_track(tracks) else {
+            return Ok(None);
+        };
+        let rts = RtsSmoother::new(Arc::clone(&self.predictor));
+        let smoother: Option<&dyn Smoother> = if smooth { Some(&rts) } else { None };
+        stitch(
+            tracks,
+            best.id(),
+            self.predictor.as_ref(),
+            &self.stitching,
+            smoother,
+        )
+        .map(Some)
+    }
 }

@@ -1,31 +1,51 @@
 //! The `Smoother` concept: fixed-interval smoothing of a track's stored history.
 //! `RtsSmoother` is the Rauch–Tung–Striebel backward pass over the filtered and predicted
-//! states the tracker stores per step; it is the model-based alternative to the B-spline
+//! states the tracker stores per step, with the tracker's own predictor (so that a swapped
+//! motion model cannot go out of step); it is the model-based alternative to the B-spline
 //! smoothing of `mmuav-smooth`.
+
+use std::sync::Arc;
 
 use nalgebra::Cholesky;
 
 use crate::error::TrackError;
-use crate::models::{symmetrise, ConstantVelocity, GaussianState};
-use crate::track::TrackStep;
+use crate::models::{symmetrise, GaussianState};
+use crate::predictor::Predictor;
+use crate::track::{PointKind, TrackPoint, TrackStep};
 
 /// Smooths a track history (Stone Soup's `Smoother`).
 pub trait Smoother: Send + Sync {
     /// One smoothed state per step, same times.
     fn smooth(&self, steps: &[TrackStep]) -> Result<Vec<GaussianState>, TrackError>;
+
+    /// The steps, smoothed, as [`TrackPoint`]s.
+    fn smooth_points(&self, steps: &[TrackStep]) -> Result<Vec<TrackPoint>, TrackError> {
+        let smoothed = self.smooth(steps)?;
+        Ok(steps
+            .iter()
+            .zip(smoothed)
+            .map(|(s, g)| TrackPoint::from_state(&g, PointKind::of(&s.kind)))
+            .collect())
+    }
 }
 
-/// Rauch–Tung–Striebel smoother for the constant-velocity model the track was filtered with.
-#[derive(Debug, Clone, Copy, PartialEq)]
+/// Rauch–Tung–Striebel smoother for the motion model the track was filtered with.
+#[derive(Clone)]
 pub struct RtsSmoother {
-    pub model: ConstantVelocity,
+    predictor: Arc<dyn Predictor>,
+}
+
+impl std::fmt::Debug for RtsSmoother {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("RtsSmoother").finish_non_exhaustive()
+    }
 }
 
 impl RtsSmoother {
-    pub fn new(q: f64) -> Self {
-        Self {
-            model: ConstantVelocity::new(q),
-        }
+    /// The smoother of tracks filtered with `predictor` (use [`crate::Tracker::smoother`] for
+    /// a tracker's tracks).
+    pub fn new(predictor: Arc<dyn Predictor>) -> Self {
+        Self { predictor }
     }
 }
 
@@ -40,7 +60,7 @@ impl Smoother for RtsSmoother {
                 "step without prediction after the first",
             ))?;
             let filt = &steps[k].filtered;
-            let f = self.model.transition(next.t.secs_since(steps[k].t));
+            let f = self.predictor.transition(next.t.secs_since(steps[k].t));
             let chol = Cholesky::new(pred.covariance)
                 .ok_or(TrackError::NotPositiveDefinite("predicted covariance"))?;
             let c = chol.solve(&(f * filt.covariance)).transpose();

@@ -7,7 +7,6 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::TrackError;
 use crate::models::{GaussianState, SensorSet, StateMatrix};
-use crate::smoother::Smoother;
 
 /// Track identity: unique within one tracker, increasing in order of birth.
 #[derive(
@@ -79,35 +78,49 @@ pub enum TrackStatus {
     Deleted,
 }
 
-/// One track.
+/// One track. Its counters and lifecycle change only through the tracker's calls of
+/// [`Track::record_hit`], [`Track::record_miss`], [`Track::confirm`] and [`Track::delete`],
+/// so that they always agree with the history.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Track {
-    pub id: TrackId,
+    id: TrackId,
     /// History, in time order; never empty.
-    pub steps: Vec<TrackStep>,
+    steps: Vec<TrackStep>,
     /// Steps with a detection (the birth included).
-    pub hits: u32,
+    hits: u32,
     /// Counted scans without a detection.
-    pub misses: u32,
+    misses: u32,
     /// Misses since the last hit.
-    pub consecutive_misses: u32,
+    consecutive_misses: u32,
     /// Counted scans since birth, the birth scan included (the N of M-of-N).
-    pub scans: u32,
+    scans: u32,
     /// Whether the track was ever confirmed (stays true after deletion).
-    pub confirmed: bool,
-    pub confirmed_at: Option<Timestamp>,
-    pub deleted: Option<Deletion>,
+    confirmed: bool,
+    confirmed_at: Option<Timestamp>,
+    deleted: Option<Deletion>,
     /// Track score: cumulative log-likelihood ratio (see `ScoreConfig`).
-    pub score: f64,
+    score: f64,
     /// Sensors that have hit this track.
-    pub sensors: SensorSet,
-    /// Sensors that have hit this track with a detection that could have started a track
-    /// (scoring at least the initiation threshold): the sensors whose own detector vouches
-    /// for the object. Only they may extend it with doubtful detections (see
-    /// `TrackerConfig::continuation_min_score`).
-    pub trusted: SensorSet,
+    sensors: SensorSet,
+    /// Sensors that have hit this track with a detection that could have started a track.
+    trusted: SensorSet,
     /// Time of the last hit.
-    pub last_hit: Timestamp,
+    last_hit: Timestamp,
+}
+
+/// A hit to record: the detection's sensor, position and score, the prediction it updated,
+/// the posterior and the innovation's squared Mahalanobis distance.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Hit {
+    pub sensor: Modality,
+    pub measurement: Point,
+    pub detection_score: f64,
+    pub mahalanobis_sq: f64,
+    pub predicted: GaussianState,
+    pub filtered: GaussianState,
+    /// Whether the sensor's detector vouches for the object with this detection (it could
+    /// have started a track).
+    pub trusted: bool,
 }
 
 impl Track {
@@ -150,6 +163,177 @@ impl Track {
             trusted: sensors,
             last_hit: t,
         }
+    }
+
+    /// A track rebuilt from a stored history (a trace, a test): every step counts as a scan,
+    /// the counters, sensors and last hit follow from the steps, every hitting sensor is
+    /// trusted. Errors on an empty history, one out of time order, or one without a hit.
+    pub fn from_history(
+        id: TrackId,
+        steps: Vec<TrackStep>,
+        score: f64,
+        confirmed_at: Option<Timestamp>,
+        deleted: Option<Deletion>,
+    ) -> Result<Self, TrackError> {
+        if steps.windows(2).any(|w| w[1].t < w[0].t) {
+            return Err(TrackError::BadHistory("steps out of time order"));
+        }
+        let mut sensors = SensorSet::EMPTY;
+        let (mut hits, mut consecutive_misses) = (0u32, 0u32);
+        for s in &steps {
+            match s.kind {
+                StepKind::Hit { sensor, .. } => {
+                    sensors.insert(sensor);
+                    hits += 1;
+                    consecutive_misses = 0;
+                }
+                StepKind::Miss => consecutive_misses += 1,
+            }
+        }
+        let last_hit = steps
+            .iter()
+            .rev()
+            .find(|s| s.is_hit())
+            .map(|s| s.t)
+            .ok_or(TrackError::BadHistory("history without a hit"))?;
+        let scans =
+            u32::try_from(steps.len()).map_err(|_| TrackError::BadHistory("history too long"))?;
+        Ok(Self {
+            id,
+            steps,
+            hits,
+            misses: scans - hits,
+            consecutive_misses,
+            scans,
+            confirmed: confirmed_at.is_some(),
+            confirmed_at,
+            deleted,
+            score,
+            sensors,
+            trusted: sensors,
+            last_hit,
+        })
+    }
+
+    /// Records a hit at the hit's time: one more counted scan, the score raised by
+    /// `score_increment`.
+    pub(crate) fn record_hit(&mut self, hit: Hit, score_increment: f64) {
+        let t = hit.filtered.t;
+        self.steps.push(TrackStep {
+            t,
+            kind: StepKind::Hit {
+                sensor: hit.sensor,
+                measurement: hit.measurement,
+                detection_score: hit.detection_score,
+                mahalanobis_sq: hit.mahalanobis_sq,
+            },
+            predicted: Some(hit.predicted),
+            filtered: hit.filtered,
+        });
+        self.hits += 1;
+        self.scans += 1;
+        self.consecutive_misses = 0;
+        self.last_hit = t;
+        self.sensors.insert(hit.sensor);
+        if hit.trusted {
+            self.trusted.insert(hit.sensor);
+        }
+        self.score += score_increment;
+    }
+
+    /// Records a counted scan without detection: the state is the prediction.
+    pub(crate) fn record_miss(&mut self, predicted: &GaussianState, score_increment: f64) {
+        self.steps.push(TrackStep {
+            t: predicted.t,
+            kind: StepKind::Miss,
+            predicted: Some(predicted.clone()),
+            filtered: predicted.clone(),
+        });
+        self.misses += 1;
+        self.scans += 1;
+        self.consecutive_misses += 1;
+        self.score += score_increment;
+    }
+
+    /// Confirms the track at `t` (a confirmed track stays confirmed).
+    pub(crate) fn confirm(&mut self, t: Timestamp) {
+        if !self.confirmed {
+            self.confirmed = true;
+            self.confirmed_at = Some(t);
+        }
+    }
+
+    /// Ends the track at `t`; a track already deleted keeps its first deletion.
+    pub(crate) fn delete(&mut self, t: Timestamp, reason: DeleteReason) {
+        if self.deleted.is_none() {
+            self.deleted = Some(Deletion { t, reason });
+        }
+    }
+
+    pub fn id(&self) -> TrackId {
+        self.id
+    }
+
+    /// History, in time order; never empty.
+    pub fn steps(&self) -> &[TrackStep] {
+        &self.steps
+    }
+
+    /// Steps with a detection (the birth included).
+    pub fn hits(&self) -> u32 {
+        self.hits
+    }
+
+    /// Counted scans without a detection.
+    pub fn misses(&self) -> u32 {
+        self.misses
+    }
+
+    /// Misses since the last hit.
+    pub fn consecutive_misses(&self) -> u32 {
+        self.consecutive_misses
+    }
+
+    /// Counted scans since birth, the birth scan included (the N of M-of-N).
+    pub fn scans(&self) -> u32 {
+        self.scans
+    }
+
+    /// Whether the track was ever confirmed (stays true after deletion).
+    pub fn is_confirmed(&self) -> bool {
+        self.confirmed
+    }
+
+    pub fn confirmed_at(&self) -> Option<Timestamp> {
+        self.confirmed_at
+    }
+
+    /// When and why the track ended, if it did.
+    pub fn deletion(&self) -> Option<Deletion> {
+        self.deleted
+    }
+
+    /// Track score: cumulative log-likelihood ratio (see `ScoreConfig`).
+    pub fn score(&self) -> f64 {
+        self.score
+    }
+
+    /// Sensors that have hit this track.
+    pub fn sensors(&self) -> SensorSet {
+        self.sensors
+    }
+
+    /// Sensors that have hit this track with a detection that could have started a track
+    /// (scoring at least the initiation threshold): the sensors whose own detector vouches
+    /// for the object. Only they may extend it with doubtful detections (see
+    /// `TrackerConfig::continuation_min_score`).
+    pub fn trusted(&self) -> SensorSet {
+        self.trusted
+    }
+
+    /// Time of the last hit.
+    pub fn last_hit(&self) -> Timestamp {
+        self.last_hit
     }
 
     /// The latest state estimate.
@@ -234,17 +418,6 @@ impl Track {
             .iter()
             .map(TrackPoint::from_step)
             .collect()
-    }
-
-    /// Every step, smoothed by `smoother` (e.g. RTS), as [`TrackPoint`]s.
-    pub fn smoothed_points(&self, smoother: &dyn Smoother) -> Result<Vec<TrackPoint>, TrackError> {
-        let smoothed = smoother.smooth(&self.steps)?;
-        Ok(self
-            .steps
-            .iter()
-            .zip(smoothed)
-            .map(|(s, g)| TrackPoint::from_state(&g, PointKind::of(&s.kind)))
-            .collect())
     }
 }
 

@@ -1,25 +1,31 @@
-//! The `Tracker`: cuts time-sorted detections into scans and, scan by scan, predicts every
-//! live track, builds gated hypotheses, associates, updates (or records a miss), confirms
-//! (M-of-N), deletes, merges duplicates and initiates. Deleted tracks are kept with their whole history.
+//! The `Tracker`: cuts time-sorted detections into scans and, scan by scan, runs its parts in
+//! Stone Soup's order: predict and hypothesise, associate, update (or record a miss),
+//! confirm and delete, merge duplicates, initiate. Deleted tracks are kept with their whole
+//! history.
 //!
 //! Per scan the work is `O(T log D + T * candidates)`: detections are sorted by `x` once per
-//! scan time and each track only looks at those inside its gate's search radius, so
+//! scan time and each hypothesiser only looks at those inside its gate's search radius, so
 //! far clutter costs almost nothing. All buffers are reused between scans.
 
-use mmuav_core::{Detection, Modality, Timestamp};
+use std::sync::Arc;
+
+use mmuav_core::{Detection, Timestamp};
 use serde::{Deserialize, Serialize};
 
 use crate::associator::{DataAssociator, GnnAssociator};
 use crate::config::{ScanPolicy, TrackerConfig};
 use crate::deleter::Deleter;
 use crate::error::TrackError;
-use crate::hypothesiser::{GatingHypothesiser, Hypothesis, Hypothesiser};
+use crate::hypothesiser::{
+    Candidates, GatingHypothesiser, Hypothesis, Hypothesiser, HysteresisHypothesiser,
+};
 use crate::initiator::{Confirmation, Initiator};
 use crate::merger::{CoalescenceMerger, Merge, TrackMerger};
-use crate::models::{GaussianState, MeasMatrix, MeasurementModel, SensorSet, StateMatrix};
+use crate::models::{GaussianState, MeasMatrix, MeasurementModel, SensorSet};
 use crate::predictor::{KalmanPredictor, Predictor};
+use crate::selection::TrajectoryPicker;
 use crate::smoother::RtsSmoother;
-use crate::track::{DeleteReason, Deletion, StepKind, Track, TrackId, TrackStep};
+use crate::track::{DeleteReason, Hit, Track, TrackId};
 use crate::updater::{KalmanUpdater, Updater};
 
 /// Counters for diagnostics.
@@ -39,6 +45,7 @@ pub struct TrackerStats {
     pub unconfirmed_dropped: u64,
 }
 
+/// The detections of a scan that share one time: `start..end` in the scan.
 #[derive(Debug, Clone, Copy)]
 struct Group {
     t: Timestamp,
@@ -47,14 +54,76 @@ struct Group {
     max_trace: f64,
 }
 
-#[derive(Default)]
-struct Scratch {
-    batch: Vec<Detection>,
+/// One scan as the parts see it: its measurement noises, its detections grouped by time and
+/// sorted by `x` within each group, and the sensors it holds.
+#[derive(Debug, Default)]
+struct ScanFrame {
     noise: Vec<MeasMatrix>,
     groups: Vec<Group>,
     group_of: Vec<usize>,
     order: Vec<usize>,
     sorted_x: Vec<f64>,
+    sensors: SensorSet,
+}
+
+impl ScanFrame {
+    fn prepare(&mut self, scan: &[Detection], measurement: &dyn MeasurementModel) {
+        self.groups.clear();
+        self.group_of.clear();
+        self.noise.clear();
+        self.sensors = SensorSet::EMPTY;
+        for (i, d) in scan.iter().enumerate() {
+            self.sensors.insert(d.sensor);
+            let r = measurement.noise(d);
+            let tr = r.trace();
+            self.noise.push(r);
+            match self.groups.last_mut() {
+                Some(g) if g.t == d.t => {
+                    g.end = i + 1;
+                    // `max` ignores NaN: a NaN noise can never pass a gate anyway.
+                    g.max_trace = g.max_trace.max(tr);
+                }
+                _ => self.groups.push(Group {
+                    t: d.t,
+                    start: i,
+                    end: i + 1,
+                    max_trace: if tr.is_nan() { 0.0 } else { tr },
+                }),
+            }
+            self.group_of.push(self.groups.len() - 1);
+        }
+        self.order.clear();
+        self.order.extend(0..scan.len());
+        for g in &self.groups {
+            self.order[g.start..g.end].sort_unstable_by(|&a, &b| {
+                scan[a]
+                    .position
+                    .x
+                    .total_cmp(&scan[b].position.x)
+                    .then(a.cmp(&b))
+            });
+        }
+        self.sorted_x.clear();
+        self.sorted_x
+            .extend(self.order.iter().map(|&i| scan[i].position.x));
+    }
+
+    fn candidates<'a>(&'a self, scan: &'a [Detection], g: &Group) -> Candidates<'a> {
+        Candidates {
+            detections: scan,
+            noises: &self.noise,
+            by_x: &self.order[g.start..g.end],
+            xs: &self.sorted_x[g.start..g.end],
+            max_noise_trace: g.max_trace,
+        }
+    }
+}
+
+/// Per-scan association buffers.
+#[derive(Default)]
+struct Scratch {
+    batch: Vec<Detection>,
+    /// Every live track predicted to every group time, `track * groups + group`.
     preds: Vec<GaussianState>,
     hyps: Vec<Hypothesis>,
     assignment: Vec<Option<usize>>,
@@ -63,11 +132,29 @@ struct Scratch {
     gated: Vec<bool>,
 }
 
+impl Scratch {
+    /// Which detections an assignment took, and which lay in some track's gate.
+    fn mark_detections(&mut self, n_detections: usize) {
+        self.used.clear();
+        self.used.resize(n_detections, false);
+        self.gated.clear();
+        self.gated.resize(n_detections, false);
+        for h in &self.hyps {
+            self.gated[h.detection] = true;
+        }
+        for a in self.assignment.iter().flatten() {
+            if let Some(h) = self.hyps.get(*a) {
+                self.used[h.detection] = true;
+            }
+        }
+    }
+}
+
 /// The multi-object tracker.
 pub struct Tracker {
     config: TrackerConfig,
-    predictor: Box<dyn Predictor>,
-    updater: Box<dyn Updater>,
+    predictor: Arc<dyn Predictor>,
+    updater: KalmanUpdater,
     measurement: Box<dyn MeasurementModel>,
     hypothesiser: Box<dyn Hypothesiser>,
     associator: Box<dyn DataAssociator>,
@@ -79,6 +166,7 @@ pub struct Tracker {
     next_id: u64,
     last_time: Option<Timestamp>,
     stats: TrackerStats,
+    frame: ScanFrame,
     s: Scratch,
 }
 
@@ -95,23 +183,31 @@ impl std::fmt::Debug for Tracker {
 }
 
 impl Tracker {
-    /// A tracker with the default components built from `config` (Kalman predictor and
-    /// updater, per-sensor noise, gating hypothesiser, GNN associator, M-of-N initiator,
-    /// composite deleter).
+    /// A tracker with the parts of `config`: the Kalman predictor of `config.motion` and the
+    /// Kalman updater, the per-sensor noise, a gating hypothesiser (wrapped in the score
+    /// hysteresis when `continuation_min_score` is set), the GNN associator, the M-of-N
+    /// initiator, the composite deleter and the coalescence merger.
     pub fn new(config: TrackerConfig) -> Result<Self, TrackError> {
         config.validate()?;
+        let gating = GatingHypothesiser::new(config.gate, config.score);
+        let hypothesiser: Box<dyn Hypothesiser> = match config.continuation_min_score {
+            None => Box::new(gating),
+            Some(c) => Box::new(HysteresisHypothesiser {
+                inner: gating,
+                birth_score: config.initiation.min_detection_score,
+                continuation_score: c,
+            }),
+        };
         Ok(Self {
-            predictor: Box::new(KalmanPredictor::new(config.process_noise_q)),
-            updater: Box::new(KalmanUpdater),
+            predictor: Arc::new(KalmanPredictor {
+                model: config.motion,
+            }),
+            updater: KalmanUpdater,
             measurement: Box::new(config.sensors.clone()),
-            hypothesiser: Box::new(GatingHypothesiser::new(
-                config.gate,
-                config.score.detection_probability,
-                config.score.clutter_density,
-            )),
+            hypothesiser,
             associator: Box::new(GnnAssociator::new()),
-            initiator: Box::new(config.initiation.initiator()),
-            deleter: Box::new(config.deletion.deleter()),
+            initiator: Box::new(config.initiation),
+            deleter: Box::new(config.deletion),
             merger: Box::new(CoalescenceMerger::new(config.merging)),
             config,
             live: Vec::new(),
@@ -119,40 +215,20 @@ impl Tracker {
             next_id: 0,
             last_time: None,
             stats: TrackerStats::default(),
+            frame: ScanFrame::default(),
             s: Scratch::default(),
         })
     }
 
-    pub fn with_predictor(mut self, p: Box<dyn Predictor>) -> Self {
-        self.predictor = p;
-        self
-    }
-    pub fn with_updater(mut self, u: Box<dyn Updater>) -> Self {
-        self.updater = u;
-        self
-    }
-    pub fn with_measurement_model(mut self, m: Box<dyn MeasurementModel>) -> Self {
-        self.measurement = m;
-        self
-    }
+    /// Replaces the hypothesiser (the gate, the association cost and the track score).
     pub fn with_hypothesiser(mut self, h: Box<dyn Hypothesiser>) -> Self {
         self.hypothesiser = h;
         self
     }
+
+    /// Replaces the data associator (e.g. [`crate::GreedyAssociator`] for GNN).
     pub fn with_associator(mut self, a: Box<dyn DataAssociator>) -> Self {
         self.associator = a;
-        self
-    }
-    pub fn with_initiator(mut self, i: Box<dyn Initiator>) -> Self {
-        self.initiator = i;
-        self
-    }
-    pub fn with_deleter(mut self, d: Box<dyn Deleter>) -> Self {
-        self.deleter = d;
-        self
-    }
-    pub fn with_merger(mut self, m: Box<dyn TrackMerger>) -> Self {
-        self.merger = m;
         self
     }
 
@@ -169,9 +245,24 @@ impl Tracker {
         self.last_time
     }
 
-    /// The RTS smoother matching this tracker's motion model.
+    /// The predictor the tracks were filtered with.
+    pub fn predictor(&self) -> Arc<dyn Predictor> {
+        Arc::clone(&self.predictor)
+    }
+
+    /// The RTS smoother of this tracker's tracks (its own predictor).
     pub fn smoother(&self) -> RtsSmoother {
-        RtsSmoother::new(self.config.process_noise_q)
+        RtsSmoother::new(self.predictor())
+    }
+
+    /// What picks the UAV's trajectory from this tracker's tracks (its own predictor, the
+    /// configured selection and stitching).
+    pub fn picker(&self) -> TrajectoryPicker {
+        TrajectoryPicker::new(
+            self.predictor(),
+            self.config.selection,
+            self.config.stitching,
+        )
     }
 
     /// Tracks still alive, in order of id.
@@ -187,7 +278,7 @@ impl Tracker {
     /// All kept tracks, live and deleted, in order of id.
     pub fn tracks(&self) -> Vec<&Track> {
         let mut v: Vec<&Track> = self.finished.iter().chain(self.live.iter()).collect();
-        v.sort_by_key(|t| t.id);
+        v.sort_by_key(|t| t.id());
         v
     }
 
@@ -195,7 +286,7 @@ impl Tracker {
     pub fn into_tracks(self) -> Vec<Track> {
         let mut v = self.finished;
         v.extend(self.live);
-        v.sort_by_key(|t| t.id);
+        v.sort_by_key(|t| t.id());
         v
     }
 
@@ -284,289 +375,193 @@ impl Tracker {
         res
     }
 
-    /// Empty the per-scan buffers and group the scan by distinct time.
-    fn prepare(&mut self, scan: &[Detection]) -> SensorSet {
-        let s = &mut self.s;
-        s.groups.clear();
-        s.group_of.clear();
-        s.noise.clear();
-        let mut mask = SensorSet::EMPTY;
-        for (i, d) in scan.iter().enumerate() {
-            mask.insert(d.sensor);
-            let r = self.measurement.noise(d);
-            let tr = r.trace();
-            s.noise.push(r);
-            match s.groups.last_mut() {
-                Some(g) if g.t == d.t => {
-                    g.end = i + 1;
-                    // `max` ignores NaN: a NaN noise can never pass a gate anyway.
-                    g.max_trace = g.max_trace.max(tr);
-                }
-                _ => s.groups.push(Group {
-                    t: d.t,
-                    start: i,
-                    end: i + 1,
-                    max_trace: if tr.is_nan() { 0.0 } else { tr },
-                }),
-            }
-            s.group_of.push(s.groups.len() - 1);
-        }
-        s.order.clear();
-        s.order.extend(0..scan.len());
-        for g in &s.groups {
-            s.order[g.start..g.end].sort_unstable_by(|&a, &b| {
-                scan[a]
-                    .position
-                    .x
-                    .total_cmp(&scan[b].position.x)
-                    .then(a.cmp(&b))
-            });
-        }
-        s.sorted_x.clear();
-        s.sorted_x
-            .extend(s.order.iter().map(|&i| scan[i].position.x));
-        mask
-    }
-
     /// One scan (non-empty, time-sorted, filtered).
     fn step(&mut self, scan: &[Detection]) -> Result<(), TrackError> {
-        let Some(last) = scan.last() else {
+        let (Some(first), Some(last)) = (scan.first(), scan.last()) else {
             return Ok(());
         };
-        let scan_end = last.t;
-        let n_d = scan.len();
-        let mask = self.prepare(scan);
-        let n_g = self.s.groups.len();
+        let (start, now) = (first.t, last.t);
+        self.frame.prepare(scan, self.measurement.as_ref());
+        self.hypothesise(scan)?;
+        let miss_cost = self.hypothesiser.miss_cost();
+        let (n_t, n_d) = (self.live.len(), scan.len());
+        let s = &mut self.s;
+        self.associator
+            .associate(n_t, n_d, &s.hyps, miss_cost, &mut s.assignment)?;
+        s.mark_detections(n_d);
+        for ti in 0..n_t {
+            let counts = self.counts(&self.live[ti]);
+            self.update(ti, scan, counts);
+            self.review(ti, now, counts);
+        }
+        self.merge(start, now)?;
+        self.retire();
+        self.initiate(scan);
+        self.stats.scans += 1;
+        self.stats.detections += n_d as u64;
+        self.last_time = Some(now);
+        Ok(())
+    }
 
-        // Predict every live track to every scan time, and gate.
+    /// Predicts every live track to every time of the scan and collects the gated
+    /// hypotheses, per track in order of detection.
+    fn hypothesise(&mut self, scan: &[Detection]) -> Result<(), TrackError> {
         let s = &mut self.s;
         s.preds.clear();
         s.hyps.clear();
-        let min_birth = self.config.initiation.min_detection_score;
         for (ti, track) in self.live.iter().enumerate() {
             let state = track
                 .state()
                 .ok_or(TrackError::BadHistory("live track without steps"))?;
-            // Hysteresis: the score a detection of `sensor` needs to update this track.
-            let cont = self.config.continuation_min_score;
-            let min_score = |sensor: Modality| match cont {
-                None => f64::NEG_INFINITY,
-                Some(c) if track.confirmed && track.trusted.contains(sensor) => c,
-                Some(_) => min_birth,
-            };
-            let first_hyp = s.hyps.len();
-            for g in &s.groups {
+            let first = s.hyps.len();
+            for g in &self.frame.groups {
                 let pred = self.predictor.predict(state, g.t);
-                let radius = self.hypothesiser.search_radius(&pred, g.max_trace);
-                let (px, py, pz) = (pred.mean[0], pred.mean[1], pred.mean[2]);
-                let xs = &s.sorted_x[g.start..g.end];
-                let lo = xs.partition_point(|&x| x < px - radius);
-                let hi = xs.partition_point(|&x| x <= px + radius);
-                for &d in &s.order[g.start + lo..g.start + hi] {
-                    let p = &scan[d].position;
-                    if (p.y - py).abs() > radius
-                        || (p.z - pz).abs() > radius
-                        || scan[d].score < min_score(scan[d].sensor)
-                    {
-                        continue;
-                    }
-                    if let Some(ps) =
-                        self.hypothesiser
-                            .test(self.updater.as_ref(), &pred, &p.coords, &s.noise[d])
-                    {
-                        s.hyps.push(Hypothesis {
-                            track: ti,
-                            detection: d,
-                            cost: ps.cost,
-                            mahalanobis_sq: ps.mahalanobis_sq,
-                            distance: ps.distance,
-                        });
-                    }
-                }
+                let candidates = self.frame.candidates(scan, g);
+                self.hypothesiser.hypothesise(
+                    &self.updater,
+                    ti,
+                    track,
+                    &pred,
+                    &candidates,
+                    &mut s.hyps,
+                );
                 s.preds.push(pred);
             }
-            s.hyps[first_hyp..].sort_unstable_by_key(|h| h.detection);
+            s.hyps[first..].sort_unstable_by_key(|h| h.detection);
         }
+        Ok(())
+    }
 
-        let n_t = self.live.len();
-        self.associator.associate(
-            n_t,
-            n_d,
-            &s.hyps,
-            self.hypothesiser.miss_cost(),
-            &mut s.assignment,
-        )?;
-        s.used.clear();
-        s.used.resize(n_d, false);
-        s.gated.clear();
-        s.gated.resize(n_d, false);
-        for h in &s.hyps {
-            s.gated[h.detection] = true;
-        }
-        for a in s.assignment.iter().flatten() {
-            if let Some(h) = s.hyps.get(*a) {
-                s.used[h.detection] = true;
-            }
-        }
+    /// Whether this scan counts for `track` (a sensor blind to it says nothing about it).
+    fn counts(&self, track: &Track) -> bool {
+        !self.config.count_only_seeing_sensors || track.sensors().intersects(self.frame.sensors)
+    }
 
-        // Update, confirm, delete.
-        let cfg = &self.config;
-        for (ti, track) in self.live.iter_mut().enumerate() {
-            let counts = !cfg.count_only_seeing_sensors || track.sensors.intersects(mask);
-            let mut cov_now: Option<StateMatrix> = None;
-            if let Some(h) = s
-                .assignment
-                .get(ti)
-                .copied()
-                .flatten()
-                .and_then(|a| s.hyps.get(a))
-            {
-                let d = &scan[h.detection];
-                let pred = &s.preds[ti * n_g + s.group_of[h.detection]];
-                match self
-                    .updater
-                    .update(pred, &d.position.coords, &s.noise[h.detection])
-                {
-                    Ok((post, innov)) => {
-                        cov_now = Some(post.covariance);
-                        track.steps.push(TrackStep {
-                            t: d.t,
-                            kind: StepKind::Hit {
-                                sensor: d.sensor,
-                                measurement: d.position,
-                                detection_score: d.score,
-                                mahalanobis_sq: innov.mahalanobis_sq,
-                            },
-                            predicted: Some(pred.clone()),
-                            filtered: post,
-                        });
-                        track.hits += 1;
-                        track.scans += 1;
-                        track.consecutive_misses = 0;
-                        track.last_hit = d.t;
-                        track.sensors.insert(d.sensor);
-                        if d.score >= cfg.initiation.min_detection_score {
-                            track.trusted.insert(d.sensor);
-                        }
-                        let inc = cfg.score.hit(innov.log_likelihood(), d.score);
-                        // A detection taken only through the hysteresis keeps the track alive
-                        // but adds no evidence for it (it may lower the score): else a bird
-                        // the classifier let through once would outscore the UAV on the
-                        // kinematics of its doubted detections.
-                        let doubted = cfg.continuation_min_score.is_some()
-                            && (d.score.is_nan() || d.score < cfg.initiation.min_detection_score);
-                        track.score += if doubted { inc.min(0.0) } else { inc };
-                    }
-                    Err(_) => self.stats.numerical_failures += 1,
-                }
+    /// Track `ti`'s prediction to the time of the scan's detection `d` (or, without one, to
+    /// the scan's last time).
+    fn prediction(&self, ti: usize, d: Option<usize>) -> Option<&GaussianState> {
+        let n_g = self.frame.groups.len();
+        let g = match d {
+            Some(d) => *self.frame.group_of.get(d)?,
+            None => n_g.checked_sub(1)?,
+        };
+        self.s.preds.get(ti * n_g + g)
+    }
+
+    /// Updates track `ti` with its assigned detection, or records a miss if the scan
+    /// `counts` for it.
+    fn update(&mut self, ti: usize, scan: &[Detection], counts: bool) {
+        let assigned = self.s.assignment.get(ti).copied().flatten();
+        if let Some(h) = assigned.and_then(|a| self.s.hyps.get(a)) {
+            let (d, pred) = (&scan[h.detection], self.prediction(ti, Some(h.detection)));
+            let updated = pred.map(|p| {
+                let r = &self.frame.noise[h.detection];
+                (p, self.updater.update(p, &d.position.coords, r))
+            });
+            if let Some((p, Ok((post, innov)))) = updated {
+                let hit = Hit {
+                    sensor: d.sensor,
+                    measurement: d.position,
+                    detection_score: d.score,
+                    mahalanobis_sq: innov.mahalanobis_sq,
+                    predicted: p.clone(),
+                    filtered: post,
+                    trusted: self.initiator.vouches(d),
+                };
+                let inc = self.hypothesiser.hit_score(innov.log_likelihood(), d.score);
+                self.live[ti].record_hit(hit, inc);
+                return;
             }
-            let cov_now = match cov_now {
-                Some(c) => c,
-                None => {
-                    let pred = &s.preds[ti * n_g + n_g - 1];
-                    if counts {
-                        track.steps.push(TrackStep {
-                            t: pred.t,
-                            kind: StepKind::Miss,
-                            predicted: Some(pred.clone()),
-                            filtered: pred.clone(),
-                        });
-                        track.misses += 1;
-                        track.scans += 1;
-                        track.consecutive_misses += 1;
-                        track.score += cfg.score.miss();
-                    }
-                    pred.covariance
-                }
-            };
-            if !track.confirmed {
-                match self.initiator.confirmation(track.hits, track.scans) {
-                    Confirmation::Confirmed => {
-                        track.confirmed = true;
-                        track.confirmed_at = Some(scan_end);
-                    }
-                    Confirmation::Rejected => {
-                        track.deleted = Some(Deletion {
-                            t: scan_end,
-                            reason: DeleteReason::NotConfirmed,
-                        });
-                    }
-                    Confirmation::Pending => {}
-                }
-            }
-            // Deletion is judged on scans that count for the track: a scan of a sensor blind
-            // to it must not decide its fate (else a radar-only track would be judged at every
-            // lidar frame, mid-way between radar messages, and die of a covariance that the
-            // next radar message would have found normal).
-            if track.deleted.is_none() && counts {
-                if let Some(reason) = self.deleter.check(track, &cov_now, scan_end) {
-                    track.deleted = Some(Deletion {
-                        t: scan_end,
-                        reason,
-                    });
-                }
+            debug_assert!(
+                updated.is_some(),
+                "an assigned hypothesis without prediction"
+            );
+            self.stats.numerical_failures += 1;
+        }
+        if counts {
+            if let Some(pred) = self.prediction(ti, None).cloned() {
+                let inc = self.hypothesiser.miss_score();
+                self.live[ti].record_miss(&pred, inc);
             }
         }
+    }
 
-        // Track coalescence: duplicates are deleted in favour of their survivor.
+    /// Confirms or rejects track `ti` if tentative, and deletes it when the deleter says so.
+    /// Deletion is judged on scans that count for the track: a scan of a sensor blind to it
+    /// must not decide its fate (else a radar-only track would be judged at every lidar
+    /// frame, mid-way between radar messages, and die of a covariance that the next radar
+    /// message would have found normal).
+    fn review(&mut self, ti: usize, now: Timestamp, counts: bool) {
+        let track = &mut self.live[ti];
+        if !track.is_confirmed() {
+            match self.initiator.confirmation(track.hits(), track.scans()) {
+                Confirmation::Confirmed => track.confirm(now),
+                Confirmation::Rejected => track.delete(now, DeleteReason::NotConfirmed),
+                Confirmation::Pending => {}
+            }
+        }
+        if track.is_alive() && counts {
+            // The covariance at the scan time: the posterior after a hit this scan, else the
+            // last step's (the prediction to the scan's last time).
+            let cov = track.state().map(|s| s.covariance);
+            if let Some(reason) = cov.and_then(|c| self.deleter.check(track, &c, now)) {
+                track.delete(now, reason);
+            }
+        }
+    }
+
+    /// Track coalescence: duplicates are deleted in favour of their survivor.
+    fn merge(&mut self, start: Timestamp, now: Timestamp) -> Result<(), TrackError> {
         self.merger.merge(
             &self.live,
             self.predictor.as_ref(),
-            scan[0].t,
-            scan_end,
-            &mut s.merges,
+            start,
+            now,
+            &mut self.s.merges,
         );
-        for m in &s.merges {
-            let Some(into) = self.live.get(m.survivor).map(|t| t.id) else {
-                continue;
-            };
-            if let Some(t) = self.live.get_mut(m.absorbed) {
-                t.deleted = Some(Deletion {
-                    t: scan_end,
-                    reason: DeleteReason::Merged { into },
-                });
+        for m in &self.s.merges {
+            let into = self.live.get(m.survivor).map(Track::id);
+            match (into, self.live.get_mut(m.absorbed)) {
+                (Some(into), Some(t)) => t.delete(now, DeleteReason::Merged { into }),
+                _ => return Err(TrackError::BadHistory("merge of a track that is not live")),
             }
         }
+        Ok(())
+    }
 
-        // Move deleted tracks out (order kept).
-        for t in self.live.extract_if(.., |t| t.deleted.is_some()) {
-            if t.confirmed || cfg.keep_unconfirmed {
+    /// Moves deleted tracks out (order kept); never-confirmed ones are kept only on request.
+    fn retire(&mut self) {
+        for t in self.live.extract_if(.., |t| !t.is_alive()) {
+            if t.is_confirmed() || self.config.keep_unconfirmed {
                 self.finished.push(t);
             } else {
                 self.stats.unconfirmed_dropped += 1;
             }
         }
+    }
 
-        // Initiate from unassociated detections.
+    /// Starts a track from every unassociated detection the initiator accepts.
+    fn initiate(&mut self, scan: &[Detection]) {
         for (d, det) in scan.iter().enumerate() {
-            if s.used[d] || (cfg.initiation.suppress_in_gates && s.gated[d]) {
+            if self.s.used[d] || !self.initiator.accepts(det, self.s.gated[d]) {
                 continue;
             }
-            if !self.initiator.accepts(det) {
-                continue;
-            }
-            let state = self.initiator.initial_state(det, &s.noise[d]);
+            let state = self.initiator.initial_state(det, &self.frame.noise[d]);
             let mut track = Track::born(
                 TrackId(self.next_id),
                 state,
                 det.sensor,
                 det.position,
                 det.score,
-                cfg.score.birth(det.score),
+                self.hypothesiser.birth_score(det.score),
             );
             self.next_id += 1;
             self.stats.tracks_started += 1;
             if self.initiator.confirmation(1, 1) == Confirmation::Confirmed {
-                track.confirmed = true;
-                track.confirmed_at = Some(det.t);
+                track.confirm(det.t);
             }
             self.live.push(track);
         }
-
-        self.stats.scans += 1;
-        self.stats.detections += n_d as u64;
-        self.last_time = Some(scan_end);
-        Ok(())
     }
 }
 

@@ -9,8 +9,8 @@ mod common;
 use common::{det, noisy, normal, secs};
 use mmuav_core::{Detection, Modality, Point, Timestamp, Vec3};
 use mmuav_track::{
-    best_track, best_trajectory, track_detections, DeleteReason, Deletion, GaussianState,
-    SensorSet, StateMatrix, StateVector, StepKind, Track, TrackId, TrackStep, TrackerConfig,
+    best_track, track_detections, DeleteReason, Deletion, GaussianState, SensorSet, StateMatrix,
+    StateVector, StepKind, Track, TrackId, TrackStep, TrackerConfig,
 };
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -71,13 +71,13 @@ fn lidar_owners(tracks: &[Track]) -> Vec<(TrackId, usize)> {
         .iter()
         .map(|t| {
             let n = t
-                .steps
+                .steps()
                 .iter()
                 .filter(
                     |s| matches!(s.kind, StepKind::Hit { sensor, .. } if sensor != Modality::Radar),
                 )
                 .count();
-            (t.id, n)
+            (t.id(), n)
         })
         .collect();
     v.sort_by_key(|&(id, n)| (std::cmp::Reverse(n), id));
@@ -99,15 +99,15 @@ fn radar_duplicate_is_merged_into_the_lidar_track() {
             main_n as f64 >= 0.95 * n_lidar as f64,
             "seed {seed}: best track holds {main_n} of {n_lidar} lidar detections: {owners:?}"
         );
-        let main = tracks.iter().find(|t| t.id == main_id).unwrap();
-        assert!(main.confirmed && main.is_alive(), "seed {seed}");
+        let main = tracks.iter().find(|t| t.id() == main_id).unwrap();
+        assert!(main.is_confirmed() && main.is_alive(), "seed {seed}");
         assert!(secs(main.start_time().unwrap()) < 0.05);
 
         // The radar-born duplicate was merged into it, after it reached the target.
         let merged: Vec<&Track> = tracks.iter().filter(|t| t.is_merged()).collect();
         assert!(!merged.is_empty(), "seed {seed}: no merge");
         for m in &merged {
-            let del = m.deleted.unwrap();
+            let del = m.deletion().unwrap();
             assert_eq!(
                 del.reason,
                 DeleteReason::Merged { into: main_id },
@@ -119,14 +119,17 @@ fn radar_duplicate_is_merged_into_the_lidar_track() {
         // No other confirmed track is alive at the end.
         let alive: Vec<TrackId> = tracks
             .iter()
-            .filter(|t| t.confirmed && t.is_alive())
-            .map(|t| t.id)
+            .filter(|t| t.is_confirmed() && t.is_alive())
+            .map(|t| t.id())
             .collect();
         assert_eq!(alive, vec![main_id], "seed {seed}");
 
         // The pick and the trajectory: the lidar track, right over the whole span.
-        assert_eq!(best_track(&tracks, &cfg.selection).unwrap().id, main_id);
-        let traj = best_trajectory(&tracks, &cfg, false).unwrap().unwrap();
+        assert_eq!(best_track(&tracks, &cfg.selection).unwrap().id(), main_id);
+        let traj = common::picker(&cfg)
+            .trajectory(&tracks, false)
+            .unwrap()
+            .unwrap();
         assert_eq!(traj.track_ids[0], main_id);
         let first = secs(traj.points[0].t);
         let last = secs(traj.points.last().unwrap().t);
@@ -184,11 +187,11 @@ fn separate_targets_three_metres_apart_are_not_merged() {
     assert!(tracks.iter().all(|t| !t.is_merged()));
     let alive: Vec<&Track> = tracks
         .iter()
-        .filter(|t| t.confirmed && t.is_alive())
+        .filter(|t| t.is_confirmed() && t.is_alive())
         .collect();
     assert_eq!(alive.len(), 2);
     for t in alive {
-        assert!(t.hits >= 75, "{:?} has {} hits", t.id, t.hits);
+        assert!(t.hits() >= 75, "{:?} has {} hits", t.id(), t.hits());
     }
 }
 
@@ -224,36 +227,9 @@ fn hijacked_tracks() -> Vec<Track> {
         predicted: Some(state(t_us, p, 2.0 * var)),
         filtered: state(t_us, p, var),
     };
-    let track = |id: u64, steps: Vec<TrackStep>, score: f64| {
-        let hits = steps.iter().filter(|s| s.is_hit()).count() as u32;
-        let n = steps.len() as u32;
-        let mut sensors = SensorSet::EMPTY;
-        for s in &steps {
-            if let StepKind::Hit { sensor, .. } = s.kind {
-                sensors.insert(sensor);
-            }
-        }
-        let last_hit = steps
-            .iter()
-            .rev()
-            .find(|s| s.is_hit())
-            .map(|s| s.t)
-            .unwrap();
-        Track {
-            id: TrackId(id),
-            confirmed_at: Some(steps[2].t),
-            deleted: None,
-            hits,
-            misses: n - hits,
-            consecutive_misses: 0,
-            scans: n,
-            confirmed: true,
-            score,
-            sensors,
-            trusted: sensors,
-            last_hit,
-            steps,
-        }
+    let track = |id: u64, steps: Vec<TrackStep>, score: f64, deleted: Option<Deletion>| {
+        let confirmed_at = Some(steps[2].t);
+        Track::from_history(TrackId(id), steps, score, confirmed_at, deleted).unwrap()
     };
     let mut a = Vec::new();
     for k in 0..=28 {
@@ -295,12 +271,11 @@ fn hijacked_tracks() -> Vec<Track> {
             Some(Modality::Lidar360),
         ));
     }
-    let mut a = track(0, a, 880.0);
-    a.deleted = Some(Deletion {
+    let deleted = Deletion {
         t: Timestamp::from_micros(4_800_000),
         reason: DeleteReason::CoastTime,
-    });
-    vec![a, track(2, b, 900.0)]
+    };
+    vec![track(0, a, 880.0, Some(deleted)), track(2, b, 900.0, None)]
 }
 
 #[test]
@@ -308,9 +283,15 @@ fn stitching_replaces_an_unsupported_head_by_the_lidar_track() {
     let truth = |t: f64| Point::new(-1.3, -0.6 + 0.3 * t, 1.75);
     let tracks = hijacked_tracks();
     let cfg = TrackerConfig::default();
-    assert_eq!(best_track(&tracks, &cfg.selection).unwrap().id, TrackId(2));
+    assert_eq!(
+        best_track(&tracks, &cfg.selection).unwrap().id(),
+        TrackId(2)
+    );
     for smooth in [false, true] {
-        let traj = best_trajectory(&tracks, &cfg, smooth).unwrap().unwrap();
+        let traj = common::picker(&cfg)
+            .trajectory(&tracks, smooth)
+            .unwrap()
+            .unwrap();
         assert_eq!(
             traj.track_ids,
             vec![TrackId(0), TrackId(2)],
@@ -329,7 +310,10 @@ fn stitching_replaces_an_unsupported_head_by_the_lidar_track() {
     // Without anchor sensors fragments never overlap: the pick alone, wrong at its start.
     let mut old = cfg.clone();
     old.stitching.anchor_sensors = SensorSet::EMPTY;
-    let traj = best_trajectory(&tracks, &old, false).unwrap().unwrap();
+    let traj = common::picker(&old)
+        .trajectory(&tracks, false)
+        .unwrap()
+        .unwrap();
     assert_eq!(traj.track_ids, vec![TrackId(2)]);
     assert!(traj.points[0].position.z > 4.0);
 }

@@ -22,7 +22,7 @@ fn filter_beats_measurements_and_rts_beats_filter() {
     let sigma = 0.3;
     let mut rng = ChaCha8Rng::seed_from_u64(1);
     let mut cfg = TrackerConfig::default();
-    cfg.process_noise_q = 0.01;
+    cfg.motion.q = 0.01;
     cfg.sensors = SensorNoiseConfig::uniform(SensorNoise::isotropic(sigma));
     let n = 400;
     let mut dets = Vec::new();
@@ -42,13 +42,13 @@ fn filter_beats_measurements_and_rts_beats_filter() {
     let tracks = tracker.into_tracks();
     assert_eq!(tracks.len(), 1, "one target, one track");
     let track = &tracks[0];
-    assert_eq!(track.hits as usize, dets.len());
-    assert!(track.confirmed);
+    assert_eq!(track.hits() as usize, dets.len());
+    assert!(track.is_confirmed());
 
     // Errors after a burn-in of 5 s, and before the end for the smoother's sake.
-    let smoothed = smoother.smooth(&track.steps).unwrap();
+    let smoothed = smoother.smooth(track.steps()).unwrap();
     let (mut raw, mut filt, mut smooth, mut count) = (0.0, 0.0, 0.0, 0.0);
-    for (k, (step, s)) in track.steps.iter().zip(&smoothed).enumerate() {
+    for (k, (step, s)) in track.steps().iter().zip(&smoothed).enumerate() {
         if !(50..n as usize - 50).contains(&k) {
             continue;
         }
@@ -68,20 +68,20 @@ fn filter_beats_measurements_and_rts_beats_filter() {
 
     // Covariance converges: the last two posteriors are nearly equal, and the steady-state
     // position variance is well below the measurement variance.
-    let p1 = &track.steps[n as usize - 1].filtered.covariance;
-    let p0 = &track.steps[n as usize - 2].filtered.covariance;
+    let p1 = &track.steps()[n as usize - 1].filtered.covariance;
+    let p0 = &track.steps()[n as usize - 2].filtered.covariance;
     assert!((p1 - p0).norm() < 1e-3 * p1.norm());
     assert!(p1[(0, 0)] < 0.25 * sigma * sigma);
     // Velocity converged to the truth (3, -1, 0.5).
-    let v = track.steps[n as usize - 1].filtered.velocity();
+    let v = track.steps()[n as usize - 1].filtered.velocity();
     assert!(
         (v - mmuav_core::Vec3::new(3.0, -1.0, 0.5)).norm() < 0.2,
         "{v}"
     );
 
     // Smoothed points keep the hit kinds.
-    let pts = track.smoothed_points(&smoother).unwrap();
-    assert_eq!(pts.len(), track.steps.len());
+    let pts = smoother.smooth_points(track.steps()).unwrap();
+    assert_eq!(pts.len(), track.steps().len());
     assert!(pts.iter().all(|p| p.kind == PointKind::Hit(Modality::Avia)));
 }
 

@@ -9,8 +9,8 @@ mod common;
 use common::{det, hit_measurements, noisy, normal, secs};
 use mmuav_core::{Detection, Modality, Point, Timestamp};
 use mmuav_track::{
-    best_track, best_trajectory, DeleteReason, Gate, SensorNoise, StepKind, TracePart, Track,
-    TrackError, TrackStatus, Tracker, TrackerConfig,
+    best_track, DeleteReason, Gate, SensorNoise, StepKind, TracePart, Track, TrackError,
+    TrackStatus, Tracker, TrackerConfig,
 };
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -23,7 +23,7 @@ fn line(t: f64) -> Point {
 
 /// A track's hit at time `t`, if any.
 fn hit_at(track: &Track, t: i64) -> Option<Point> {
-    track.steps.iter().find_map(|s| match s.kind {
+    track.steps().iter().find_map(|s| match s.kind {
         StepKind::Hit { measurement, .. } if s.t.micros() == t => Some(measurement),
         _ => None,
     })
@@ -50,68 +50,39 @@ fn far_clutter_is_not_associated_by_mahalanobis_gate() {
     let mut cfg = TrackerConfig::default();
     cfg.sensors.avia = SensorNoise::isotropic(0.05);
     let tracks = mmuav_track::track_detections(cfg, &dets).unwrap();
-    let main = tracks.iter().max_by_key(|t| t.hits).unwrap();
-    assert_eq!(main.id.0, 0);
+    let main = tracks.iter().max_by_key(|t| t.hits()).unwrap();
+    assert_eq!(main.id().0, 0);
     // Also after the miss: the vague track born from the clutter must not steal the next
     // target detections from the converged track.
     // Also after the miss: the vague track born from the clutter must not steal the next
     // target detections from the converged track.
-    assert_eq!(main.hits, 29, "every target detection, not the clutter");
+    assert_eq!(main.hits(), 29, "every target detection, not the clutter");
     assert!(
         hit_at(main, 20 * DT).is_none(),
         "clutter taken by the track"
     );
     assert!(main
-        .steps
+        .steps()
         .iter()
         .any(|s| s.t.micros() == 20 * DT && s.kind == StepKind::Miss));
     // The clutter started its own track, which never got confirmed (not kept).
-    assert!(tracks.iter().all(|t| t.id == main.id || !t.confirmed));
+    assert!(tracks
+        .iter()
+        .all(|t| t.id() == main.id() || !t.is_confirmed()));
 
     // The original's 3 m Euclidean gate takes the clutter into the track.
     let tracks = mmuav_track::track_detections(TrackerConfig::original(), &dets).unwrap();
-    let main = tracks.iter().max_by_key(|t| t.hits).unwrap();
+    let main = tracks.iter().max_by_key(|t| t.hits()).unwrap();
     assert!(hit_at(main, 20 * DT).is_some());
 }
 
 #[test]
 fn crossing_targets_keep_their_identities() {
-    let mut rng = ChaCha8Rng::seed_from_u64(5);
-    // A flies along +x, B along +y; both are at (0, 0, 30) at t = 5 s.
-    let a = |t: f64| Point::new(-20.0 + 4.0 * t, 0.0, 30.0);
-    let b = |t: f64| Point::new(0.0, -20.0 + 4.0 * t, 30.0);
-    let mut dets = Vec::new();
-    for k in 0..100 {
-        let t = k * DT;
-        let ts = t as f64 / 1e6;
-        // Order within the scan alternates so that index order cannot carry identity.
-        let (first, second) = if k % 2 == 0 {
-            (a(ts), b(ts))
-        } else {
-            (b(ts), a(ts))
-        };
-        dets.push(det(t, noisy(&mut rng, first, 0.05), Modality::Lidar360));
-        dets.push(det(t, noisy(&mut rng, second, 0.05), Modality::Lidar360));
-    }
+    let dets = common::crossing_detections(5);
     let mut cfg = TrackerConfig::default();
     cfg.sensors.lidar360 = SensorNoise::isotropic(0.05);
     let tracks = mmuav_track::track_detections(cfg, &dets).unwrap();
-    let confirmed: Vec<&Track> = tracks.iter().filter(|t| t.confirmed).collect();
-    assert_eq!(confirmed.len(), 2, "exactly two tracks");
-    for tr in confirmed {
-        assert_eq!(tr.hits, 100, "track {:?} lost detections", tr.id);
-        let hits = hit_measurements(tr);
-        let (t0, p0) = hits[0];
-        let is_a = (p0 - a(secs(t0))).norm() < 0.5;
-        for (t, p) in hits {
-            let truth = if is_a { a(secs(t)) } else { b(secs(t)) };
-            assert!(
-                (p - truth).norm() < 0.5,
-                "track {:?} swapped at {t}: {p} vs {truth}",
-                tr.id
-            );
-        }
-    }
+    common::assert_crossing_identities(&tracks);
 }
 
 /// One target on a circle, uniform clutter in a big volume and persistent static clutter.
@@ -187,13 +158,13 @@ fn clutter_stays_tentative_and_best_track_is_the_target() {
                 .all(|(_, p)| (p - s).norm() < 1.0)
         })
     };
-    let confirmed: Vec<&Track> = tracks.iter().filter(|t| t.confirmed).collect();
+    let confirmed: Vec<&Track> = tracks.iter().filter(|t| t.is_confirmed()).collect();
     for tr in &confirmed {
         assert!(
             near_truth(tr) || near_static(tr),
             "confirmed clutter track {:?} with {} hits",
-            tr.id,
-            tr.hits
+            tr.id(),
+            tr.hits()
         );
     }
     assert!(confirmed.iter().filter(|t| near_static(t)).count() >= 3);
@@ -201,16 +172,20 @@ fn clutter_stays_tentative_and_best_track_is_the_target() {
     // The pick is the target, and it holds most of the target's detections.
     let best = best_track(&tracks, &cfg.selection).unwrap();
     assert!(near_truth(best), "best track is not the target");
-    assert!(best.hits >= 150, "best track has only {} hits", best.hits);
+    assert!(
+        best.hits() >= 150,
+        "best track has only {} hits",
+        best.hits()
+    );
     assert_eq!(best.status(), TrackStatus::Confirmed);
 
     // The static points score as high as the target: only the extent rule rejects them.
     let best_static = confirmed
         .iter()
         .filter(|t| near_static(t))
-        .map(|t| t.score)
+        .map(|t| t.score())
         .fold(f64::NEG_INFINITY, f64::max);
-    assert!(best_static > 0.5 * best.score);
+    assert!(best_static > 0.5 * best.score());
 
     // Same data through the original's settings: every clutter return is a confirmed track.
     // (The first 5 s are enough and keep the test fast.)
@@ -222,7 +197,7 @@ fn clutter_stays_tentative_and_best_track_is_the_target() {
     let orig = mmuav_track::track_detections(TrackerConfig::original(), &first).unwrap();
     let orig_confirmed_clutter = orig
         .iter()
-        .filter(|t| t.confirmed && !near_truth(t) && !near_static(t))
+        .filter(|t| t.is_confirmed() && !near_truth(t) && !near_static(t))
         .count();
     assert!(orig_confirmed_clutter > 500, "{orig_confirmed_clutter}");
 }
@@ -256,14 +231,14 @@ fn deletion_after_consecutive_misses() {
     cfg.deletion.max_consecutive_misses = Some(3);
     let tracks = mmuav_track::track_detections(cfg, &target_then_beacon()).unwrap();
     let tr = &tracks[0];
-    assert!(tr.confirmed);
-    let del = tr.deleted.unwrap();
+    assert!(tr.is_confirmed());
+    let del = tr.deletion().unwrap();
     assert_eq!(del.reason, DeleteReason::ConsecutiveMisses);
     // Last hit at scan 9, misses at 10, 11, 12: deleted at the third.
     assert_eq!(del.t.micros(), 12 * DT);
-    assert_eq!(tr.hits, 10);
-    assert_eq!(tr.misses, 3);
-    assert_eq!(tr.steps.len(), 13);
+    assert_eq!(tr.hits(), 10);
+    assert_eq!(tr.misses(), 3);
+    assert_eq!(tr.steps().len(), 13);
 }
 
 #[test]
@@ -272,7 +247,7 @@ fn deletion_by_coast_time() {
     cfg.deletion.max_covariance_trace = None;
     cfg.deletion.max_coast_s = Some(1.0);
     let tracks = mmuav_track::track_detections(cfg, &target_then_beacon()).unwrap();
-    let del = tracks[0].deleted.unwrap();
+    let del = tracks[0].deletion().unwrap();
     assert_eq!(del.reason, DeleteReason::CoastTime);
     // Last hit at 0.9 s; first scan more than 1 s later is at 2.0 s.
     assert_eq!(del.t.micros(), 20 * DT);
@@ -283,13 +258,13 @@ fn deletion_by_covariance_growth_in_original() {
     let tracks =
         mmuav_track::track_detections(TrackerConfig::original(), &target_then_beacon()).unwrap();
     let tr = &tracks[0];
-    let del = tr.deleted.unwrap();
+    let del = tr.deletion().unwrap();
     assert_eq!(del.reason, DeleteReason::CovarianceTrace);
-    let n = tr.steps.len();
+    let n = tr.steps().len();
     // The step at deletion has trace > 30, the one before does not.
-    assert!(tr.steps[n - 1].filtered.covariance.trace() > 30.0);
-    assert!(tr.steps[n - 2].filtered.covariance.trace() <= 30.0);
-    assert_eq!(tr.steps[n - 1].t, del.t);
+    assert!(tr.steps()[n - 1].filtered.covariance.trace() > 30.0);
+    assert!(tr.steps()[n - 2].filtered.covariance.trace() <= 30.0);
+    assert_eq!(tr.steps()[n - 1].t, del.t);
     assert!(del.t.micros() > 10 * DT);
 }
 
@@ -331,7 +306,7 @@ fn fusion_detections(seed: u64) -> Vec<Detection> {
 
 fn rmse_after(track: &Track, from_s: f64) -> f64 {
     let (mut e, mut n) = (0.0, 0.0);
-    for s in &track.steps {
+    for s in track.steps() {
         if secs(s.t) >= from_s {
             e += (s.filtered.position() - far_truth(secs(s.t))).norm_squared();
             n += 1.0;
@@ -353,13 +328,13 @@ fn radar_plus_sparse_lidar_beats_radar_alone() {
     let f = best_track(&fused, &cfg.selection).unwrap();
     let r = best_track(&radar, &cfg.selection).unwrap();
     assert_eq!(
-        fused.iter().filter(|t| t.confirmed).count(),
+        fused.iter().filter(|t| t.is_confirmed()).count(),
         1,
         "one fused track"
     );
-    assert!(f.sensors.contains(Modality::Radar) && f.sensors.contains(Modality::Avia));
-    assert!(!r.sensors.contains(Modality::Avia));
-    assert!(f.hits >= 160, "fused track lost detections: {}", f.hits);
+    assert!(f.sensors().contains(Modality::Radar) && f.sensors().contains(Modality::Avia));
+    assert!(!r.sensors().contains(Modality::Avia));
+    assert!(f.hits() >= 160, "fused track lost detections: {}", f.hits());
     let (ef, er) = (rmse_after(f, 2.0), rmse_after(r, 2.0));
     // Raw radar cross-range error at ~100 m is ~2.6 m.
     assert!(ef < 0.7 * er, "fused {ef} vs radar-only {er}");
@@ -380,7 +355,7 @@ fn scans_per_message_and_per_window() {
     assert_eq!(t.stats().scans, 4);
     // Same-time detections of two sensors both update the one track.
     assert_eq!(t.live_tracks().len(), 1);
-    assert_eq!(t.live_tracks()[0].hits, 4);
+    assert_eq!(t.live_tracks()[0].hits(), 4);
 
     let mut cfg = TrackerConfig::default();
     cfg.scans = mmuav_track::ScanPolicy::Window { micros: 50_000 };
@@ -404,7 +379,7 @@ fn scans_per_message_and_per_window() {
 #[test]
 fn original_config_reproduces_documented_settings() {
     let c = TrackerConfig::original();
-    assert_eq!(c.process_noise_q, 0.15);
+    assert_eq!(c.motion.q, 0.15);
     let p = Point::new(120.0, -40.0, 35.0);
     for s in Modality::POINT_SENSORS {
         assert_eq!(
@@ -436,7 +411,7 @@ fn original_config_reproduces_documented_settings() {
     t.process(&dets).unwrap();
     assert_eq!(t.stats().filtered_out, 1);
     assert_eq!(t.live_tracks().len(), 2);
-    assert!(t.live_tracks().iter().all(|t| t.confirmed));
+    assert!(t.live_tracks().iter().all(|t| t.is_confirmed()));
 }
 
 #[test]
@@ -446,8 +421,8 @@ fn config_serde_round_trip_and_partial() {
         let back: TrackerConfig = serde_json::from_str(&s).unwrap();
         assert_eq!(back, c);
     }
-    let partial: TrackerConfig = serde_json::from_str(r#"{"process_noise_q": 0.7}"#).unwrap();
-    assert_eq!(partial.process_noise_q, 0.7);
+    let partial: TrackerConfig = serde_json::from_str(r#"{"motion": {"q": 0.7}}"#).unwrap();
+    assert_eq!(partial.motion.q, 0.7);
     assert_eq!(partial.gate, TrackerConfig::default().gate);
     let mut bad = TrackerConfig::default();
     bad.initiation.confirm_window = 1;
@@ -481,7 +456,10 @@ fn fragments_are_stitched_and_decoys_are_not() {
     }
     let cfg = TrackerConfig::default();
     let tracks = mmuav_track::track_detections(cfg.clone(), &dets).unwrap();
-    let stitched = best_trajectory(&tracks, &cfg, false).unwrap().unwrap();
+    let stitched = common::picker(&cfg)
+        .trajectory(&tracks, false)
+        .unwrap()
+        .unwrap();
     assert_eq!(stitched.track_ids.len(), 2, "{:?}", stitched.track_ids);
     let first = stitched.points.first().unwrap();
     let last = stitched.points.last().unwrap();
@@ -492,7 +470,10 @@ fn fragments_are_stitched_and_decoys_are_not() {
         assert!((p.position - truth(secs(p.t))).norm() < 1.0, "{p:?}");
     }
     // Smoothed stitching gives the same fragments and stays close to the truth.
-    let smooth = best_trajectory(&tracks, &cfg, true).unwrap().unwrap();
+    let smooth = common::picker(&cfg)
+        .trajectory(&tracks, true)
+        .unwrap()
+        .unwrap();
     assert_eq!(smooth.track_ids, stitched.track_ids);
     assert_eq!(smooth.points.len(), stitched.points.len());
 }
@@ -541,23 +522,23 @@ fn score_hysteresis_keeps_confirmed_tracks_only() {
     cfg.initiation.min_detection_score = 0.5;
     cfg.continuation_min_score = Some(0.0);
     let tracks = mmuav_track::track_detections(cfg.clone(), &dets).unwrap();
-    let confirmed: Vec<_> = tracks.iter().filter(|t| t.confirmed).collect();
+    let confirmed: Vec<_> = tracks.iter().filter(|t| t.is_confirmed()).collect();
     assert_eq!(
         confirmed.len(),
         1,
         "only the vouched-for target: {confirmed:?}"
     );
     let t = confirmed[0];
-    assert_eq!(t.hits, 50, "every Avia detection, none of the radar's");
-    assert!(!t.sensors.contains(Modality::Radar));
-    assert_eq!(t.trusted, t.sensors);
+    assert_eq!(t.hits(), 50, "every Avia detection, none of the radar's");
+    assert!(!t.sensors().contains(Modality::Radar));
+    assert_eq!(t.trusted(), t.sensors());
 
     // Without hysteresis (the birth threshold for everything) the track ends with the doubt.
     let mut strict = cfg.clone();
     strict.continuation_min_score = None;
     let kept: Vec<_> = dets.iter().filter(|d| d.score >= 0.5).cloned().collect();
     let tracks = mmuav_track::track_detections(strict, &kept).unwrap();
-    assert!(tracks.iter().all(|t| t.hits <= 20));
+    assert!(tracks.iter().all(|t| t.hits() <= 20));
 }
 
 /// A radar-only track is judged on radar scans only: lidar frames of an unrelated object at
@@ -587,10 +568,10 @@ fn deletion_ignores_scans_of_blind_sensors() {
     let tracks = mmuav_track::track_detections(TrackerConfig::default(), &dets).unwrap();
     let radar: Vec<_> = tracks
         .iter()
-        .filter(|t| t.confirmed && t.sensors.contains(Modality::Radar))
+        .filter(|t| t.is_confirmed() && t.sensors().contains(Modality::Radar))
         .collect();
     assert_eq!(radar.len(), 1, "{radar:?}");
-    assert_eq!(radar[0].hits, 20);
+    assert_eq!(radar[0].hits(), 20);
 }
 
 fn secs_of(t_us: i64) -> f64 {
