@@ -249,193 +249,47 @@ impl BackgroundModel {
         point_voxel.clear();
         let frames: Vec<&[Point]> = frames.into_iter().collect();
         let n_frames = frames.len();
-        // Block length: the configured one, shorter where that leaves fewer than 4 blocks,
-        // longer where it would need more than 32.
-        let block_len = cfg
-            .block_frames
-            .min(n_frames / 4)
-            .max(n_frames.div_ceil(32))
-            .max(1);
+        let block_len = block_length(n_frames, cfg.block_frames);
         let n_blocks = n_frames.div_ceil(block_len);
         let inv_voxel = 1.0 / cfg.voxel_m;
-
-        // Pass 1: per point, one voxel update.
-        let n_in: usize = frames.iter().map(|f| f.len()).sum();
-        point_voxel.reserve(n_in);
-        // Room for about one voxel per 16 points (the real sample has ~16), so it rarely grows.
-        let mut index = KeyTable::with_capacity((n_in / 16).max(1024));
-        let mut keys: Vec<u64> = Vec::new();
-        let mut accs: Vec<VoxelAcc> = Vec::new();
-        let mut z_sample: Vec<f64> = Vec::with_capacity(n_in / 4 + 1);
-        let mut n_points = 0usize;
-        for (f, frame) in frames.iter().enumerate() {
-            let block_bit = 1u32 << ((f / block_len).min(31));
-            let mut cache: Option<(u64, usize)> = None;
-            for p in frame.iter() {
-                if !is_real(p) {
-                    point_voxel.push(NO_VOXEL);
-                    continue;
-                }
-                let Some(c) = cell_of(p, inv_voxel) else {
-                    point_voxel.push(NO_VOXEL);
-                    continue;
-                };
-                let key = pack(c);
-                let slot = match cache {
-                    Some((k, s)) if k == key => s,
-                    _ => {
-                        let next = accs.len();
-                        let s = index.get_or_insert(key, next as u32) as usize;
-                        if s == next {
-                            keys.push(key);
-                            accs.push(VoxelAcc {
-                                last_frame: u32::MAX,
-                                blocks: 0,
-                                points: 0,
-                                sum_z: 0.0,
-                            });
-                        }
-                        cache = Some((key, s));
-                        s
-                    }
-                };
-                point_voxel.push(slot as u32);
-                if let Some(a) = accs.get_mut(slot) {
-                    if a.last_frame != f as u32 {
-                        a.last_frame = f as u32;
-                        a.blocks |= block_bit;
-                    }
-                    a.points += 1;
-                    a.sum_z += p.z;
-                }
-                if n_points.is_multiple_of(4) {
-                    z_sample.push(p.z);
-                }
-                n_points += 1;
-            }
-        }
-
-        // Presence threshold in blocks; fewer than 2 blocks cannot tell static from moving.
-        let need = if n_blocks >= 2 {
-            ((cfg.min_presence * n_blocks as f64).ceil() as u32).max(1)
-        } else {
-            u32::MAX
-        };
-        // Ground.
+        let mut vox = Voxels::accumulate(&frames, block_len, inv_voxel, point_voxel);
+        let need = presence_need(cfg.min_presence, n_blocks);
         let ground = match ground {
             Some(g) => Some(g.clone()),
-            None if cfg.estimate_ground => estimate_ground(
-                &keys,
-                &accs,
-                &mut z_sample,
-                cfg,
-                need,
-                inv_voxel,
-                cfg.voxel_m,
-            ),
+            None if cfg.estimate_ground => estimate_ground(&mut vox, cfg, need, inv_voxel),
             None => None,
         };
-
-        let mut flags = vec![0u8; accs.len()];
         let mut stats = BackgroundStats {
             frames: n_frames,
             blocks: n_blocks,
-            points: n_points,
-            voxels: accs.len(),
+            points: vox.points,
+            voxels: vox.accs.len(),
             ground_cells: ground.as_ref().map_or(0, GroundMap::n_cells),
             ..Default::default()
         };
         // Ground height below each voxel's centre (kept for classifying).
-        let voxel_ground_f64: Vec<f64> = match &ground {
-            Some(g) => keys
-                .iter()
-                .map(|k| {
-                    let (cx, cy) = centre_xy(unpack(*k), cfg.voxel_m);
-                    g.height_at(cx, cy)
-                })
-                .collect(),
+        let voxel_ground: Vec<f64> = match &ground {
+            Some(g) => vox.ground_heights(g, cfg.voxel_m),
             None => Vec::new(),
         };
-        // Ground voxels.
-        for ((a, fl), gz) in accs.iter().zip(flags.iter_mut()).zip(&voxel_ground_f64) {
-            let mean_z = a.sum_z / f64::from(a.points.max(1));
-            if mean_z < gz + cfg.ground_band_m {
-                *fl |= GROUND;
-                stats.ground_voxels += 1;
-            }
-        }
+        let mut flags = vec![0u8; vox.accs.len()];
+        stats.ground_voxels = mark_ground(&vox.accs, &voxel_ground, cfg.ground_band_m, &mut flags);
         // The occupied 26-neighbours of every voxel, once.
-        let nbrs = Neighbours::new(&keys);
-        // Presence counts the voxel together with its 26 neighbours: vegetation and far
-        // surfaces scatter their returns over several voxels, each rarely hit.
-        let nmask: Vec<u32> = accs
-            .iter()
-            .enumerate()
-            .map(|(i, a)| {
-                let mut m = a.blocks;
-                for &j in nbrs.of(i) {
-                    // Ground voxels do not lend their presence: a walker's legs next
-                    // to the ground would look persistent.
-                    if flags.get(j as usize).is_some_and(|f| f & GROUND == 0) {
-                        m |= accs.get(j as usize).map_or(0, |b| b.blocks);
-                    }
-                }
-                m
-            })
-            .collect();
-
-        for (fl, m) in flags.iter_mut().zip(&nmask) {
-            if m.count_ones() >= need && *fl & GROUND == 0 {
-                *fl |= STATIC;
-            }
-        }
-
-        // Free-floating components.
+        let nbrs = Neighbours::new(&vox.keys);
+        mark_static(&vox.accs, &nbrs, need, &mut flags);
         if cfg.keep_free_objects && need != u32::MAX {
-            let (objects, voxels) = free_floating(
-                (&keys, &accs),
-                (&index, &nbrs),
-                &mut flags,
-                ground.as_ref(),
-                cfg,
-                need,
-            );
-            stats.free_objects = objects;
-            stats.free_voxels = voxels;
+            (stats.free_objects, stats.free_voxels) =
+                free_floating(&vox, &nbrs, &mut flags, ground.as_ref(), cfg, need);
         }
-
-        // Suppression flags: static voxels and, dilated, their neighbours.
-        for i in 0..keys.len() {
-            let Some(&fl) = flags.get(i) else {
-                continue;
-            };
-            if fl & STATIC == 0 {
-                continue;
-            }
-            stats.static_voxels += 1;
-            if let Some(f) = flags.get_mut(i) {
-                *f |= SUPPRESS;
-            }
-            if cfg.dilate {
-                for &j in nbrs.of(i) {
-                    if let Some(f) = flags.get_mut(j as usize) {
-                        if *f & FREE == 0 {
-                            *f |= SUPPRESS;
-                        }
-                    }
-                }
-            }
-        }
-
-        let voxel_ground: Vec<f32> = voxel_ground_f64.iter().map(|&g| g as f32).collect();
+        stats.static_voxels = mark_suppressed(&nbrs, cfg.dilate, &mut flags);
         Ok(Self {
             inv_voxel,
             voxel_m: cfg.voxel_m,
             band: cfg.ground_band_m,
             dilate: cfg.dilate,
-            index,
+            index: vox.index,
             flags,
-            voxel_ground,
+            voxel_ground: voxel_ground.iter().map(|&g| g as f32).collect(),
             ground,
             stats,
         })
@@ -546,6 +400,202 @@ impl Neighbours {
     }
 }
 
+/// Frames per time block: the configured number, fewer where that leaves fewer than 4 blocks,
+/// more where it would need more than 32.
+fn block_length(n_frames: usize, block_frames: usize) -> usize {
+    block_frames
+        .min(n_frames / 4)
+        .max(n_frames.div_ceil(32))
+        .max(1)
+}
+
+/// Presence threshold in blocks (`u32::MAX`, never reached, for fewer than 2 blocks: they
+/// cannot tell static from moving).
+fn presence_need(min_presence: f64, n_blocks: usize) -> u32 {
+    if n_blocks >= 2 {
+        ((min_presence * n_blocks as f64).ceil() as u32).max(1)
+    } else {
+        u32::MAX
+    }
+}
+
+/// The voxels hit by a set of frames, ids in order of first hit.
+struct Voxels {
+    /// Key -> voxel id.
+    index: KeyTable,
+    /// Per voxel: its key and its accumulator.
+    keys: Vec<u64>,
+    accs: Vec<VoxelAcc>,
+    /// Every 4th binned point's height (for the global ground level).
+    z_sample: Vec<f64>,
+    /// Number of points binned.
+    points: usize,
+}
+
+impl Voxels {
+    /// Accumulation pass: one voxel update per real point of `frames` (time block
+    /// `frame / block_len`), pushing each point's voxel (or [`NO_VOXEL`]) to `point_voxel`.
+    fn accumulate(
+        frames: &[&[Point]],
+        block_len: usize,
+        inv_voxel: f64,
+        point_voxel: &mut Vec<u32>,
+    ) -> Self {
+        let n_in: usize = frames.iter().map(|f| f.len()).sum();
+        point_voxel.reserve(n_in);
+        let mut vox = Voxels {
+            // Room for about one voxel per 16 points (the real sample has ~16): rarely grows.
+            index: KeyTable::with_capacity((n_in / 16).max(1024)),
+            keys: Vec::new(),
+            accs: Vec::new(),
+            z_sample: Vec::with_capacity(n_in / 4 + 1),
+            points: 0,
+        };
+        for (f, frame) in frames.iter().enumerate() {
+            let block_bit = 1u32 << ((f / block_len).min(31));
+            // Consecutive Livox points are close: a one-entry cache saves most look-ups.
+            let mut cache: Option<(u64, usize)> = None;
+            for p in frame.iter() {
+                // Padding, NaN and out-of-range points have no voxel.
+                let key = if is_real(p) {
+                    cell_of(p, inv_voxel)
+                } else {
+                    None
+                };
+                let Some(key) = key.map(pack) else {
+                    point_voxel.push(NO_VOXEL);
+                    continue;
+                };
+                let slot = match cache {
+                    Some((k, s)) if k == key => s,
+                    _ => {
+                        let s = vox.slot_of(key);
+                        cache = Some((key, s));
+                        s
+                    }
+                };
+                point_voxel.push(slot as u32);
+                vox.add(slot, f as u32, block_bit, p.z);
+            }
+        }
+        vox
+    }
+
+    /// The id of the voxel `key`, a new empty one when it has none yet.
+    #[inline]
+    fn slot_of(&mut self, key: u64) -> usize {
+        let next = self.accs.len();
+        let s = self.index.get_or_insert(key, next as u32) as usize;
+        if s == next {
+            self.keys.push(key);
+            self.accs.push(VoxelAcc {
+                last_frame: u32::MAX,
+                blocks: 0,
+                points: 0,
+                sum_z: 0.0,
+            });
+        }
+        s
+    }
+
+    /// One point of height `z` in frame `frame` (of block bit `block_bit`) into voxel `slot`.
+    #[inline]
+    fn add(&mut self, slot: usize, frame: u32, block_bit: u32, z: f64) {
+        if let Some(a) = self.accs.get_mut(slot) {
+            if a.last_frame != frame {
+                a.last_frame = frame;
+                a.blocks |= block_bit;
+            }
+            a.points += 1;
+            a.sum_z += z;
+        } else {
+            debug_assert!(false, "voxel {slot} of {}", self.accs.len());
+        }
+        if self.points.is_multiple_of(4) {
+            self.z_sample.push(z);
+        }
+        self.points += 1;
+    }
+
+    /// The height of `ground` below each voxel's centre.
+    fn ground_heights(&self, ground: &GroundMap, voxel_m: f64) -> Vec<f64> {
+        self.keys
+            .iter()
+            .map(|k| {
+                let (cx, cy) = centre_xy(unpack(*k), voxel_m);
+                ground.height_at(cx, cy)
+            })
+            .collect()
+    }
+}
+
+/// Flags GROUND the voxels whose mean height is below their ground height (`voxel_ground`,
+/// none without a ground) plus `band`; returns how many.
+fn mark_ground(accs: &[VoxelAcc], voxel_ground: &[f64], band: f64, flags: &mut [u8]) -> usize {
+    let mut n = 0;
+    for ((a, fl), gz) in accs.iter().zip(flags.iter_mut()).zip(voxel_ground) {
+        let mean_z = a.sum_z / f64::from(a.points.max(1));
+        if mean_z < gz + band {
+            *fl |= GROUND;
+            n += 1;
+        }
+    }
+    n
+}
+
+/// Flags STATIC the non-ground voxels present in at least `need` blocks. Presence counts the
+/// voxel together with its 26 neighbours: vegetation and far surfaces scatter their returns
+/// over several voxels, each rarely hit.
+fn mark_static(accs: &[VoxelAcc], nbrs: &Neighbours, need: u32, flags: &mut [u8]) {
+    let nmask: Vec<u32> = accs
+        .iter()
+        .enumerate()
+        .map(|(i, a)| {
+            let mut m = a.blocks;
+            for &j in nbrs.of(i) {
+                // Ground voxels do not lend their presence: a walker's legs next
+                // to the ground would look persistent.
+                if flags.get(j as usize).is_some_and(|f| f & GROUND == 0) {
+                    m |= accs.get(j as usize).map_or(0, |b| b.blocks);
+                }
+            }
+            m
+        })
+        .collect();
+    for (fl, m) in flags.iter_mut().zip(&nmask) {
+        if m.count_ones() >= need && *fl & GROUND == 0 {
+            *fl |= STATIC;
+        }
+    }
+}
+
+/// Flags SUPPRESS the static voxels and, with `dilate`, their neighbours (free-floating ones
+/// excepted); returns the number of static voxels.
+fn mark_suppressed(nbrs: &Neighbours, dilate: bool, flags: &mut [u8]) -> usize {
+    let mut n_static = 0;
+    for i in 0..flags.len() {
+        let Some(f) = flags.get_mut(i) else {
+            debug_assert!(false, "i < flags.len()");
+            continue;
+        };
+        if *f & STATIC == 0 {
+            continue;
+        }
+        n_static += 1;
+        *f |= SUPPRESS;
+        if dilate {
+            for &j in nbrs.of(i) {
+                if let Some(f) = flags.get_mut(j as usize) {
+                    if *f & FREE == 0 {
+                        *f |= SUPPRESS;
+                    }
+                }
+            }
+        }
+    }
+    n_static
+}
+
 fn centre_xy(c: [i64; 3], size: f64) -> (f64, f64) {
     ((c[0] as f64 + 0.5) * size, (c[1] as f64 + 0.5) * size)
 }
@@ -553,6 +603,8 @@ fn centre_xy(c: [i64; 3], size: f64) -> (f64, f64) {
 /// Number of height layers a ground cell tracks.
 const LAYERS: usize = 32;
 
+/// Per ground cell and height layer (voxel z index from the lowest tracked): points, sum of
+/// heights and blocks hit.
 #[derive(Clone, Copy)]
 struct CellAcc {
     n: [u32; LAYERS],
@@ -560,37 +612,89 @@ struct CellAcc {
     mask: [u32; LAYERS],
 }
 
+impl CellAcc {
+    const EMPTY: CellAcc = CellAcc {
+        n: [0; LAYERS],
+        sz: [0.0; LAYERS],
+        mask: [0; LAYERS],
+    };
+
+    /// The cell's own ground height: the mean height of the layer holding its `percentile`
+    /// point, where the cell has `min_points` points and that layer (with the one above: ground
+    /// straddling a layer boundary) is there for `need` blocks of the history, as ground is.
+    fn own_ground(&self, min_points: usize, percentile: f64, need: u32) -> Option<f64> {
+        let total: u64 = self.n.iter().map(|&n| u64::from(n)).sum();
+        if total < min_points as u64 || total == 0 {
+            return None;
+        }
+        let want = ((total as f64 * percentile).ceil() as u64).max(1);
+        let mut cum = 0u64;
+        let layers = self.n.iter().zip(&self.sz).zip(&self.mask).enumerate();
+        for (l, ((&n, &sz), &m)) in layers {
+            cum += u64::from(n);
+            if cum >= want {
+                // The top layer has none above.
+                let above = self.mask.get(l + 1).copied().unwrap_or(0);
+                return ((m | above).count_ones() >= need && n > 0).then(|| sz / f64::from(n));
+            }
+        }
+        None
+    }
+}
+
 /// Estimates the ground from the voxel accumulators; `None` where there are no points.
 fn estimate_ground(
-    keys: &[u64],
-    accs: &[VoxelAcc],
-    z_sample: &mut [f64],
+    vox: &mut Voxels,
     cfg: &BackgroundConfig,
     need: u32,
     inv_voxel: f64,
-    voxel_m: f64,
 ) -> Option<GroundMap> {
-    if z_sample.is_empty() {
-        return None;
-    }
-    let q = ((z_sample.len() - 1) as f64 * cfg.ground_percentile).round() as usize;
-    let q = q.min(z_sample.len() - 1);
-    let (_, g, _) = z_sample.select_nth_unstable_by(q, f64::total_cmp);
-    let g = *g;
+    let g = global_level(&mut vox.z_sample, cfg.ground_percentile)?;
     let lo_k = ((g - cfg.ground_below_m) * inv_voxel).floor() as i64;
     let hi_k = ((g + cfg.ground_max_rise_m) * inv_voxel).floor() as i64;
     let hi_k = hi_k.min(lo_k + LAYERS as i64 - 1);
     let inv_cell = 1.0 / cfg.ground_cell_m;
+    let (cell_keys, cells) = ground_cells(vox, (lo_k, hi_k), inv_cell, cfg.voxel_m);
+    let mut own: KeyMap<f64> = key_map(cells.len());
+    for (ck, cell) in cell_keys.iter().zip(&cells) {
+        let est = cell.own_ground(cfg.ground_min_points, cfg.ground_cell_percentile, need);
+        if let Some(z) = est {
+            own.insert(*ck, z);
+        }
+    }
+    Some(GroundMap {
+        inv_cell,
+        global_z: g,
+        cells: fill_from_neighbours(&cell_keys, &own),
+    })
+}
 
+/// The `percentile` of the sampled heights (reordering them); `None` without any.
+fn global_level(z_sample: &mut [f64], percentile: f64) -> Option<f64> {
+    let last = z_sample.len().checked_sub(1)?;
+    let q = ((last as f64 * percentile).round() as usize).min(last);
+    let (_, g, _) = z_sample.select_nth_unstable_by(q, f64::total_cmp);
+    Some(*g)
+}
+
+/// The voxels of height index `lo_k..=hi_k` summed per ground cell (side `1 / inv_cell`) of
+/// their centre, by layer: the cells' keys and accumulators, in order of first voxel.
+fn ground_cells(
+    vox: &Voxels,
+    (lo_k, hi_k): (i64, i64),
+    inv_cell: f64,
+    voxel_m: f64,
+) -> (Vec<u64>, Vec<CellAcc>) {
     let mut cell_index: KeyMap<u32> = key_map(1024);
     let mut cell_keys: Vec<u64> = Vec::new();
     let mut cells: Vec<CellAcc> = Vec::new();
-    for (key, a) in keys.iter().zip(accs) {
+    for (key, a) in vox.keys.iter().zip(&vox.accs) {
         let c = unpack(*key);
         if c[2] < lo_k || c[2] > hi_k {
             continue;
         }
         let (cx, cy) = centre_xy(c, voxel_m);
+        // Possible with a ground cell much smaller than a voxel: past the key range.
         let Some(cc) = cell_of(&Point::new(cx, cy, 0.0), inv_cell) else {
             continue;
         };
@@ -599,55 +703,33 @@ fn estimate_ground(
         let s = *cell_index.entry(ck).or_insert(next as u32) as usize;
         if s == next {
             cell_keys.push(ck);
-            cells.push(CellAcc {
-                n: [0; LAYERS],
-                sz: [0.0; LAYERS],
-                mask: [0; LAYERS],
-            });
+            cells.push(CellAcc::EMPTY);
         }
+        // lo_k <= c[2] <= hi_k < lo_k + LAYERS
         let layer = (c[2] - lo_k) as usize;
-        if let Some(cell) = cells.get_mut(s) {
-            if let (Some(n), Some(sz), Some(m)) = (
-                cell.n.get_mut(layer),
-                cell.sz.get_mut(layer),
-                cell.mask.get_mut(layer),
-            ) {
-                *n += a.points;
-                *sz += a.sum_z;
-                *m |= a.blocks;
-            }
-        }
-    }
-
-    // Each cell's own estimate.
-    let mut own: KeyMap<f64> = key_map(cells.len());
-    for (ck, cell) in cell_keys.iter().zip(&cells) {
-        let total: u64 = cell.n.iter().map(|&n| u64::from(n)).sum();
-        if total < cfg.ground_min_points as u64 || total == 0 {
+        let slots = cells.get_mut(s).and_then(|cell| {
+            Some((
+                cell.n.get_mut(layer)?,
+                cell.sz.get_mut(layer)?,
+                cell.mask.get_mut(layer)?,
+            ))
+        });
+        let Some((n, sz, m)) = slots else {
+            debug_assert!(false, "ground cell {s}, layer {layer}");
             continue;
-        }
-        let want = ((total as f64 * cfg.ground_cell_percentile).ceil() as u64).max(1);
-        let mut cum = 0u64;
-        for l in 0..LAYERS {
-            let (Some(&n), Some(&sz), Some(&m)) = (cell.n.get(l), cell.sz.get(l), cell.mask.get(l))
-            else {
-                break;
-            };
-            cum += u64::from(n);
-            if cum >= want {
-                // The layer must be there for most of the history (ground is), counting the
-                // layer above too (ground straddling a layer boundary).
-                let above = cell.mask.get(l + 1).copied().unwrap_or(0);
-                if (m | above).count_ones() >= need && n > 0 {
-                    own.insert(*ck, sz / f64::from(n));
-                }
-                break;
-            }
-        }
+        };
+        *n += a.points;
+        *sz += a.sum_z;
+        *m |= a.blocks;
     }
-    // Cells without an estimate of their own take the mean of their valid neighbours.
+    (cell_keys, cells)
+}
+
+/// The ground of every cell of `cell_keys`: its own estimate, else the mean of the own
+/// estimates of the 8 cells around it (none when they have none).
+fn fill_from_neighbours(cell_keys: &[u64], own: &KeyMap<f64>) -> KeyMap<f64> {
     let mut out = own.clone();
-    for ck in &cell_keys {
+    for ck in cell_keys {
         if own.contains_key(ck) {
             continue;
         }
@@ -665,18 +747,14 @@ fn estimate_ground(
             out.insert(*ck, s / f64::from(n));
         }
     }
-    Some(GroundMap {
-        inv_cell,
-        global_z: g,
-        cells: out,
-    })
+    out
 }
 
-/// Finds the free-floating persistent components, clears their STATIC flag and sets FREE.
-/// Returns (components, voxels) freed.
+/// Hover protection: finds the free-floating persistent components, clears their STATIC flag
+/// and sets FREE. Returns (components, voxels) freed.
 fn free_floating(
-    (keys, accs): (&[u64], &[VoxelAcc]),
-    (index, nbrs): (&KeyTable, &Neighbours),
+    vox: &Voxels,
+    nbrs: &Neighbours,
     flags: &mut [u8],
     ground: Option<&GroundMap>,
     cfg: &BackgroundConfig,
@@ -692,86 +770,24 @@ fn free_floating(
         let gz = ground.map_or(f64::NEG_INFINITY, |g| g.height_at(cx, cy));
         bottom >= gz + cfg.free_min_height_m
     };
-    let mut visited = vec![false; keys.len()];
-    let mut comp: Vec<usize> = Vec::new();
-    let mut stack: Vec<usize> = Vec::new();
+    let mut visited = vec![false; vox.keys.len()];
+    let mut comp = Component::default();
     let (mut n_obj, mut n_vox) = (0usize, 0usize);
-    for start in 0..keys.len() {
+    for start in 0..vox.keys.len() {
         if visited.get(start).copied().unwrap_or(true)
             || flags.get(start).is_none_or(|f| f & STATIC == 0)
         {
             continue;
         }
-        comp.clear();
-        stack.clear();
-        stack.push(start);
-        if let Some(v) = visited.get_mut(start) {
-            *v = true;
-        }
-        let mut grounded = false;
-        let mut lo = [i64::MAX; 3];
-        let mut hi = [i64::MIN; 3];
-        while let Some(i) = stack.pop() {
-            comp.push(i);
-            let Some(&key) = keys.get(i) else { continue };
-            let c = unpack(key);
-            for a in 0..3 {
-                lo[a] = lo[a].min(c[a]);
-                hi[a] = hi[a].max(c[a]);
-            }
-            if !elevated(c) {
-                grounded = true;
-            }
-            for &j in nbrs.of(i) {
-                let j = j as usize;
-                let fl = flags.get(j).copied().unwrap_or(0);
-                if fl & GROUND != 0 {
-                    grounded = true;
-                }
-                if fl & STATIC != 0 && !visited.get(j).copied().unwrap_or(true) {
-                    if let Some(v) = visited.get_mut(j) {
-                        *v = true;
-                    }
-                    stack.push(j);
-                }
-            }
-        }
-        if grounded || (0..3).any(|a| hi[a] - lo[a] + 1 > max_cells.max(1)) {
-            continue;
-        }
-        // Clear shell: no (half-)persistent voxel between the component's skin and the margin.
-        let mut clear = true;
-        'shell: for x in lo[0] - margin..=hi[0] + margin {
-            for y in lo[1] - margin..=hi[1] + margin {
-                for z in lo[2] - margin..=hi[2] + margin {
-                    let inner = x >= lo[0] - 1
-                        && x <= hi[0] + 1
-                        && y >= lo[1] - 1
-                        && y <= hi[1] + 1
-                        && z >= lo[2] - 1
-                        && z <= hi[2] + 1;
-                    if inner {
-                        continue;
-                    }
-                    let Some(k) = shifted([x, y, z], [0, 0, 0]) else {
-                        continue;
-                    };
-                    let Some(j) = index.get(k) else { continue };
-                    if accs
-                        .get(j as usize)
-                        .is_some_and(|a| a.blocks.count_ones() >= shell_need)
-                    {
-                        clear = false;
-                        break 'shell;
-                    }
-                }
-            }
-        }
-        if !clear {
+        comp.gather(start, (&vox.keys, nbrs), flags, &mut visited, elevated);
+        if comp.grounded
+            || (0..3).any(|a| comp.hi[a] - comp.lo[a] + 1 > max_cells.max(1))
+            || !shell_is_clear((comp.lo, comp.hi), margin, vox, shell_need)
+        {
             continue;
         }
         n_obj += 1;
-        for &i in &comp {
+        for &i in &comp.members {
             if let Some(f) = flags.get_mut(i) {
                 *f = (*f & !STATIC) | FREE;
                 n_vox += 1;
@@ -779,4 +795,102 @@ fn free_floating(
         }
     }
     (n_obj, n_vox)
+}
+
+/// A 26-connected component of static voxels, with its bounding box in voxel indices.
+#[derive(Default)]
+struct Component {
+    members: Vec<usize>,
+    stack: Vec<usize>,
+    lo: [i64; 3],
+    hi: [i64; 3],
+    /// Some voxel of it is not `elevated` or touches a ground voxel.
+    grounded: bool,
+}
+
+impl Component {
+    /// The component of the static voxel `start` (not visited yet), marking its voxels visited.
+    fn gather(
+        &mut self,
+        start: usize,
+        (keys, nbrs): (&[u64], &Neighbours),
+        flags: &[u8],
+        visited: &mut [bool],
+        elevated: impl Fn([i64; 3]) -> bool,
+    ) {
+        self.members.clear();
+        self.stack.clear();
+        self.stack.push(start);
+        if let Some(v) = visited.get_mut(start) {
+            *v = true;
+        }
+        self.grounded = false;
+        self.lo = [i64::MAX; 3];
+        self.hi = [i64::MIN; 3];
+        while let Some(i) = self.stack.pop() {
+            self.members.push(i);
+            let Some(&key) = keys.get(i) else {
+                debug_assert!(false, "voxel {i} of {}", keys.len());
+                continue;
+            };
+            let c = unpack(key);
+            for a in 0..3 {
+                self.lo[a] = self.lo[a].min(c[a]);
+                self.hi[a] = self.hi[a].max(c[a]);
+            }
+            if !elevated(c) {
+                self.grounded = true;
+            }
+            for &j in nbrs.of(i) {
+                let j = j as usize;
+                let fl = flags.get(j).copied().unwrap_or(0);
+                if fl & GROUND != 0 {
+                    self.grounded = true;
+                }
+                if fl & STATIC != 0 && !visited.get(j).copied().unwrap_or(true) {
+                    if let Some(v) = visited.get_mut(j) {
+                        *v = true;
+                    }
+                    self.stack.push(j);
+                }
+            }
+        }
+    }
+}
+
+/// Whether no (half-)persistent voxel (`shell_need` blocks) lies between the skin of the box
+/// `lo..=hi` (voxel indices) and `margin` voxels out.
+fn shell_is_clear(
+    (lo, hi): ([i64; 3], [i64; 3]),
+    margin: i64,
+    vox: &Voxels,
+    shell_need: u32,
+) -> bool {
+    for x in lo[0] - margin..=hi[0] + margin {
+        for y in lo[1] - margin..=hi[1] + margin {
+            for z in lo[2] - margin..=hi[2] + margin {
+                let inner = x >= lo[0] - 1
+                    && x <= hi[0] + 1
+                    && y >= lo[1] - 1
+                    && y <= hi[1] + 1
+                    && z >= lo[2] - 1
+                    && z <= hi[2] + 1;
+                if inner {
+                    continue;
+                }
+                // Past the key range, or never hit: no voxel there.
+                let Some(j) = shifted([x, y, z], [0, 0, 0]).and_then(|k| vox.index.get(k)) else {
+                    continue;
+                };
+                if vox
+                    .accs
+                    .get(j as usize)
+                    .is_some_and(|a| a.blocks.count_ones() >= shell_need)
+                {
+                    return false;
+                }
+            }
+        }
+    }
+    true
 }

@@ -19,6 +19,9 @@
 //! range of it, each cell's share of the range being a sub-range of the cell's points found by
 //! binary search. The result is the same as clustering that slice alone.
 //!
+//! A run is five passes over the range's cells: range selection (each cell's share of the
+//! range), the core pass (which points are core, and each cell's list of them), cluster
+//! expansion (components of core points), border assignment, and numbering the clusters.
 //! The expansion keeps, per cell, the list of its core points that have no component yet; a
 //! core point being expanded scans only those lists in its 27 cells, and each core found leaves
 //! its list, so the work shrinks as clusters grow. Border points scan only core points.
@@ -72,27 +75,7 @@ pub struct Dbscan {
     eps: f64,
     min_points: usize,
     grid: GridIndex,
-    /// Per cell: the window's sub-range of the cell's points (sorted positions).
-    win: Vec<(u32, u32)>,
-    /// Cells holding window points.
-    active: Vec<u32>,
-    /// Scratch: the window ranges of the occupied cells around one cell.
-    near: Vec<(u32, u32)>,
-    /// Per cell: (start, length) of its core list in `cores`.
-    cores_rng: Vec<(u32, u32)>,
-    /// Per cell: (start, length) of its cores still without a component in `open`.
-    open_rng: Vec<(u32, u32)>,
-    /// Per cell, ascending: sorted positions of the window's core points.
-    cores: Vec<u32>,
-    /// Like `cores`, but reordered as cores get a component (the first `open_len` are open).
-    open: Vec<u32>,
-    /// Per sorted position: core flag and component (valid for window points only).
-    core: Vec<bool>,
-    comp: Vec<u32>,
-    /// Per window-local index: component.
-    local_comp: Vec<u32>,
-    stack: Vec<(u32, u32)>,
-    remap: Vec<u32>,
+    work: RangeWork,
 }
 
 /// Points bucketed by cell of side `eps`: per cell, its points in ascending index order.
@@ -118,16 +101,27 @@ struct GridIndex {
 
 impl GridIndex {
     fn build(&mut self, points: &[Point], eps: f64) {
-        let inv = 1.0 / eps;
+        self.n = points.len();
+        self.assign_cells(points, 1.0 / eps);
+        self.sort_by_cell(points);
+        // Adjacency: per cell its non-empty neighbour cells, itself first.
+        let (off, ids) = neighbour_lists(&self.keys, true);
+        self.adj_off = off;
+        self.adj = ids;
+    }
+
+    /// The cell of every point (`point_cell`), cell ids in order of first appearance, and the
+    /// cells' keys (`keys`).
+    fn assign_cells(&mut self, points: &[Point], inv: f64) {
         let n = points.len();
-        self.n = n;
         self.ids.reset((n / 32).max(64));
         self.keys.clear();
         self.point_cell.clear();
         self.point_cell.reserve(n);
-        // Cell ids in order of first appearance (consecutive points are often in one cell).
+        // Consecutive points are often in one cell: a one-entry cache saves the look-up.
         let mut last: Option<(u64, u32)> = None;
         for p in points {
+            // A point with a non-finite coordinate (or past the key range) has no cell.
             let Some(key) = cell_of(p, inv).map(pack) else {
                 self.point_cell.push(NONE);
                 continue;
@@ -146,11 +140,16 @@ impl GridIndex {
             };
             self.point_cell.push(id);
         }
-        // Counting sort by cell, stable: within a cell indices ascend.
+    }
+
+    /// Counting sort of the points by cell (`start`, `idx`, `pts`), stable: within a cell
+    /// indices ascend. Points without a cell are left out.
+    fn sort_by_cell(&mut self, points: &[Point]) {
         let n_cells = self.keys.len();
         self.start.clear();
         self.start.resize(n_cells + 1, 0);
         for &c in &self.point_cell {
+            // NONE (no cell) falls outside `start` and is not counted.
             if let Some(s) = self.start.get_mut(c as usize + 1) {
                 *s += 1;
             }
@@ -169,6 +168,7 @@ impl GridIndex {
         // Fill cursor per cell.
         let mut cursor: Vec<u32> = self.start.get(..n_cells).unwrap_or(&[]).to_vec();
         for (i, (&c, p)) in self.point_cell.iter().zip(points).enumerate() {
+            // A point without a cell (NONE) has no cursor: it is in no cell.
             let Some(cur) = cursor.get_mut(c as usize) else {
                 continue;
             };
@@ -177,12 +177,10 @@ impl GridIndex {
             if let (Some(d), Some(q)) = (self.idx.get_mut(s), self.pts.get_mut(s)) {
                 *d = i as u32;
                 *q = *p;
+            } else {
+                debug_assert!(false, "cell {c} fills position {s} of {total}");
             }
         }
-        // Adjacency: per cell its non-empty neighbour cells, itself first.
-        let (off, ids) = neighbour_lists(&self.keys, true);
-        self.adj_off = off;
-        self.adj = ids;
     }
 
     /// The non-empty cells around cell `c`, itself first.
@@ -210,6 +208,335 @@ fn dist2(p: &Point, q: &Point) -> f64 {
     let dy = q.y - p.y;
     let dz = q.z - p.z;
     dx * dx + dy * dy + dz * dz
+}
+
+/// The working state of one [`Dbscan::run_range`], kept between runs for its buffers.
+///
+/// "Positions" are sorted positions in the grid ([`GridIndex::pts`]); the per-position
+/// vectors are valid for the range's points only.
+#[derive(Debug, Default, Clone)]
+struct RangeWork {
+    /// Per cell: the range's sub-range of the cell's points (sorted positions).
+    win: Vec<(u32, u32)>,
+    /// Cells holding range points, ascending.
+    active: Vec<u32>,
+    /// Scratch: the range's sub-ranges of the occupied cells around one cell.
+    near: Vec<(u32, u32)>,
+    /// Per cell: (start, length) of its core list in `cores`.
+    cores_rng: Vec<(u32, u32)>,
+    /// Per cell: (start, length) of its cores still without a component in `open`.
+    open_rng: Vec<(u32, u32)>,
+    /// Per cell, ascending: positions of the range's core points.
+    cores: Vec<u32>,
+    /// Like `cores`, but reordered as cores get a component (the first `open_rng.1` of each
+    /// cell's list are open).
+    open: Vec<u32>,
+    /// Per position: core flag and component.
+    core: Vec<bool>,
+    comp: Vec<u32>,
+    /// Per range-local index: component.
+    local_comp: Vec<u32>,
+    stack: Vec<(u32, u32)>,
+    remap: Vec<u32>,
+}
+
+impl RangeWork {
+    /// The range `p0..p1`'s sub-range of each cell (`win`; indices ascend within a cell, so
+    /// two binary searches find it) and the cells that hold some of it (`active`).
+    fn select_range(&mut self, g: &GridIndex, p0: usize, p1: usize) {
+        let n_cells = g.n_cells();
+        let (lo_i, hi_i) = (p0 as u32, p1 as u32);
+        let whole = p0 == 0 && p1 == g.n;
+        self.win.clear();
+        self.win.resize(n_cells, (0, 0));
+        self.active.clear();
+        for c in 0..n_cells {
+            let s = g.start.get(c).copied().unwrap_or(0) as usize;
+            let e = g.start.get(c + 1).copied().unwrap_or(0) as usize;
+            let (a, b) = if whole {
+                (s, e)
+            } else {
+                let Some(ix) = g.idx.get(s..e) else {
+                    debug_assert!(false, "cell {c}: positions {s}..{e} past the grid");
+                    continue;
+                };
+                (
+                    s + ix.partition_point(|&i| i < lo_i),
+                    s + ix.partition_point(|&i| i < hi_i),
+                )
+            };
+            if a < b {
+                if let Some(w) = self.win.get_mut(c) {
+                    *w = (a as u32, b as u32);
+                }
+                self.active.push(c as u32);
+            }
+        }
+        let total = g.pts.len();
+        if self.core.len() < total {
+            self.core.resize(total, false);
+            self.comp.resize(total, NONE);
+        }
+    }
+
+    /// Core pass: flags each point of the range as core or not and lists each cell's cores
+    /// (`cores`, `cores_rng`); every component is reset to none.
+    fn mark_cores(&mut self, g: &GridIndex, eps2: f64, min: usize) {
+        self.cores_rng.clear();
+        self.cores_rng.resize(g.n_cells(), (0, 0));
+        self.cores.clear();
+        for &c in &self.active {
+            let (a, b) = self.win.get(c as usize).copied().unwrap_or((0, 0));
+            let cs = self.cores.len() as u32;
+            let (Some(mine), Some(core), Some(comp)) = (
+                g.pts.get(a as usize..b as usize),
+                self.core.get_mut(a as usize..b as usize),
+                self.comp.get_mut(a as usize..b as usize),
+            ) else {
+                debug_assert!(false, "cell {c}: positions {a}..{b} past the grid");
+                continue;
+            };
+            // The range's points of the cells around, as slices (empty cells left out).
+            self.near.clear();
+            self.near.extend(
+                g.adj(c)
+                    .iter()
+                    .filter_map(|&nc| self.win.get(nc as usize).copied())
+                    .filter(|&(x, y)| x < y),
+            );
+            for (((s, p), core), comp) in (a..b).zip(mine).zip(core).zip(comp) {
+                *core = has_min_neighbours(p, &self.near, &g.pts, eps2, min);
+                *comp = NONE;
+                if *core {
+                    self.cores.push(s);
+                }
+            }
+            if let Some(r) = self.cores_rng.get_mut(c as usize) {
+                *r = (cs, self.cores.len() as u32 - cs);
+            }
+        }
+    }
+
+    /// Cluster expansion: connects the core points into components, numbered in order of
+    /// discovery; returns how many. Each component grows from a core still open (without a
+    /// component), scanning only the open cores of the cells around.
+    fn connect_cores(&mut self, g: &GridIndex, eps2: f64) -> u32 {
+        self.open.clear();
+        self.open.extend_from_slice(&self.cores);
+        self.open_rng.clear();
+        self.open_rng.extend_from_slice(&self.cores_rng);
+        let mut n_comp = 0u32;
+        let active = std::mem::take(&mut self.active);
+        let mut stack = std::mem::take(&mut self.stack);
+        for &c in &active {
+            while let Some(seed) = self.pop_open(c) {
+                self.grow_component(g, eps2, (seed, c), n_comp, &mut stack);
+                n_comp += 1;
+            }
+        }
+        self.active = active;
+        self.stack = stack;
+        n_comp
+    }
+
+    /// Takes the last open core of cell `c` out of its open list, if it has one.
+    fn pop_open(&mut self, c: u32) -> Option<u32> {
+        let r = self.open_rng.get_mut(c as usize).filter(|r| r.1 > 0)?;
+        r.1 -= 1;
+        let seed = self.open.get((r.0 + r.1) as usize).copied();
+        debug_assert!(seed.is_some(), "cell {c}: open list past `open`");
+        seed
+    }
+
+    /// Gives component `id` to `seed` (a core of cell `seed.1`, out of its open list) and to
+    /// every open core connected to it, each leaving its open list.
+    fn grow_component(
+        &mut self,
+        g: &GridIndex,
+        eps2: f64,
+        seed: (u32, u32),
+        id: u32,
+        stack: &mut Vec<(u32, u32)>,
+    ) {
+        if let Some(v) = self.comp.get_mut(seed.0 as usize) {
+            *v = id;
+        }
+        stack.clear();
+        stack.push(seed);
+        while let Some((i, ic)) = stack.pop() {
+            let Some(p) = g.pts.get(i as usize) else {
+                debug_assert!(false, "core position {i} past the grid");
+                continue;
+            };
+            for &nc in g.adj(ic) {
+                let Some(r) = self.open_rng.get_mut(nc as usize) else {
+                    debug_assert!(false, "neighbour cell {nc} past the grid");
+                    continue;
+                };
+                if r.1 == 0 {
+                    // Every core of that cell has its component already.
+                    continue;
+                }
+                let Some(list) = self.open.get_mut(r.0 as usize..(r.0 + r.1) as usize) else {
+                    debug_assert!(false, "cell {nc}: open list past `open`");
+                    continue;
+                };
+                let comp = &mut self.comp;
+                r.1 = claim_within(list, p, &g.pts, eps2, |j| {
+                    if let Some(v) = comp.get_mut(j as usize) {
+                        *v = id;
+                    }
+                    stack.push((j, nc));
+                });
+            }
+        }
+    }
+
+    /// Border assignment: gives each non-core point of the range the component of its
+    /// lowest-index core neighbour (none: it stays noise).
+    fn attach_borders(&mut self, g: &GridIndex, eps2: f64) {
+        for &c in &self.active {
+            let (a, b) = self.win.get(c as usize).copied().unwrap_or((0, 0));
+            let adj = g.adj(c);
+            for s in a..b {
+                if self.core.get(s as usize).copied().unwrap_or(true) {
+                    continue;
+                }
+                let Some(p) = g.pts.get(s as usize) else {
+                    debug_assert!(false, "position {s} past the grid");
+                    continue;
+                };
+                if let Some(j) = self.lowest_core_near(g, adj, p, eps2) {
+                    let cm = self.comp.get(j as usize).copied().unwrap_or(NONE);
+                    if let Some(v) = self.comp.get_mut(s as usize) {
+                        *v = cm;
+                    }
+                }
+            }
+        }
+    }
+
+    /// The position of the lowest-index core point within `eps` of `p` in the cells `adj`.
+    #[inline]
+    fn lowest_core_near(&self, g: &GridIndex, adj: &[u32], p: &Point, eps2: f64) -> Option<u32> {
+        let mut best = NONE;
+        let mut best_pos = NONE;
+        for &nc in adj {
+            let Some(list) = self
+                .cores_rng
+                .get(nc as usize)
+                .and_then(|&(ns, nl)| self.cores.get(ns as usize..(ns + nl) as usize))
+            else {
+                debug_assert!(false, "cell {nc}: core list past `cores`");
+                continue;
+            };
+            // ascending index: the first core hit is the cell's lowest
+            for &j in list {
+                let ji = g.idx.get(j as usize).copied().unwrap_or(NONE);
+                if ji >= best {
+                    break;
+                }
+                if g.pts.get(j as usize).is_some_and(|q| dist2(p, q) <= eps2) {
+                    best = ji;
+                    best_pos = j;
+                    break;
+                }
+            }
+        }
+        (best_pos != NONE).then_some(best_pos)
+    }
+
+    /// The labels of the range `p0..` into `out` (sized to the range): components renumbered
+    /// by their lowest member index; `n_comp` components were found.
+    fn number_clusters(&mut self, g: &GridIndex, p0: usize, n_comp: u32, out: &mut Clustering) {
+        // Components by range-local index.
+        self.local_comp.clear();
+        self.local_comp.resize(out.labels.len(), NONE);
+        for &c in &self.active {
+            let (a, b) = self.win.get(c as usize).copied().unwrap_or((0, 0));
+            for s in a as usize..b as usize {
+                let (Some(&i), Some(&cm)) = (g.idx.get(s), self.comp.get(s)) else {
+                    debug_assert!(false, "position {s} past the grid");
+                    continue;
+                };
+                let local = (i as usize)
+                    .checked_sub(p0)
+                    .and_then(|l| self.local_comp.get_mut(l));
+                debug_assert!(local.is_some(), "point {i} outside the range");
+                if let Some(v) = local {
+                    *v = cm;
+                }
+            }
+        }
+        self.remap.clear();
+        self.remap.resize(n_comp as usize, NONE);
+        let mut next = 0u32;
+        for (l, &c) in out.labels.iter_mut().zip(&self.local_comp) {
+            if c == NONE {
+                continue;
+            }
+            if let Some(r) = self.remap.get_mut(c as usize) {
+                if *r == NONE {
+                    *r = next;
+                    next += 1;
+                }
+                *l = Some(*r);
+            }
+        }
+        out.n_clusters = next as usize;
+    }
+}
+
+/// Whether `p` has at least `min` points within `eps` (`eps2` squared) among the slices
+/// `near` of `pts` (counting stops there).
+#[inline]
+fn has_min_neighbours(
+    p: &Point,
+    near: &[(u32, u32)],
+    pts: &[Point],
+    eps2: f64,
+    min: usize,
+) -> bool {
+    let mut count = 0usize;
+    for &(x, y) in near {
+        for q in pts.get(x as usize..y as usize).unwrap_or(&[]) {
+            if dist2(p, q) <= eps2 {
+                count += 1;
+                if count >= min {
+                    return true;
+                }
+            }
+        }
+    }
+    count >= min
+}
+
+/// Moves the positions of `list` whose points are within `eps` (`eps2` squared) of `p` to its
+/// end, calling `claim` on each as it is found; returns how many are left at the front.
+#[inline]
+fn claim_within(
+    list: &mut [u32],
+    p: &Point,
+    pts: &[Point],
+    eps2: f64,
+    mut claim: impl FnMut(u32),
+) -> u32 {
+    let mut len = list.len();
+    let mut k = 0;
+    while k < len {
+        let Some(&j) = list.get(k) else {
+            debug_assert!(false, "k < len <= list.len()");
+            break;
+        };
+        if pts.get(j as usize).is_some_and(|q| dist2(p, q) <= eps2) {
+            claim(j);
+            len -= 1;
+            list.swap(k, len);
+        } else {
+            k += 1;
+        }
+    }
+    len as u32
 }
 
 impl Dbscan {
@@ -259,230 +586,19 @@ impl Dbscan {
     pub fn run_range(&mut self, p0: usize, p1: usize, out: &mut Clustering) {
         let p1 = p1.min(self.grid.n);
         let p0 = p0.min(p1);
-        let n = p1 - p0;
         out.labels.clear();
-        out.labels.resize(n, None);
+        out.labels.resize(p1 - p0, None);
         out.n_clusters = 0;
-        if n == 0 {
+        if p0 == p1 {
             return;
         }
         let eps2 = self.eps * self.eps;
-        let g = &self.grid;
-        let n_cells = g.n_cells();
-        let (lo_i, hi_i) = (p0 as u32, p1 as u32);
-        let whole = p0 == 0 && p1 == g.n;
-
-        // The window's sub-range of each cell (indices ascend within a cell).
-        self.win.clear();
-        self.win.resize(n_cells, (0, 0));
-        self.active.clear();
-        for c in 0..n_cells {
-            let s = g.start.get(c).copied().unwrap_or(0) as usize;
-            let e = g.start.get(c + 1).copied().unwrap_or(0) as usize;
-            let (a, b) = if whole {
-                (s, e)
-            } else {
-                let Some(ix) = g.idx.get(s..e) else { continue };
-                (
-                    s + ix.partition_point(|&i| i < lo_i),
-                    s + ix.partition_point(|&i| i < hi_i),
-                )
-            };
-            if a < b {
-                if let Some(w) = self.win.get_mut(c) {
-                    *w = (a as u32, b as u32);
-                }
-                self.active.push(c as u32);
-            }
-        }
-        let total = g.pts.len();
-        if self.core.len() < total {
-            self.core.resize(total, false);
-            self.comp.resize(total, NONE);
-        }
-
-        // Core flags (counting stops at min_points) and the per-cell core lists.
-        self.cores_rng.clear();
-        self.cores_rng.resize(n_cells, (0, 0));
-        self.cores.clear();
-        let min = self.min_points;
-        let win = &self.win;
-        let pts = &g.pts;
-        for &c in &self.active {
-            let (a, b) = win.get(c as usize).copied().unwrap_or((0, 0));
-            let adj = g.adj(c);
-            let cs = self.cores.len() as u32;
-            let (Some(mine), Some(core), Some(comp)) = (
-                pts.get(a as usize..b as usize),
-                self.core.get_mut(a as usize..b as usize),
-                self.comp.get_mut(a as usize..b as usize),
-            ) else {
-                continue;
-            };
-            // The window's points of the cells around, as slices (empty cells left out).
-            self.near.clear();
-            self.near.extend(
-                adj.iter()
-                    .filter_map(|&nc| win.get(nc as usize).copied())
-                    .filter(|&(x, y)| x < y),
-            );
-            for (((s, p), core), comp) in (a..b).zip(mine).zip(core).zip(comp) {
-                let mut count = 0usize;
-                'cells: for &(x, y) in &self.near {
-                    for q in pts.get(x as usize..y as usize).unwrap_or(&[]) {
-                        if dist2(p, q) <= eps2 {
-                            count += 1;
-                            if count >= min {
-                                break 'cells;
-                            }
-                        }
-                    }
-                }
-                *core = count >= min;
-                *comp = NONE;
-                if *core {
-                    self.cores.push(s);
-                }
-            }
-            if let Some(r) = self.cores_rng.get_mut(c as usize) {
-                *r = (cs, self.cores.len() as u32 - cs);
-            }
-        }
-
-        // Components of core points: expand from each open core, scanning only the cores of
-        // the neighbouring cells that have no component yet (each found one leaves the list).
-        self.open.clear();
-        self.open.extend_from_slice(&self.cores);
-        self.open_rng.clear();
-        self.open_rng.extend_from_slice(&self.cores_rng);
-        let mut n_comp = 0u32;
-        let mut stack = std::mem::take(&mut self.stack);
-        for &c in &self.active {
-            while let Some(r) = self.open_rng.get_mut(c as usize).filter(|r| r.1 > 0) {
-                r.1 -= 1;
-                let Some(&seed) = self.open.get((r.0 + r.1) as usize) else {
-                    break;
-                };
-                let id = n_comp;
-                n_comp += 1;
-                if let Some(v) = self.comp.get_mut(seed as usize) {
-                    *v = id;
-                }
-                stack.clear();
-                stack.push((seed, c));
-                while let Some((i, ic)) = stack.pop() {
-                    let Some(p) = pts.get(i as usize) else {
-                        continue;
-                    };
-                    for &nc in g.adj(ic) {
-                        let Some(r) = self.open_rng.get_mut(nc as usize) else {
-                            continue;
-                        };
-                        if r.1 == 0 {
-                            continue;
-                        }
-                        let Some(list) = self.open.get_mut(r.0 as usize..(r.0 + r.1) as usize)
-                        else {
-                            continue;
-                        };
-                        let mut len = list.len();
-                        let mut k = 0;
-                        while k < len {
-                            let Some(&j) = list.get(k) else { break };
-                            if pts.get(j as usize).is_some_and(|q| dist2(p, q) <= eps2) {
-                                if let Some(v) = self.comp.get_mut(j as usize) {
-                                    *v = id;
-                                }
-                                stack.push((j, nc));
-                                len -= 1;
-                                list.swap(k, len);
-                            } else {
-                                k += 1;
-                            }
-                        }
-                        r.1 = len as u32;
-                    }
-                }
-            }
-        }
-        self.stack = stack;
-
-        // Border points: the component of the lowest-index core neighbour.
-        for &c in &self.active {
-            let (a, b) = win.get(c as usize).copied().unwrap_or((0, 0));
-            let adj = g.adj(c);
-            for s in a..b {
-                if self.core.get(s as usize).copied().unwrap_or(true) {
-                    continue;
-                }
-                let Some(p) = pts.get(s as usize) else {
-                    continue;
-                };
-                let mut best = NONE;
-                let mut best_pos = NONE;
-                for &nc in adj {
-                    let Some(list) = self
-                        .cores_rng
-                        .get(nc as usize)
-                        .and_then(|&(ns, nl)| self.cores.get(ns as usize..(ns + nl) as usize))
-                    else {
-                        continue;
-                    };
-                    // ascending index: the first core hit is the cell's lowest
-                    for &j in list {
-                        let ji = g.idx.get(j as usize).copied().unwrap_or(NONE);
-                        if ji >= best {
-                            break;
-                        }
-                        if pts.get(j as usize).is_some_and(|q| dist2(p, q) <= eps2) {
-                            best = ji;
-                            best_pos = j;
-                            break;
-                        }
-                    }
-                }
-                if best_pos != NONE {
-                    let cm = self.comp.get(best_pos as usize).copied().unwrap_or(NONE);
-                    if let Some(v) = self.comp.get_mut(s as usize) {
-                        *v = cm;
-                    }
-                }
-            }
-        }
-
-        // Renumber by lowest member index.
-        self.local_comp.clear();
-        self.local_comp.resize(n, NONE);
-        for &c in &self.active {
-            let (a, b) = win.get(c as usize).copied().unwrap_or((0, 0));
-            for s in a as usize..b as usize {
-                let (Some(&i), Some(&cm)) = (g.idx.get(s), self.comp.get(s)) else {
-                    continue;
-                };
-                if let Some(v) = (i as usize)
-                    .checked_sub(p0)
-                    .and_then(|l| self.local_comp.get_mut(l))
-                {
-                    *v = cm;
-                }
-            }
-        }
-        self.remap.clear();
-        self.remap.resize(n_comp as usize, NONE);
-        let mut next = 0u32;
-        for (l, &c) in out.labels.iter_mut().zip(&self.local_comp) {
-            if c == NONE {
-                continue;
-            }
-            if let Some(r) = self.remap.get_mut(c as usize) {
-                if *r == NONE {
-                    *r = next;
-                    next += 1;
-                }
-                *l = Some(*r);
-            }
-        }
-        out.n_clusters = next as usize;
+        let (grid, work) = (&self.grid, &mut self.work);
+        work.select_range(grid, p0, p1);
+        work.mark_cores(grid, eps2, self.min_points);
+        let n_comp = work.connect_cores(grid, eps2);
+        work.attach_borders(grid, eps2);
+        work.number_clusters(grid, p0, n_comp, out);
     }
 }
 

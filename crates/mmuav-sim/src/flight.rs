@@ -123,116 +123,131 @@ impl Trajectory {
             t: 0.0,
         };
         let d = duration_s.max(0.1);
-        let above = |p: Point, min_agl: f64| -> Point {
-            let g = ground.height(p.x, p.y);
-            Point::new(p.x, p.y, p.z.clamp(g + min_agl, MAX_ALTITUDE_M))
-        };
-        let polar = |h: f64, az: f64, z: f64| Point::new(h * az.cos(), h * az.sin(), z);
-        let mut pos;
-        match kind {
-            FlightKind::Easy => {
-                let p1 = Point::new(
-                    -rng.random_range(0.8..1.15),
-                    rng.random_range(-0.25..0.25),
-                    rng.random_range(1.55..1.85),
-                );
-                b.hover(p1, rng.random_range(0.2..0.3) * d, rng);
-                let p2 = Point::new(
-                    -rng.random_range(2.7..3.4),
-                    rng.random_range(-0.6..0.6),
-                    rng.random_range(1.45..1.75),
-                );
-                b.go_in(p1, p2, rng.random_range(1.2..1.8), 0.0);
-                b.hover(p2, rng.random_range(0.3..0.4) * d, rng);
-                let side = if rng.random_bool(0.5) { 1.0 } else { -1.0 };
-                let p3 = polar(
-                    rng.random_range(2.0..3.2),
-                    side * rng.random_range(60f64..120.0).to_radians(),
-                    rng.random_range(1.45..1.75),
-                );
-                b.go_in(p2, p3, rng.random_range(1.5..2.5), 0.2);
-                pos = p3;
-                b.hover(p3, d, rng);
-            }
+        let end = match kind {
+            FlightKind::Easy => b.easy(d, rng),
             FlightKind::Local | FlightKind::Far | FlightKind::Overhead => {
-                let (on_ground_p, gh, air) = match kind {
-                    FlightKind::Local => (0.7, (3.0, 10.0), ((3.0, 40.0), (3.0, 40.0))),
-                    FlightKind::Far => (0.4, (4.0, 20.0), ((40.0, 150.0), (10.0, MAX_ALTITUDE_M))),
-                    _ => (0.5, (0.8, 2.0), ((0.0, 1.0), (10.0, 60.0))),
-                };
-                let cone = |z: f64, u: f64| u * 0.6 * z * 35f64.to_radians().tan();
-                if rng.random_bool(on_ground_p) {
-                    let g0 = polar(
-                        rng.random_range(gh.0..gh.1),
-                        rng.random_range(0.0..TAU),
-                        0.0,
-                    );
-                    let g0 = above(g0, 0.15);
-                    b.hover(g0, rng.random_range(0.3..2.5), rng);
-                    let climb_z = match kind {
-                        FlightKind::Local => rng.random_range(3.0..15.0),
-                        FlightKind::Far => rng.random_range(10.0..40.0),
-                        _ => rng.random_range(4.0..8.0),
-                    };
-                    let top = above(Point::new(g0.x, g0.y, climb_z), 1.5);
-                    b.go(g0, top, rng.random_range(1.5..4.0), 0.0);
-                    pos = top;
-                } else {
-                    let z = rng.random_range(air.1 .0..air.1 .1);
-                    let h = if kind == FlightKind::Overhead {
-                        cone(z, rng.random())
-                    } else {
-                        rng.random_range(air.0 .0..air.0 .1)
-                    };
-                    pos = above(polar(h, rng.random_range(0.0..TAU), z), 1.5);
-                }
-                let mut guard = 0;
-                while b.t < d && guard < 1000 {
-                    guard += 1;
-                    let (next, speed, hover) = match kind {
-                        FlightKind::Local => (
-                            polar(
-                                rng.random_range(3.0..40.0),
-                                rng.random_range(0.0..TAU),
-                                rng.random_range(1.5..40.0),
-                            ),
-                            rng.random_range(1.5..6.0),
-                            rng.random_range(0.0..3.0),
-                        ),
-                        FlightKind::Far => (
-                            polar(
-                                rng.random_range(20.0..150.0),
-                                rng.random_range(0.0..TAU),
-                                rng.random_range(10.0..MAX_ALTITUDE_M),
-                            ),
-                            rng.random_range(4.0..MAX_SPEED_MPS),
-                            rng.random_range(0.0..1.5),
-                        ),
-                        _ => {
-                            let z = rng.random_range(3.0..MAX_ALTITUDE_M);
-                            (
-                                polar(cone(z, rng.random()), rng.random_range(0.0..TAU), z),
-                                rng.random_range(2.0..8.0),
-                                rng.random_range(0.0..2.0),
-                            )
-                        }
-                    };
-                    let next = above(next, 1.5);
-                    let bow = if kind == FlightKind::Overhead {
-                        0.0
-                    } else {
-                        rng.random_range(-0.15..0.15)
-                    };
-                    b.go(pos, next, speed, bow);
-                    pos = next;
-                    b.hover(pos, hover, rng);
-                }
+                let roam = Roam { kind, ground };
+                let pos = roam.take_off(&mut b, rng);
+                roam.fly(&mut b, pos, d, rng)
             }
-        }
+        };
         Trajectory {
             start,
             segments: b.segments,
-            end: pos,
+            end,
+        }
+    }
+}
+
+/// The point at horizontal distance `h`, azimuth `az` (radians) and height `z`.
+fn polar(h: f64, az: f64, z: f64) -> Point {
+    Point::new(h * az.cos(), h * az.sin(), z)
+}
+
+/// `p` with its height kept between `min_agl` above the ground and [`MAX_ALTITUDE_M`].
+fn above(ground: &Ground, p: Point, min_agl: f64) -> Point {
+    let g = ground.height(p.x, p.y);
+    Point::new(p.x, p.y, p.z.clamp(g + min_agl, MAX_ALTITUDE_M))
+}
+
+/// Horizontal distance at height `z` for a fraction `u` of 60 % of the Avia's 35° half-cone.
+fn cone(z: f64, u: f64) -> f64 {
+    u * 0.6 * z * 35f64.to_radians().tan()
+}
+
+/// The flights that roam between random waypoints: Local, Far and Overhead.
+struct Roam<'g> {
+    kind: FlightKind,
+    ground: &'g Ground,
+}
+
+impl Roam<'_> {
+    /// The start of the flight: on the ground, hovering there and then climbing, or already in
+    /// the air; returns where it is then.
+    fn take_off<R: Rng>(&self, b: &mut Builder, rng: &mut R) -> Point {
+        let kind = self.kind;
+        let (on_ground_p, gh, air) = match kind {
+            FlightKind::Local => (0.7, (3.0, 10.0), ((3.0, 40.0), (3.0, 40.0))),
+            FlightKind::Far => (0.4, (4.0, 20.0), ((40.0, 150.0), (10.0, MAX_ALTITUDE_M))),
+            _ => (0.5, (0.8, 2.0), ((0.0, 1.0), (10.0, 60.0))),
+        };
+        if rng.random_bool(on_ground_p) {
+            let g0 = polar(
+                rng.random_range(gh.0..gh.1),
+                rng.random_range(0.0..TAU),
+                0.0,
+            );
+            let g0 = above(self.ground, g0, 0.15);
+            b.hover(g0, rng.random_range(0.3..2.5), rng);
+            let climb_z = match kind {
+                FlightKind::Local => rng.random_range(3.0..15.0),
+                FlightKind::Far => rng.random_range(10.0..40.0),
+                _ => rng.random_range(4.0..8.0),
+            };
+            let top = above(self.ground, Point::new(g0.x, g0.y, climb_z), 1.5);
+            b.go(g0, top, rng.random_range(1.5..4.0), 0.0);
+            top
+        } else {
+            let z = rng.random_range(air.1 .0..air.1 .1);
+            let h = if kind == FlightKind::Overhead {
+                cone(z, rng.random())
+            } else {
+                rng.random_range(air.0 .0..air.0 .1)
+            };
+            above(self.ground, polar(h, rng.random_range(0.0..TAU), z), 1.5)
+        }
+    }
+
+    /// Legs from `pos` (a move to the next waypoint, then a hover there) until the flight
+    /// lasts `d` seconds; returns the last waypoint.
+    fn fly<R: Rng>(&self, b: &mut Builder, mut pos: Point, d: f64, rng: &mut R) -> Point {
+        let mut guard = 0;
+        while b.t < d && guard < 1000 {
+            guard += 1;
+            let (next, speed, hover) = self.next_leg(rng);
+            let next = above(self.ground, next, 1.5);
+            let bow = if self.kind == FlightKind::Overhead {
+                0.0
+            } else {
+                rng.random_range(-0.15..0.15)
+            };
+            b.go(pos, next, speed, bow);
+            pos = next;
+            b.hover(pos, hover, rng);
+        }
+        pos
+    }
+
+    /// The next waypoint (before it is kept above the ground), the cruise speed to it and the
+    /// hover time there.
+    fn next_leg<R: Rng>(&self, rng: &mut R) -> (Point, f64, f64) {
+        match self.kind {
+            FlightKind::Local => (
+                polar(
+                    rng.random_range(3.0..40.0),
+                    rng.random_range(0.0..TAU),
+                    rng.random_range(1.5..40.0),
+                ),
+                rng.random_range(1.5..6.0),
+                rng.random_range(0.0..3.0),
+            ),
+            FlightKind::Far => (
+                polar(
+                    rng.random_range(20.0..150.0),
+                    rng.random_range(0.0..TAU),
+                    rng.random_range(10.0..MAX_ALTITUDE_M),
+                ),
+                rng.random_range(4.0..MAX_SPEED_MPS),
+                rng.random_range(0.0..1.5),
+            ),
+            _ => {
+                let z = rng.random_range(3.0..MAX_ALTITUDE_M);
+                (
+                    polar(cone(z, rng.random()), rng.random_range(0.0..TAU), z),
+                    rng.random_range(2.0..8.0),
+                    rng.random_range(0.0..2.0),
+                )
+            }
         }
     }
 }
@@ -243,6 +258,33 @@ struct Builder {
 }
 
 impl Builder {
+    /// The easy flight (the real sample's): a hover about a metre from the rig, a short move
+    /// out to about 3 m, a hover there, a move round to one side and a hover to the end;
+    /// returns the last waypoint.
+    fn easy<R: Rng>(&mut self, d: f64, rng: &mut R) -> Point {
+        let p1 = Point::new(
+            -rng.random_range(0.8..1.15),
+            rng.random_range(-0.25..0.25),
+            rng.random_range(1.55..1.85),
+        );
+        self.hover(p1, rng.random_range(0.2..0.3) * d, rng);
+        let p2 = Point::new(
+            -rng.random_range(2.7..3.4),
+            rng.random_range(-0.6..0.6),
+            rng.random_range(1.45..1.75),
+        );
+        self.go_in(p1, p2, rng.random_range(1.2..1.8), 0.0);
+        self.hover(p2, rng.random_range(0.3..0.4) * d, rng);
+        let side = if rng.random_bool(0.5) { 1.0 } else { -1.0 };
+        let p3 = polar(
+            rng.random_range(2.0..3.2),
+            side * rng.random_range(60f64..120.0).to_radians(),
+            rng.random_range(1.45..1.75),
+        );
+        self.go_in(p2, p3, rng.random_range(1.5..2.5), 0.2);
+        self.hover(p3, d, rng);
+        p3
+    }
     fn hover<R: Rng>(&mut self, p: Point, dur: f64, rng: &mut R) {
         if dur <= 0.0 {
             return;

@@ -121,37 +121,12 @@ pub fn check(
     min: Option<f64>,
 ) -> Check {
     let (mid, avia, radar) = sensors;
-    let total = truth.len();
-    let frac = |n: usize| {
-        if total == 0 {
-            1.0
-        } else {
-            n as f64 / total as f64
-        }
-    };
-    let need = min.map(|m| needed(total, m));
-    let decided = |lo: usize, hi: usize| need.is_some_and(|n| lo >= n || hi < n);
-    let passes = |lo: usize| need.is_none_or(|n| lo >= n);
+    let tally = Tally::new(truth.len(), min);
 
+    // The radar in full, the Avia where the UAV may be in view.
     let radar_frames = crate::sensors::run(radar, world, seed, duration_us);
     let r = uav_counts(&radar_frames);
-    let asched = Schedule::of(avia, world, seed, duration_us);
-    let avia_frames: Vec<Option<Frame>> = asched
-        .ticks
-        .par_iter()
-        .enumerate()
-        .map(|(k, &t)| {
-            avia.uav_may_be_in_view(world, t)
-                .then(|| asched.frame(avia, world, k))
-                .flatten()
-        })
-        .collect();
-    let a: UavCounts = asched
-        .ticks
-        .iter()
-        .zip(&avia_frames)
-        .map(|(&t, f)| (t, f.as_ref().map_or(0, |f| f.uav_points)))
-        .collect();
+    let (avia_frames, a) = avia_in_view(avia, world, seed, duration_us);
     let seen = observed_mask(truth, &[(&a, MIN_AVIA), (&r, MIN_RADAR)]);
     let mut observed = seen.iter().filter(|&&b| b).count();
     let open: Vec<Timestamp> = truth
@@ -160,82 +135,189 @@ pub fn check(
         .filter(|(_, &s)| !s)
         .map(|(&t, _)| t)
         .collect();
-    let msched = Schedule::of(mid, world, seed, duration_us);
-    let mut mid_frames: Vec<Option<Frame>> = vec![None; msched.ticks.len()];
-    let finish = |lo: usize, hi: usize, lidar_360: Vec<Option<Frame>>| Check {
-        passes: passes(lo),
-        lower: frac(lo),
-        upper: frac(hi),
-        radar: radar_frames,
-        avia: avia_frames,
-        lidar_360,
+    let mut lidar = Mid360Frames::new(mid, world, Schedule::of(mid, world, seed, duration_us));
+    let finish = |lo: usize, hi: usize, lidar: Mid360Frames| {
+        tally.check(lo, hi, radar_frames, avia_frames, lidar.frames)
     };
     let mut hi = observed + open.len();
-    if open.is_empty() || decided(observed, hi) {
-        return finish(observed, hi, mid_frames);
+    if open.is_empty() || tally.decided(observed, hi) {
+        return finish(observed, hi, lidar);
     }
 
-    // Upper bounds of the Mid-360's UAV returns (rays of the real pattern that meet the UAV),
-    // only for frames near an open time.
-    let near_open = |t: Timestamp| {
-        let lo = open.partition_point(|&o| o < t.offset(-WINDOW_US));
-        open.get(lo).is_some_and(|&o| o <= t.offset(WINDOW_US))
-    };
-    let bound: UavCounts = msched
-        .ticks
-        .par_iter()
-        .enumerate()
-        .map(|(k, &t)| {
-            let n = if near_open(t) {
-                mid.uav_ray_bound(world, t, &mut msched.frame_rng(k))
-            } else {
-                0
-            };
-            (t, n)
-        })
-        .collect();
+    // The open times the Mid-360 may still observe, by its ray bounds.
+    let bound = lidar.ray_bounds(&open);
     let possible: Vec<Timestamp> = open
         .iter()
         .copied()
         .filter(|&t| returns_near(&bound, t) >= MIN_MID360)
         .collect();
     hi = observed + possible.len();
-    if decided(observed, hi) {
-        return finish(observed, hi, mid_frames);
+    if tally.decided(observed, hi) {
+        return finish(observed, hi, lidar);
     }
     // Settle the possible times in order, running the frames each one needs.
-    let mut counts: Vec<Option<usize>> = vec![None; msched.ticks.len()];
     for &t in &possible {
-        let k0 = msched.ticks.partition_point(|&f| f < t.offset(-WINDOW_US));
-        let k1 = msched.ticks.partition_point(|&f| f <= t.offset(WINDOW_US));
-        let todo: Vec<usize> = (k0..k1)
-            .filter(|&k| {
-                counts.get(k).is_some_and(Option::is_none) && bound.get(k).is_some_and(|b| b.1 > 0)
-            })
-            .collect();
-        let fresh: Vec<(usize, Option<Frame>)> = todo
-            .into_par_iter()
-            .map(|k| (k, msched.frame(mid, world, k)))
-            .collect();
-        for (k, f) in fresh {
-            if let (Some(c), Some(slot)) = (counts.get_mut(k), mid_frames.get_mut(k)) {
-                *c = Some(f.as_ref().map_or(0, |f| f.uav_points));
-                *slot = f;
-            }
-        }
-        let n: usize = (k0..k1)
-            .map(|k| counts.get(k).copied().flatten().unwrap_or(0))
-            .sum();
-        if n >= MIN_MID360 {
+        if lidar.returns_near(t, &bound) >= MIN_MID360 {
             observed += 1;
         } else {
             hi -= 1;
         }
-        if decided(observed, hi) {
+        if tally.decided(observed, hi) {
             break;
         }
     }
-    finish(observed, hi, mid_frames)
+    finish(observed, hi, lidar)
+}
+
+/// Observed times counted against a minimum: `total` times, `need` of them to pass.
+struct Tally {
+    total: usize,
+    need: Option<usize>,
+}
+
+impl Tally {
+    fn new(total: usize, min: Option<f64>) -> Self {
+        Self {
+            total,
+            need: min.map(|m| needed(total, m)),
+        }
+    }
+
+    /// Whether `lo..=hi` observed times settle the outcome (always undecided without a minimum).
+    fn decided(&self, lo: usize, hi: usize) -> bool {
+        self.need.is_some_and(|n| lo >= n || hi < n)
+    }
+
+    fn fraction(&self, n: usize) -> f64 {
+        if self.total == 0 {
+            1.0
+        } else {
+            n as f64 / self.total as f64
+        }
+    }
+
+    /// The [`Check`] of `lo..=hi` observed times and the frames run.
+    fn check(
+        &self,
+        lo: usize,
+        hi: usize,
+        radar: Vec<Frame>,
+        avia: Vec<Option<Frame>>,
+        lidar_360: Vec<Option<Frame>>,
+    ) -> Check {
+        Check {
+            passes: self.need.is_none_or(|n| lo >= n),
+            lower: self.fraction(lo),
+            upper: self.fraction(hi),
+            radar,
+            avia,
+            lidar_360,
+        }
+    }
+}
+
+/// The Avia frames where the UAV may be in view (by frame index, `None` elsewhere) and the
+/// UAV returns of every frame (none where it did not run).
+fn avia_in_view(
+    avia: &Avia,
+    world: &World,
+    seed: u64,
+    duration_us: i64,
+) -> (Vec<Option<Frame>>, UavCounts) {
+    let sched = Schedule::of(avia, world, seed, duration_us);
+    let frames: Vec<Option<Frame>> = sched
+        .ticks
+        .par_iter()
+        .enumerate()
+        .map(|(k, &t)| {
+            avia.uav_may_be_in_view(world, t)
+                .then(|| sched.frame(avia, world, k))
+                .flatten()
+        })
+        .collect();
+    let counts: UavCounts = sched
+        .ticks
+        .iter()
+        .zip(&frames)
+        .map(|(&t, f)| (t, f.as_ref().map_or(0, |f| f.uav_points)))
+        .collect();
+    (frames, counts)
+}
+
+/// The Mid-360 frames of one check, run on demand.
+struct Mid360Frames<'a> {
+    mid: &'a Mid360,
+    world: &'a World,
+    sched: Schedule,
+    /// By frame index: the frames run (`None` where not).
+    frames: Vec<Option<Frame>>,
+    /// By frame index: the UAV returns of the frames run.
+    counts: Vec<Option<usize>>,
+}
+
+impl<'a> Mid360Frames<'a> {
+    fn new(mid: &'a Mid360, world: &'a World, sched: Schedule) -> Self {
+        let n = sched.ticks.len();
+        Self {
+            mid,
+            world,
+            sched,
+            frames: vec![None; n],
+            counts: vec![None; n],
+        }
+    }
+
+    /// Upper bounds of each frame's UAV returns (rays of the real pattern that meet the UAV),
+    /// only for frames near an `open` time (sorted); 0 elsewhere.
+    fn ray_bounds(&self, open: &[Timestamp]) -> UavCounts {
+        let near_open = |t: Timestamp| {
+            let lo = open.partition_point(|&o| o < t.offset(-WINDOW_US));
+            open.get(lo).is_some_and(|&o| o <= t.offset(WINDOW_US))
+        };
+        self.sched
+            .ticks
+            .par_iter()
+            .enumerate()
+            .map(|(k, &t)| {
+                let n = if near_open(t) {
+                    self.mid
+                        .uav_ray_bound(self.world, t, &mut self.sched.frame_rng(k))
+                } else {
+                    0
+                };
+                (t, n)
+            })
+            .collect()
+    }
+
+    /// The UAV returns in the frames within ±[`WINDOW_US`] of `t`, running those not run yet
+    /// that `bound` does not rule out.
+    fn returns_near(&mut self, t: Timestamp, bound: &UavCounts) -> usize {
+        let ticks = &self.sched.ticks;
+        let k0 = ticks.partition_point(|&f| f < t.offset(-WINDOW_US));
+        let k1 = ticks.partition_point(|&f| f <= t.offset(WINDOW_US));
+        let todo: Vec<usize> = (k0..k1)
+            .filter(|&k| {
+                self.counts.get(k).is_some_and(Option::is_none)
+                    && bound.get(k).is_some_and(|b| b.1 > 0)
+            })
+            .collect();
+        let fresh: Vec<(usize, Option<Frame>)> = todo
+            .into_par_iter()
+            .map(|k| (k, self.sched.frame(self.mid, self.world, k)))
+            .collect();
+        for (k, f) in fresh {
+            if let (Some(c), Some(slot)) = (self.counts.get_mut(k), self.frames.get_mut(k)) {
+                *c = Some(f.as_ref().map_or(0, |f| f.uav_points));
+                *slot = f;
+            } else {
+                debug_assert!(false, "frame {k} of {}", self.frames.len());
+            }
+        }
+        (k0..k1)
+            .map(|k| self.counts.get(k).copied().flatten().unwrap_or(0))
+            .sum()
+    }
 }
 
 /// The observed fraction the sequence would have, computed exactly by [`check`].

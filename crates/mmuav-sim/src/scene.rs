@@ -397,6 +397,7 @@ impl Scene {
         for &i in &self.bins[az_bin(az)] {
             let (Some(obj), Some(raw)) = (self.objects.get(i as usize), self.raw.get(i as usize))
             else {
+                debug_assert!(false, "bin entry {i} of {} objects", self.objects.len());
                 continue;
             };
             if let Some((t0, t1)) = raw.intersect(o, d) {
@@ -466,64 +467,91 @@ impl Scene {
 
     /// A random scene around the rig with the real sample's profile (see the crate docs).
     pub fn generate<R: Rng>(rng: &mut R) -> Self {
-        let base = rng.random_range(-1.25..-1.1);
-        let mound = rng.random_range(0.25..0.4);
-        let waves = (0..3)
-            .map(|_| {
-                let wl = rng.random_range(12.0..50.0);
-                let dir = rng.random_range(0.0..TAU);
-                let k = TAU / wl;
-                (
-                    k * dir.cos(),
-                    k * dir.sin(),
-                    rng.random_range(0.0..TAU),
-                    rng.random_range(0.05..0.15),
-                )
-            })
-            .collect();
-        let ground = Ground::new(base, mound, waves);
+        let ground = random_ground(rng);
         let mut objects = Vec::new();
-        let max_el = 48f64.to_radians().tan();
-
-        // The rig's own structure (a post and a box a couple of metres away).
-        {
-            let az = rng.random_range(0.0..TAU);
-            let h = rng.random_range(1.6..2.2);
-            let (cx, cy) = (h * az.cos(), h * az.sin());
-            let w = rng.random_range(0.08..0.18);
-            let g = ground.height(cx, cy);
-            objects.push(StaticObject {
-                shape: Shape::Box(Aabb {
-                    min: Point::new(cx - w, cy - w, g),
-                    max: Point::new(cx + w, cy + w, rng.random_range(-0.35..-0.05)),
-                }),
-                kind: HitKind::Rig,
-                porosity: 0.0,
-            });
-        }
-
-        let push_box = |objects: &mut Vec<StaticObject>,
-                        h: f64,
-                        az: f64,
-                        sx: f64,
-                        sy: f64,
-                        height: f64,
-                        kind: HitKind| {
-            let (cx, cy) = (h * az.cos(), h * az.sin());
-            let near = (h - 0.5 * sx.hypot(sy)).max(1.0);
-            let g = ground.height(cx, cy) - 0.3;
-            let top = (ground.base + height).min(near * max_el);
-            objects.push(StaticObject {
-                shape: Shape::Box(Aabb {
-                    min: Point::new(cx - sx / 2.0, cy - sy / 2.0, g),
-                    max: Point::new(cx + sx / 2.0, cy + sy / 2.0, top),
-                }),
-                kind,
-                porosity: 0.0,
-            });
+        let place = Placer {
+            ground: &ground,
+            max_el: 48f64.to_radians().tan(),
         };
+        objects.push(place.rig_structure(rng));
+        place.buildings(&mut objects, rng);
+        place.low_objects(&mut objects, rng);
+        place.trees(&mut objects, rng);
+        Scene::new(ground, objects)
+    }
+}
 
-        // Buildings: a few boxes 25-65 m away, mostly low, sometimes one tall.
+/// A random ground: base height, mound and three gentle waves.
+fn random_ground<R: Rng>(rng: &mut R) -> Ground {
+    let base = rng.random_range(-1.25..-1.1);
+    let mound = rng.random_range(0.25..0.4);
+    let waves = (0..3)
+        .map(|_| {
+            let wl = rng.random_range(12.0..50.0);
+            let dir = rng.random_range(0.0..TAU);
+            let k = TAU / wl;
+            (
+                k * dir.cos(),
+                k * dir.sin(),
+                rng.random_range(0.0..TAU),
+                rng.random_range(0.05..0.15),
+            )
+        })
+        .collect();
+    Ground::new(base, mound, waves)
+}
+
+/// Places the static objects of a random scene on its ground.
+struct Placer<'g> {
+    ground: &'g Ground,
+    /// Tangent of the highest elevation an object reaches as seen from the rig.
+    max_el: f64,
+}
+
+impl Placer<'_> {
+    /// The rig's own structure: a post a couple of metres away.
+    fn rig_structure<R: Rng>(&self, rng: &mut R) -> StaticObject {
+        let az = rng.random_range(0.0..TAU);
+        let h = rng.random_range(1.6..2.2);
+        let (cx, cy) = (h * az.cos(), h * az.sin());
+        let w = rng.random_range(0.08..0.18);
+        let g = self.ground.height(cx, cy);
+        StaticObject {
+            shape: Shape::Box(Aabb {
+                min: Point::new(cx - w, cy - w, g),
+                max: Point::new(cx + w, cy + w, rng.random_range(-0.35..-0.05)),
+            }),
+            kind: HitKind::Rig,
+            porosity: 0.0,
+        }
+    }
+
+    /// A solid box of footprint `sx` × `sy` centred `h` metres away at azimuth `az`, from
+    /// below the ground up to `height` above the ground's base (lower where it would rise
+    /// past the highest elevation).
+    fn block(
+        &self,
+        (h, az): (f64, f64),
+        (sx, sy): (f64, f64),
+        height: f64,
+        kind: HitKind,
+    ) -> StaticObject {
+        let (cx, cy) = (h * az.cos(), h * az.sin());
+        let near = (h - 0.5 * sx.hypot(sy)).max(1.0);
+        let g = self.ground.height(cx, cy) - 0.3;
+        let top = (self.ground.base + height).min(near * self.max_el);
+        StaticObject {
+            shape: Shape::Box(Aabb {
+                min: Point::new(cx - sx / 2.0, cy - sy / 2.0, g),
+                max: Point::new(cx + sx / 2.0, cy + sy / 2.0, top),
+            }),
+            kind,
+            porosity: 0.0,
+        }
+    }
+
+    /// Buildings: a few boxes 25-65 m away, mostly low, the first one tall.
+    fn buildings<R: Rng>(&self, objects: &mut Vec<StaticObject>, rng: &mut R) {
         let n_build = rng.random_range(4..=5);
         for k in 0..n_build {
             let h = rng.random_range(25.0..65.0);
@@ -535,9 +563,12 @@ impl Scene {
             } else {
                 rng.random_range(3.0..12.0)
             };
-            push_box(&mut objects, h, az, sx, sy, height, HitKind::Building);
+            objects.push(self.block((h, az), (sx, sy), height, HitKind::Building));
         }
-        // Low objects: hedges, walls, parked cars, 10-35 m away.
+    }
+
+    /// Low objects: hedges, walls, parked cars, 9.5-31.5 m away.
+    fn low_objects<R: Rng>(&self, objects: &mut Vec<StaticObject>, rng: &mut R) {
         let n_low = rng.random_range(10..=12);
         for _ in 0..n_low {
             let h = 9.5 + 22.0 * rng.random::<f64>().powf(1.5);
@@ -550,15 +581,18 @@ impl Scene {
                 (short, long)
             };
             let height = rng.random_range(0.6..2.2);
-            push_box(&mut objects, h, az, sx, sy, height, HitKind::Low);
+            objects.push(self.block((h, az), (sx, sy), height, HitKind::Low));
         }
-        // Trees: trunk and porous crown, 9-45 m away.
+    }
+
+    /// Trees, 11-50 m away: a solid trunk and a porous ellipsoid crown on it.
+    fn trees<R: Rng>(&self, objects: &mut Vec<StaticObject>, rng: &mut R) {
         let n_tree = rng.random_range(13..=16);
         for _ in 0..n_tree {
             let h: f64 = 11.0 + 39.0 * rng.random::<f64>().powf(1.2);
             let az = rng.random_range(0.0..TAU);
             let (cx, cy) = (h * az.cos(), h * az.sin());
-            let g = ground.height(cx, cy);
+            let g = self.ground.height(cx, cy);
             let rh: f64 = rng.random_range(1.2..3.0);
             let rv: f64 = rng.random_range(1.2..2.8);
             let near = (h - rh).max(1.0);
@@ -567,7 +601,7 @@ impl Scene {
             } else {
                 rng.random_range(2.5..6.0)
             };
-            cz = cz.min(near * max_el - rv);
+            cz = cz.min(near * self.max_el - rv);
             let tr = rng.random_range(0.12..0.3);
             objects.push(StaticObject {
                 shape: Shape::Box(Aabb {
@@ -586,7 +620,6 @@ impl Scene {
                 porosity: rng.random_range(0.2..0.5),
             });
         }
-        Scene::new(ground, objects)
     }
 }
 

@@ -41,28 +41,9 @@ fn padded_dataset_has_the_real_layout() {
     };
     let dir = tempfile::tempdir().unwrap();
     let root = dir.path();
-    let done = std::sync::Mutex::new(Vec::new());
-    let summary = write_dataset(&cfg, root, &|s| done.lock().unwrap().push(s.to_string())).unwrap();
-    let mut done = done.into_inner().unwrap();
-    done.sort();
+    write_reporting_progress(&cfg, root);
     assert_eq!(
-        done,
-        [
-            "test/seq0001",
-            "train/seq0001",
-            "train/seq0002",
-            "val/seq0001"
-        ]
-    );
-    assert_eq!(summary.sequences.len(), 4);
-
-    let mut top = std::fs::read_dir(root)
-        .unwrap()
-        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
-        .collect::<Vec<_>>();
-    top.sort();
-    assert_eq!(
-        top,
+        entries(root),
         [
             "mmuav_sim_config.json",
             "test",
@@ -75,94 +56,16 @@ fn padded_dataset_has_the_real_layout() {
         ]
     );
     assert_eq!(subdirs(&root.join("train")), ["seq0001", "seq0002"]);
-
     for (split, seq) in [
         ("train", "seq0001"),
         ("train", "seq0002"),
         ("val", "seq0001"),
         ("test", "seq0001"),
     ] {
-        let sdir = root.join(split).join(seq);
-        let mut want = vec!["lidar_360", "livox_avia", "radar_enhance_pcl"];
-        if split == "train" {
-            want.extend(["ground_truth", "class"]);
-        }
-        want.sort();
-        assert_eq!(subdirs(&sdir), want, "{sdir:?}");
-
-        for t in check_stems(&sdir.join("lidar_360")) {
-            let (descr, shape, data) = npy_header(&sdir.join("lidar_360").join(format!("{t}.npy")));
-            assert_eq!(descr, "<f8");
-            assert!(
-                shape.len() == 2 && shape[1] == 3 && MID360_ROWS.contains(&shape[0]),
-                "{shape:?}"
-            );
-            let v = f64s(&data);
-            assert_eq!(v.len(), shape[0] * 3);
-            let real = v.chunks(3).filter(|r| r.iter().any(|&x| x != 0.0)).count();
-            assert!((2000..9000).contains(&real), "{real} real Mid-360 points");
-        }
-        for t in check_stems(&sdir.join("livox_avia")) {
-            let (descr, shape, _) = npy_header(&sdir.join("livox_avia").join(format!("{t}.npy")));
-            assert_eq!(descr, "<f8");
-            assert_eq!(shape, [AVIA_ROWS, 3]);
-        }
-        for t in check_stems(&sdir.join("radar_enhance_pcl")) {
-            let (descr, shape, data) =
-                npy_header(&sdir.join("radar_enhance_pcl").join(format!("{t}.npy")));
-            assert_eq!(descr, "<f8");
-            if shape == [0] {
-                assert!(data.is_empty());
-            } else {
-                assert!(
-                    shape.len() == 2 && shape[1] == 3 && (1..=RADAR_MAX).contains(&shape[0]),
-                    "{shape:?}"
-                );
-                assert!(f64s(&data).chunks(3).all(|r| r.iter().any(|&x| x != 0.0)));
-            }
-        }
-        if split == "train" {
-            let gt = check_stems(&sdir.join("ground_truth"));
-            let cl = check_stems(&sdir.join("class"));
-            assert_eq!(gt, cl, "one class file per ground-truth time");
-            let mut classes = Vec::new();
-            for t in &gt {
-                let (descr, shape, data) =
-                    npy_header(&sdir.join("ground_truth").join(format!("{t}.npy")));
-                assert_eq!((descr.as_str(), shape), ("<f8", vec![3]));
-                assert!(f64s(&data).iter().all(|x| x.is_finite()));
-                let (descr, shape, data) = npy_header(&sdir.join("class").join(format!("{t}.npy")));
-                assert_eq!((descr.as_str(), shape), ("<i8", vec![1]));
-                classes.push(i64::from_le_bytes(data[..8].try_into().unwrap()));
-            }
-            assert!(classes.windows(2).all(|w| w[0] == w[1]));
-            assert!(UavType::from_index(classes[0]).is_ok());
-            // 1.5 s of ~10 Hz ground truth.
-            assert!((14..=16).contains(&gt.len()), "{} truth samples", gt.len());
-        }
+        check_sequence_dir(&root.join(split).join(seq), split == "train");
     }
-
-    // Query and truth CSVs: one row per ground-truth time of the in-memory sequence.
     for split in [Split::Val, Split::Test] {
-        let seq = simulate_sequence(&cfg, split, 0);
-        let q = mmuav_io::csv::read_results(&root.join(format!("{}_timestamps.csv", split.name())))
-            .unwrap();
-        let t =
-            mmuav_io::csv::read_results(&root.join(format!("{}_truth.csv", split.name()))).unwrap();
-        assert_eq!(q.len(), seq.truth.len());
-        assert_eq!(t.len(), seq.truth.len());
-        for ((qr, tr), s) in q.iter().zip(&t).zip(&seq.truth) {
-            assert_eq!(qr.sequence, "seq0001");
-            assert_eq!(qr.t, s.t);
-            assert!(qr.position.is_none() && qr.class.is_none());
-            assert_eq!(tr.t, s.t);
-            let p = tr.position.unwrap();
-            assert!((p - s.value).norm() < 1e-9);
-            assert_eq!(tr.class, Some(seq.uav));
-        }
-        let text =
-            std::fs::read_to_string(root.join(format!("{}_timestamps.csv", split.name()))).unwrap();
-        assert!(text.starts_with("Sequence,Timestamp,Position,Classification"));
+        check_query_and_truth(&cfg, root, split);
     }
 
     // The in-memory sequence is what was written.
@@ -173,6 +76,137 @@ fn padded_dataset_has_the_real_layout() {
         on_disk,
         seq.lidar_360.iter().map(|f| f.t).collect::<Vec<_>>()
     );
+}
+
+/// Writes the dataset of `cfg` under `root`, checking that every sequence reports done once.
+fn write_reporting_progress(cfg: &SimConfig, root: &Path) {
+    let done = std::sync::Mutex::new(Vec::new());
+    let summary = write_dataset(cfg, root, &|s| done.lock().unwrap().push(s.to_string())).unwrap();
+    let mut done = done.into_inner().unwrap();
+    done.sort();
+    assert_eq!(
+        done,
+        [
+            "test/seq0001",
+            "train/seq0001",
+            "train/seq0002",
+            "val/seq0001"
+        ]
+    );
+    assert_eq!(summary.sequences.len(), 4);
+}
+
+/// The names in `dir`, sorted.
+fn entries(dir: &Path) -> Vec<String> {
+    let mut names = std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect::<Vec<_>>();
+    names.sort();
+    names
+}
+
+/// One sequence folder: its sensor folders (and the labels of a `train` one) in the real
+/// layout.
+fn check_sequence_dir(sdir: &Path, train: bool) {
+    let mut want = vec!["lidar_360", "livox_avia", "radar_enhance_pcl"];
+    if train {
+        want.extend(["ground_truth", "class"]);
+    }
+    want.sort();
+    assert_eq!(subdirs(sdir), want, "{sdir:?}");
+    check_mid360(&sdir.join("lidar_360"));
+    check_avia(&sdir.join("livox_avia"));
+    check_radar(&sdir.join("radar_enhance_pcl"));
+    if train {
+        check_labels(sdir);
+    }
+}
+
+/// Mid-360 frames: `(N, 3)` float64 with a real row count, a few thousand real points.
+fn check_mid360(dir: &Path) {
+    for t in check_stems(dir) {
+        let (descr, shape, data) = npy_header(&dir.join(format!("{t}.npy")));
+        assert_eq!(descr, "<f8");
+        assert!(
+            shape.len() == 2 && shape[1] == 3 && MID360_ROWS.contains(&shape[0]),
+            "{shape:?}"
+        );
+        let v = f64s(&data);
+        assert_eq!(v.len(), shape[0] * 3);
+        let real = v.chunks(3).filter(|r| r.iter().any(|&x| x != 0.0)).count();
+        assert!((2000..9000).contains(&real), "{real} real Mid-360 points");
+    }
+}
+
+/// Avia frames: `(24000, 3)` float64.
+fn check_avia(dir: &Path) {
+    for t in check_stems(dir) {
+        let (descr, shape, _) = npy_header(&dir.join(format!("{t}.npy")));
+        assert_eq!(descr, "<f8");
+        assert_eq!(shape, [AVIA_ROWS, 3]);
+    }
+}
+
+/// Radar messages: `(0,)` when empty, else up to [`RADAR_MAX`] real float64 rows.
+fn check_radar(dir: &Path) {
+    for t in check_stems(dir) {
+        let (descr, shape, data) = npy_header(&dir.join(format!("{t}.npy")));
+        assert_eq!(descr, "<f8");
+        if shape == [0] {
+            assert!(data.is_empty());
+        } else {
+            assert!(
+                shape.len() == 2 && shape[1] == 3 && (1..=RADAR_MAX).contains(&shape[0]),
+                "{shape:?}"
+            );
+            assert!(f64s(&data).chunks(3).all(|r| r.iter().any(|&x| x != 0.0)));
+        }
+    }
+}
+
+/// A train sequence's labels: one finite `(3,)` position and one `(1,)` int64 class (the
+/// same one throughout) per ground-truth time.
+fn check_labels(sdir: &Path) {
+    let gt = check_stems(&sdir.join("ground_truth"));
+    let cl = check_stems(&sdir.join("class"));
+    assert_eq!(gt, cl, "one class file per ground-truth time");
+    let mut classes = Vec::new();
+    for t in &gt {
+        let (descr, shape, data) = npy_header(&sdir.join("ground_truth").join(format!("{t}.npy")));
+        assert_eq!((descr.as_str(), shape), ("<f8", vec![3]));
+        assert!(f64s(&data).iter().all(|x| x.is_finite()));
+        let (descr, shape, data) = npy_header(&sdir.join("class").join(format!("{t}.npy")));
+        assert_eq!((descr.as_str(), shape), ("<i8", vec![1]));
+        classes.push(i64::from_le_bytes(data[..8].try_into().unwrap()));
+    }
+    assert!(classes.windows(2).all(|w| w[0] == w[1]));
+    assert!(UavType::from_index(classes[0]).is_ok());
+    // 1.5 s of ~10 Hz ground truth.
+    assert!((14..=16).contains(&gt.len()), "{} truth samples", gt.len());
+}
+
+/// The query and truth CSVs of `split`: one row per ground-truth time of the in-memory
+/// sequence.
+fn check_query_and_truth(cfg: &SimConfig, root: &Path, split: Split) {
+    let seq = simulate_sequence(cfg, split, 0);
+    let q = mmuav_io::csv::read_results(&root.join(format!("{}_timestamps.csv", split.name())))
+        .unwrap();
+    let t = mmuav_io::csv::read_results(&root.join(format!("{}_truth.csv", split.name()))).unwrap();
+    assert_eq!(q.len(), seq.truth.len());
+    assert_eq!(t.len(), seq.truth.len());
+    for ((qr, tr), s) in q.iter().zip(&t).zip(&seq.truth) {
+        assert_eq!(qr.sequence, "seq0001");
+        assert_eq!(qr.t, s.t);
+        assert!(qr.position.is_none() && qr.class.is_none());
+        assert_eq!(tr.t, s.t);
+        let p = tr.position.unwrap();
+        assert!((p - s.value).norm() < 1e-9);
+        assert_eq!(tr.class, Some(seq.uav));
+    }
+    let text =
+        std::fs::read_to_string(root.join(format!("{}_timestamps.csv", split.name()))).unwrap();
+    assert!(text.starts_with("Sequence,Timestamp,Position,Classification"));
 }
 
 #[test]

@@ -73,14 +73,124 @@ pub fn hover_at(k: usize, hover_until: usize) -> Point {
     }
 }
 
-fn blob(rng: &mut ChaCha8Rng, c: Point, r: f64, n: usize, out: &mut Vec<Point>) {
+/// One frame being built: its points and the source of each.
+#[derive(Default)]
+struct FrameBuf {
+    pts: Vec<Point>,
+    lab: Vec<Src>,
+}
+
+impl FrameBuf {
+    fn push(&mut self, p: Point, s: Src) {
+        self.pts.push(p);
+        self.lab.push(s);
+    }
+}
+
+/// `n` points of source `s` uniform in a box of half-sides `r`, `r`, `r / 2` around `c`.
+fn blob(rng: &mut ChaCha8Rng, (c, r, n): (Point, f64, usize), s: Src, out: &mut FrameBuf) {
     for _ in 0..n {
         let d = Vec3::new(
             rng.random_range(-r..r),
             rng.random_range(-r..r),
             rng.random_range(-r * 0.5..r * 0.5),
         );
-        out.push(c + d);
+        out.push(c + d, s);
+    }
+}
+
+/// Ground: annulus 8..45 m (the Mid-360 sees no ground near the rig), random each frame.
+fn ground(rng: &mut ChaCha8Rng, noise: &Normal<f64>, out: &mut FrameBuf) {
+    for _ in 0..1500 {
+        let r = rng.random_range(8.0f64..45.0);
+        let a = rng.random_range(0.0..std::f64::consts::TAU);
+        let p = Point::new(r * a.cos(), r * a.sin(), GROUND_Z + noise.sample(rng));
+        out.push(p, Src::Ground);
+    }
+}
+
+/// Wall x = 18, |y| < 10, ground to 4 m; only ~a third of it covered per frame.
+fn wall(rng: &mut ChaCha8Rng, noise: &Normal<f64>, out: &mut FrameBuf) {
+    let y0 = rng.random_range(-10.0..4.0);
+    for _ in 0..300 {
+        let p = Point::new(
+            18.0 + noise.sample(rng),
+            rng.random_range(y0..y0 + 6.0),
+            rng.random_range(GROUND_Z..4.0),
+        );
+        out.push(p, Src::Wall);
+    }
+}
+
+/// Tree at (-10, 9): trunk and a crown blob, sparse.
+fn tree(rng: &mut ChaCha8Rng, out: &mut FrameBuf) {
+    for _ in 0..25 {
+        let p = Point::new(
+            -10.0 + rng.random_range(-0.2..0.2),
+            9.0 + rng.random_range(-0.2..0.2),
+            rng.random_range(GROUND_Z..2.0),
+        );
+        out.push(p, Src::Tree);
+    }
+    for _ in 0..120 {
+        let d = Vec3::new(
+            rng.random_range(-2.0..2.0),
+            rng.random_range(-2.0..2.0),
+            rng.random_range(-1.5..1.5),
+        );
+        if d.norm() < 2.0 {
+            out.push(Point::new(-10.0, 9.0, 3.5) + d, Src::Tree);
+        }
+    }
+}
+
+/// Two walkers at 1.3 m/s, at frame `k`.
+fn walkers(rng: &mut ChaCha8Rng, k: usize, out: &mut FrameBuf) {
+    for (w, (x0, y0, vx, vy)) in [(12.0, -12.0, -1.3, 0.0), (-12.0, -3.0, 0.0, 1.3)]
+        .iter()
+        .enumerate()
+    {
+        let t = k as f64 * 0.1;
+        let c = Point::new(x0 + vx * t, y0 + vy * t + w as f64 * 0.0, GROUND_Z);
+        for _ in 0..40 {
+            let p = c + Vec3::new(
+                rng.random_range(-0.25..0.25),
+                rng.random_range(-0.25..0.25),
+                rng.random_range(0.0..1.75),
+            );
+            out.push(p, Src::Walker);
+        }
+    }
+}
+
+/// A car at 6 m/s along y = 25, at frame `k`.
+fn car(rng: &mut ChaCha8Rng, k: usize, out: &mut FrameBuf) {
+    let cx = -30.0 + 6.0 * k as f64 * 0.1;
+    for _ in 0..150 {
+        let p = Point::new(
+            cx + rng.random_range(-2.25..2.25),
+            25.0 + rng.random_range(-0.9..0.9),
+            GROUND_Z + rng.random_range(0.2..1.5),
+        );
+        out.push(p, Src::Car);
+    }
+}
+
+/// A bird at ~9 m/s, erratic: moves `bird` on by one frame.
+fn bird(rng: &mut ChaCha8Rng, bird: &mut Point, out: &mut FrameBuf) {
+    *bird += Vec3::new(
+        rng.random_range(0.5..1.2),
+        rng.random_range(-0.5..0.5),
+        rng.random_range(-0.2..0.2),
+    );
+    for _ in 0..3 {
+        let p = *bird
+            + Vec3::new(
+                rng.random_range(-0.1..0.1),
+                rng.random_range(-0.1..0.1),
+                rng.random_range(-0.05..0.05),
+            );
+        out.push(p, Src::Bird);
     }
 }
 
@@ -91,116 +201,28 @@ pub fn scene(spec: &SceneSpec) -> Scene {
     let mut labels = Vec::new();
     let mut moving = Vec::new();
     let mut hover = Vec::new();
-    let mut bird = Point::new(-15.0, 12.0, 9.0);
+    let mut bird_at = Point::new(-15.0, 12.0, 9.0);
     for k in 0..spec.n_frames {
-        let mut pts = Vec::new();
-        let mut lab = Vec::new();
-        let push = |pts: &mut Vec<Point>, lab: &mut Vec<Src>, p: Point, s: Src| {
-            pts.push(p);
-            lab.push(s);
-        };
-        // Ground: annulus 8..45 m (the Mid-360 sees no ground near the rig), random each frame.
-        for _ in 0..1500 {
-            let r = rng.random_range(8.0f64..45.0);
-            let a = rng.random_range(0.0..std::f64::consts::TAU);
-            let p = Point::new(r * a.cos(), r * a.sin(), GROUND_Z + noise.sample(&mut rng));
-            push(&mut pts, &mut lab, p, Src::Ground);
-        }
-        // Wall x = 18, |y| < 10, ground to 4 m; only ~a third of it covered per frame.
-        let y0 = rng.random_range(-10.0..4.0);
-        for _ in 0..300 {
-            let p = Point::new(
-                18.0 + noise.sample(&mut rng),
-                rng.random_range(y0..y0 + 6.0),
-                rng.random_range(GROUND_Z..4.0),
-            );
-            push(&mut pts, &mut lab, p, Src::Wall);
-        }
-        // Tree at (-10, 9): trunk and a crown blob, sparse.
-        for _ in 0..25 {
-            let p = Point::new(
-                -10.0 + rng.random_range(-0.2..0.2),
-                9.0 + rng.random_range(-0.2..0.2),
-                rng.random_range(GROUND_Z..2.0),
-            );
-            push(&mut pts, &mut lab, p, Src::Tree);
-        }
-        for _ in 0..120 {
-            let d = Vec3::new(
-                rng.random_range(-2.0..2.0),
-                rng.random_range(-2.0..2.0),
-                rng.random_range(-1.5..1.5),
-            );
-            if d.norm() < 2.0 {
-                push(
-                    &mut pts,
-                    &mut lab,
-                    Point::new(-10.0, 9.0, 3.5) + d,
-                    Src::Tree,
-                );
-            }
-        }
+        let mut f = FrameBuf::default();
+        ground(&mut rng, &noise, &mut f);
+        wall(&mut rng, &noise, &mut f);
+        tree(&mut rng, &mut f);
         // Moving UAV (~12 points a frame).
         let m = moving_uav_at(k);
         moving.push(m);
-        let mut tmp = Vec::new();
-        blob(&mut rng, m, 0.25, 12, &mut tmp);
-        for p in tmp.drain(..) {
-            push(&mut pts, &mut lab, p, Src::MovingUav);
-        }
+        blob(&mut rng, (m, 0.25, 12), Src::MovingUav, &mut f);
         // Hovering UAV.
         let h = hover_at(k, spec.hover_until);
         hover.push(h);
-        blob(&mut rng, h, 0.25, 12, &mut tmp);
-        for p in tmp.drain(..) {
-            push(&mut pts, &mut lab, p, Src::HoverUav);
-        }
-        // Two walkers at 1.3 m/s.
-        for (w, (x0, y0, vx, vy)) in [(12.0, -12.0, -1.3, 0.0), (-12.0, -3.0, 0.0, 1.3)]
-            .iter()
-            .enumerate()
-        {
-            let t = k as f64 * 0.1;
-            let c = Point::new(x0 + vx * t, y0 + vy * t + w as f64 * 0.0, GROUND_Z);
-            for _ in 0..40 {
-                let p = c + Vec3::new(
-                    rng.random_range(-0.25..0.25),
-                    rng.random_range(-0.25..0.25),
-                    rng.random_range(0.0..1.75),
-                );
-                push(&mut pts, &mut lab, p, Src::Walker);
-            }
-        }
-        // A car at 6 m/s along y = 25.
-        let cx = -30.0 + 6.0 * k as f64 * 0.1;
-        for _ in 0..150 {
-            let p = Point::new(
-                cx + rng.random_range(-2.25..2.25),
-                25.0 + rng.random_range(-0.9..0.9),
-                GROUND_Z + rng.random_range(0.2..1.5),
-            );
-            push(&mut pts, &mut lab, p, Src::Car);
-        }
-        // A bird at ~9 m/s, erratic.
-        bird += Vec3::new(
-            rng.random_range(0.5..1.2),
-            rng.random_range(-0.5..0.5),
-            rng.random_range(-0.2..0.2),
-        );
-        for _ in 0..3 {
-            let p = bird
-                + Vec3::new(
-                    rng.random_range(-0.1..0.1),
-                    rng.random_range(-0.1..0.1),
-                    rng.random_range(-0.05..0.05),
-                );
-            push(&mut pts, &mut lab, p, Src::Bird);
-        }
+        blob(&mut rng, (h, 0.25, 12), Src::HoverUav, &mut f);
+        walkers(&mut rng, k, &mut f);
+        car(&mut rng, k, &mut f);
+        bird(&mut rng, &mut bird_at, &mut f);
         frames.push(Stamped::new(
             Timestamp::from_micros(T0 + k as i64 * DT + (k as i64 % 3) * 37),
-            pts,
+            f.pts,
         ));
-        labels.push(lab);
+        labels.push(f.lab);
     }
     Scene {
         frames,
