@@ -9,7 +9,9 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use mmuav_core::{Point, Stamped, Timestamp};
-use mmuav_detect::{detect_candidates, BackgroundModel, DetectConfig, WindowConfig};
+use mmuav_detect::{
+    detect_candidates, BackgroundConfig, BackgroundModel, DetectConfig, WindowConfig,
+};
 
 fn read_npy(path: &Path) -> Result<Vec<Point>, String> {
     let bytes = std::fs::read(path).map_err(|e| e.to_string())?;
@@ -61,6 +63,8 @@ fn read_dir(dir: &Path) -> Vec<Stamped<Vec<Point>>> {
     out
 }
 
+type Frames = Vec<Stamped<Vec<Point>>>;
+
 fn main() {
     let dir: PathBuf = std::env::args()
         .nth(1)
@@ -84,124 +88,148 @@ fn main() {
             .nth(2)
             .and_then(|a| a.parse().ok())
             .unwrap_or(20);
-        let dc = if which == "original" {
-            DetectConfig::original()
-        } else {
-            DetectConfig::default()
-        };
-        if which != "load" {
-            for _ in 0..n {
-                std::hint::black_box(detect_candidates(&mid, &avia, &radar, &dc).ok());
-            }
-        }
+        repeat_only(&which, n, (&mid, &avia, &radar));
         return;
     }
-    // Background model alone.
-    let cfg = WindowConfig::mid360();
-    let bgc = cfg.background.clone().unwrap_or_default();
-    let clock = Instant::now();
-    let model = BackgroundModel::build(mid.iter().map(|f| f.value.as_slice()), &bgc, None);
-    let build_us = clock.elapsed().as_micros();
-    if let Ok(model) = &model {
-        println!("mid360 background build {build_us} us: {:?}", model.stats());
-        if let Some(g) = model.ground() {
-            println!(
-                "ground: global z {:.2}, cells {}",
-                g.global_z(),
-                g.n_cells()
-            );
-        }
-        let clock = Instant::now();
-        let (mut total, mut kept) = (0usize, 0usize);
-        let (mut near, mut near_kept) = (0usize, 0usize);
-        for f in &mid {
-            for p in &f.value {
-                total += 1;
-                let fg = !model.is_background(p);
-                kept += usize::from(fg);
-                // the UAV's region in this sample: within 3 m horizontally, 0.5..3 m high
-                if p.x.hypot(p.y) < 3.0 && p.z > 0.5 && p.z < 3.0 {
-                    near += 1;
-                    near_kept += usize::from(fg);
-                }
-            }
-        }
-        let mut hist = [[0usize; 2]; 8];
-        for f in &mid {
-            for p in &f.value {
-                let r = p.coords.norm();
-                let b = ((r / 10.0) as usize).min(7);
-                hist[b][0] += 1;
-                hist[b][1] += usize::from(!model.is_background(p));
-            }
-        }
-        if let Ok(path) = std::env::var("DUMP_KEPT") {
-            let mut txt = String::new();
-            for (i, f) in mid.iter().enumerate() {
-                for p in &f.value {
-                    if !model.is_background(p) {
-                        let gz = model.ground().map_or(f64::NAN, |g| g.height_at(p.x, p.y));
-                        txt.push_str(&format!("{i} {} {} {} {gz}\n", p.x, p.y, p.z));
-                    }
-                }
-            }
-            let _ = std::fs::write(path, txt);
-        }
-        println!("by range (10 m bins) [total, kept]: {hist:?}");
-        println!(
-            "classify {} us: kept {kept}/{total} ({:.2}%), UAV-region kept {near_kept}/{near}",
-            clock.elapsed().as_micros(),
-            100.0 * kept as f64 / total.max(1) as f64
-        );
-    }
-
+    let bgc = WindowConfig::mid360().background.unwrap_or_default();
+    report_background(&mid, &bgc);
     if std::env::var("BG_ONLY").is_ok() {
-        for _ in 0..20 {
-            if let Ok(m) =
-                BackgroundModel::build(mid.iter().map(|f| f.value.as_slice()), &bgc, None)
-            {
-                let n: usize = mid
-                    .iter()
-                    .map(|f| f.value.iter().filter(|p| m.is_background(p)).count())
-                    .sum();
-                std::hint::black_box(n);
-            }
-        }
+        repeat_background(&mid, &bgc);
         return;
     }
     for (name, dc) in [
         ("improved", DetectConfig::default()),
         ("original", DetectConfig::original()),
     ] {
-        let mut best = u128::MAX;
-        let mut last = None;
-        for _ in 0..25 {
-            let clock = Instant::now();
-            let d = detect_candidates(&mid, &avia, &radar, &dc);
-            best = best.min(clock.elapsed().as_micros());
-            last = d.ok();
-        }
-        let Some(d) = last else {
-            println!("{name}: error");
-            continue;
-        };
-        println!("{name}: best of 25 {best} us; stats {:?}", d.stats);
-        let near = d
-            .candidates
-            .iter()
-            .filter(|c| c.centroid.x.hypot(c.centroid.y) < 4.0 && c.centroid.z > 0.5)
-            .count();
-        println!(
-            "  candidates {} (near the UAV region {near})",
-            d.candidates.len()
-        );
-        let mut by_sensor = std::collections::BTreeMap::new();
-        for c in &d.candidates {
-            *by_sensor.entry(c.sensor).or_insert(0usize) += 1;
-        }
-        println!("  by sensor {by_sensor:?}");
-        for c in d.candidates.iter().take(0) {
-            println!("{} {} {:?}", c.t, c.sensor, c.centroid);
+        time_detection(name, &dc, (&mid, &avia, &radar));
+    }
+}
+
+/// `ONLY=which`: the detection stage in that mode `n` times (none for `load`), silently.
+fn repeat_only(which: &str, n: usize, (mid, avia, radar): (&Frames, &Frames, &Frames)) {
+    let dc = if which == "original" {
+        DetectConfig::original()
+    } else {
+        DetectConfig::default()
+    };
+    if which != "load" {
+        for _ in 0..n {
+            std::hint::black_box(detect_candidates(mid, avia, radar, &dc).ok());
         }
     }
+}
+
+/// The Mid-360 background model alone: its build time and stats, and what it keeps.
+fn report_background(mid: &Frames, bgc: &BackgroundConfig) {
+    let clock = Instant::now();
+    let model = BackgroundModel::build(mid.iter().map(|f| f.value.as_slice()), bgc, None);
+    let build_us = clock.elapsed().as_micros();
+    let Ok(model) = &model else {
+        return;
+    };
+    println!("mid360 background build {build_us} us: {:?}", model.stats());
+    if let Some(g) = model.ground() {
+        println!(
+            "ground: global z {:.2}, cells {}",
+            g.global_z(),
+            g.n_cells()
+        );
+    }
+    let clock = Instant::now();
+    let (mut total, mut kept) = (0usize, 0usize);
+    let (mut near, mut near_kept) = (0usize, 0usize);
+    for f in mid {
+        for p in &f.value {
+            total += 1;
+            let fg = !model.is_background(p);
+            kept += usize::from(fg);
+            // the UAV's region in this sample: within 3 m horizontally, 0.5..3 m high
+            if p.x.hypot(p.y) < 3.0 && p.z > 0.5 && p.z < 3.0 {
+                near += 1;
+                near_kept += usize::from(fg);
+            }
+        }
+    }
+    let hist = kept_by_range(mid, model);
+    if let Ok(path) = std::env::var("DUMP_KEPT") {
+        dump_kept(mid, model, &path);
+    }
+    println!("by range (10 m bins) [total, kept]: {hist:?}");
+    println!(
+        "classify {} us: kept {kept}/{total} ({:.2}%), UAV-region kept {near_kept}/{near}",
+        clock.elapsed().as_micros(),
+        100.0 * kept as f64 / total.max(1) as f64
+    );
+}
+
+/// [total, kept] points per 10 m range bin (the last one open-ended).
+fn kept_by_range(mid: &Frames, model: &BackgroundModel) -> [[usize; 2]; 8] {
+    let mut hist = [[0usize; 2]; 8];
+    for f in mid {
+        for p in &f.value {
+            let r = p.coords.norm();
+            let b = ((r / 10.0) as usize).min(7);
+            hist[b][0] += 1;
+            hist[b][1] += usize::from(!model.is_background(p));
+        }
+    }
+    hist
+}
+
+/// Writes the kept points to `path`, one `frame x y z ground_z` line each.
+fn dump_kept(mid: &Frames, model: &BackgroundModel, path: &str) {
+    let mut txt = String::new();
+    for (i, f) in mid.iter().enumerate() {
+        for p in &f.value {
+            if !model.is_background(p) {
+                let gz = model.ground().map_or(f64::NAN, |g| g.height_at(p.x, p.y));
+                txt.push_str(&format!("{i} {} {} {} {gz}\n", p.x, p.y, p.z));
+            }
+        }
+    }
+    let _ = std::fs::write(path, txt);
+}
+
+/// `BG_ONLY`: builds the background model and classifies every point, 20 times, silently.
+fn repeat_background(mid: &Frames, bgc: &BackgroundConfig) {
+    for _ in 0..20 {
+        if let Ok(m) = BackgroundModel::build(mid.iter().map(|f| f.value.as_slice()), bgc, None) {
+            let n: usize = mid
+                .iter()
+                .map(|f| f.value.iter().filter(|p| m.is_background(p)).count())
+                .sum();
+            std::hint::black_box(n);
+        }
+    }
+}
+
+/// The best of 25 runs of the detection stage with `dc`, and what the last one found.
+fn time_detection(name: &str, dc: &DetectConfig, (mid, avia, radar): (&Frames, &Frames, &Frames)) {
+    let mut best = u128::MAX;
+    let mut last = None;
+    for _ in 0..25 {
+        let clock = Instant::now();
+        let d = detect_candidates(mid, avia, radar, dc);
+        best = best.min(clock.elapsed().as_micros());
+        last = d.ok();
+    }
+    let Some(d) = last else {
+        println!("{name}: error");
+        return;
+    };
+    println!("{name}: best of 25 {best} us; stats {:?}", d.stats);
+    let near = d
+        .candidates
+        .iter()
+        .filter(|c| c.centroid.x.hypot(c.centroid.y) < 4.0 && c.centroid.z > 0.5)
+        .count();
+    println!(
+        "  candidates {} (near the UAV region {near})",
+        d.candidates.len()
+    );
+    let mut by_sensor = std::collections::BTreeMap::new();
+    for c in &d.candidates {
+        *by_sensor.entry(c.sensor).or_insert(0usize) += 1;
+    }
+    println!("  by sensor {by_sensor:?}");
 }

@@ -142,9 +142,50 @@ pub fn radar_candidates(
         frames: frames.len(),
         ..Default::default()
     };
-    let (r0sq, r1sq) = (cfg.min_range.powi(2), cfg.max_range.powi(2));
+    let (times, mut clouds) = distinct_clouds(frames, cfg, ground, &mut stats);
+    stats.distinct_frames = clouds.len();
+    if let Some(sc) = &cfg.static_map {
+        stats.static_points = drop_static(&mut clouds, sc)?;
+    }
+    // Merge and emit.
+    let mut out = Vec::new();
+    for (i, (t, cloud)) in times.iter().zip(&clouds).enumerate() {
+        if cloud.is_empty() {
+            continue;
+        }
+        for members in merge_groups(cloud, cfg.merge_radius_m, cfg.merge_per_m) {
+            let points: Vec<Point> = members
+                .iter()
+                .filter_map(|&j| cloud.get(j))
+                .copied()
+                .collect();
+            let Some(centroid) = mean(points.iter()) else {
+                debug_assert!(false, "an empty merge group");
+                continue;
+            };
+            let seq = sequence_around(i, (&times, &clouds), &points, centroid, cfg);
+            out.push(Candidate {
+                t: *t,
+                sensor: Modality::Radar,
+                seq,
+                points,
+                centroid,
+            });
+        }
+    }
+    stats.candidates = out.len();
+    Ok((out, stats))
+}
 
-    // Distinct clouds, cleaned of invalid points, out-of-range points and ghosts.
+/// The distinct clouds of `frames` (repeats dropped, with `drop_repeats`) and their times,
+/// cleaned of invalid points, out-of-range points and ghosts below `ground`.
+fn distinct_clouds(
+    frames: &[Stamped<Vec<Point>>],
+    cfg: &RadarConfig,
+    ground: &GroundMap,
+    stats: &mut RadarStats,
+) -> (Vec<Timestamp>, Vec<Vec<Point>>) {
+    let (r0sq, r1sq) = (cfg.min_range.powi(2), cfg.max_range.powi(2));
     let mut times: Vec<Timestamp> = Vec::new();
     let mut clouds: Vec<Vec<Point>> = Vec::new();
     let mut prev: Option<&Vec<Point>> = None;
@@ -172,65 +213,49 @@ pub fn radar_candidates(
         times.push(fr.t);
         clouds.push(pts);
     }
-    stats.distinct_frames = clouds.len();
+    (times, clouds)
+}
 
-    // Static clutter.
-    if let Some(sc) = &cfg.static_map {
-        let model = BackgroundModel::build(clouds.iter().map(Vec::as_slice), sc, None)?;
-        for c in clouds.iter_mut() {
-            let before = c.len();
-            c.retain(|p| !model.is_background(p));
-            stats.static_points += before - c.len();
-        }
+/// Drops the points of the static background (a model over the clouds with `sc`); returns
+/// how many.
+fn drop_static(clouds: &mut [Vec<Point>], sc: &BackgroundConfig) -> Result<usize, DetectError> {
+    let model = BackgroundModel::build(clouds.iter().map(Vec::as_slice), sc, None)?;
+    let mut dropped = 0;
+    for c in clouds.iter_mut() {
+        let before = c.len();
+        c.retain(|p| !model.is_background(p));
+        dropped += before - c.len();
     }
+    Ok(dropped)
+}
 
-    // Merge and emit.
-    let mut out = Vec::new();
+/// The [`ClusterSeq`] of a candidate of cloud `i` with `points` at `centroid`: the clouds
+/// `seq_half_frames` either side, each with its points within `seq_radius_m` of the centroid
+/// (cloud `i` with `points`).
+fn sequence_around(
+    i: usize,
+    (times, clouds): (&[Timestamp], &[Vec<Point>]),
+    points: &[Point],
+    centroid: Point,
+    cfg: &RadarConfig,
+) -> ClusterSeq {
     let r2 = cfg.seq_radius_m * cfg.seq_radius_m;
     let h = cfg.seq_half_frames;
-    for (i, (t, cloud)) in times.iter().zip(&clouds).enumerate() {
-        if cloud.is_empty() {
-            continue;
-        }
-        for members in merge_groups(cloud, cfg.merge_radius_m, cfg.merge_per_m) {
-            let points: Vec<Point> = members
-                .iter()
-                .filter_map(|&j| cloud.get(j))
+    let lo = i.saturating_sub(h);
+    let hi = (i + h + 1).min(clouds.len());
+    let mut seq = ClusterSeq::default();
+    for (k, (tk, ck)) in times.iter().zip(clouds).enumerate().take(hi).skip(lo) {
+        seq.times.push(*tk);
+        seq.frames.push(if k == i {
+            points.to_vec()
+        } else {
+            ck.iter()
+                .filter(|p| (*p - centroid).norm_squared() <= r2)
                 .copied()
-                .collect();
-            let Some(centroid) = mean(points.iter()) else {
-                continue;
-            };
-            let lo = i.saturating_sub(h);
-            let hi = (i + h + 1).min(clouds.len());
-            let mut seq = ClusterSeq::default();
-            for k in lo..hi {
-                let (Some(tk), Some(ck)) = (times.get(k), clouds.get(k)) else {
-                    continue;
-                };
-                seq.times.push(*tk);
-                if k == i {
-                    seq.frames.push(points.clone());
-                } else {
-                    seq.frames.push(
-                        ck.iter()
-                            .filter(|p| (*p - centroid).norm_squared() <= r2)
-                            .copied()
-                            .collect(),
-                    );
-                }
-            }
-            out.push(Candidate {
-                t: *t,
-                sensor: Modality::Radar,
-                seq,
-                points,
-                centroid,
-            });
-        }
+                .collect()
+        });
     }
-    stats.candidates = out.len();
-    Ok((out, stats))
+    seq
 }
 
 /// Groups of `cloud` (indices, each ascending; groups in order of their first index) whose

@@ -380,9 +380,11 @@ impl WindowClusterer {
     ) {
         stats.windows += 1;
         let (Some(&p0), Some(&p1)) = (self.offsets.get(w0), self.offsets.get(w1)) else {
+            debug_assert!(false, "window {w0}..{w1} of {} frames", frames.len());
             return;
         };
         let Some(pts) = self.points.get(p0..p1) else {
+            debug_assert!(false, "points {p0}..{p1} of {}", self.points.len());
             return;
         };
         if pts.is_empty() {
@@ -394,18 +396,7 @@ impl WindowClusterer {
         if n_clusters == 0 {
             return;
         }
-        // Members per cluster, ascending (so in frame order).
-        for m in self.members.iter_mut() {
-            m.clear();
-        }
-        if self.members.len() < n_clusters {
-            self.members.resize_with(n_clusters, Vec::new);
-        }
-        for (i, l) in self.clustering.labels.iter().enumerate() {
-            if let Some(m) = l.and_then(|l| self.members.get_mut(l as usize)) {
-                m.push(i);
-            }
-        }
+        members_by_cluster(&self.clustering, &mut self.members);
         let times: Vec<Timestamp> = frames
             .get(w0..w1)
             .map(|s| s.iter().map(|f| f.t).collect())
@@ -416,70 +407,123 @@ impl WindowClusterer {
             .get(w0..=w1)
             .map(|o| o.iter().map(|v| v - p0).collect())
             .unwrap_or_default();
+        let emit = Emitter {
+            cfg: &self.cfg,
+            frames,
+            sensor,
+            w0,
+        };
         for members in self.members.iter().take(n_clusters) {
-            // Members ascend, so each frame's are one run of them (each run sized exactly).
-            let mut seq_frames: Vec<Vec<Point>> = Vec::with_capacity(w1 - w0);
-            let mut rest: &[usize] = members;
-            for fi in 0..w1 - w0 {
-                let end = local_offsets.get(fi + 1).copied().unwrap_or(usize::MAX);
-                let k = rest.partition_point(|&i| i < end);
-                let (here, later) = rest.split_at(k);
-                rest = later;
-                let mut fr = Vec::with_capacity(here.len());
-                fr.extend(here.iter().filter_map(|&i| pts.get(i)).copied());
-                seq_frames.push(fr);
-            }
             let seq = ClusterSeq {
                 times: times.clone(),
-                frames: seq_frames,
+                frames: split_by_frame(members, pts, &local_offsets, w1 - w0),
             };
             match self.cfg.emit {
-                Emit::PerFrame => {
-                    for k in e0..e1 {
-                        let Some(fp) = seq.frames.get(k - w0) else {
-                            continue;
-                        };
-                        if fp.len() < self.cfg.min_frame_points.max(1) {
-                            continue;
-                        }
-                        if !within_extent(fp, self.cfg.max_extent) {
-                            continue;
-                        }
-                        let (Some(t), Some(centroid)) =
-                            (frames.get(k).map(|f| f.t), mean(fp.iter()))
-                        else {
-                            continue;
-                        };
-                        out.push(Candidate {
-                            t,
-                            sensor,
-                            points: fp.clone(),
-                            centroid,
-                            seq: seq.clone(),
-                        });
-                    }
-                }
-                Emit::WindowCentre => {
-                    let points: Vec<Point> = seq.all_points().copied().collect();
-                    if !within_extent(&points, self.cfg.max_extent) {
-                        continue;
-                    }
-                    let (Some(first), Some(last), Some(centroid)) =
-                        (times.first(), times.last(), mean(points.iter()))
-                    else {
-                        continue;
-                    };
-                    let t = first.offset(last.since(*first) / 2);
-                    out.push(Candidate {
-                        t,
-                        sensor,
-                        seq,
-                        points,
-                        centroid,
-                    });
-                }
+                Emit::PerFrame => emit.per_frame(&seq, (e0, e1), out),
+                Emit::WindowCentre => emit.window_centre(seq, out),
             }
         }
+    }
+}
+
+/// The members of each cluster of `clustering` (ascending, so in frame order) into the first
+/// `n_clusters` lists of `members` (more made where needed).
+fn members_by_cluster(clustering: &Clustering, members: &mut Vec<Vec<usize>>) {
+    for m in members.iter_mut() {
+        m.clear();
+    }
+    if members.len() < clustering.n_clusters {
+        members.resize_with(clustering.n_clusters, Vec::new);
+    }
+    for (i, l) in clustering.labels.iter().enumerate() {
+        if let Some(m) = l.and_then(|l| members.get_mut(l as usize)) {
+            m.push(i);
+        }
+    }
+}
+
+/// The points `pts[i]` of a cluster's `members` (window-local indices, ascending) split into
+/// the window's `n_frames` frames (frame `f` ends at `local_offsets[f + 1]`).
+fn split_by_frame(
+    members: &[usize],
+    pts: &[Point],
+    local_offsets: &[usize],
+    n_frames: usize,
+) -> Vec<Vec<Point>> {
+    // Members ascend, so each frame's are one run of them (each run sized exactly).
+    let mut seq_frames: Vec<Vec<Point>> = Vec::with_capacity(n_frames);
+    let mut rest: &[usize] = members;
+    for fi in 0..n_frames {
+        let end = local_offsets.get(fi + 1).copied().unwrap_or(usize::MAX);
+        let k = rest.partition_point(|&i| i < end);
+        let (here, later) = rest.split_at(k);
+        rest = later;
+        let mut fr = Vec::with_capacity(here.len());
+        fr.extend(here.iter().filter_map(|&i| pts.get(i)).copied());
+        seq_frames.push(fr);
+    }
+    seq_frames
+}
+
+/// Turns a window's clusters into candidates: the window starts at frame `w0` of `frames`.
+struct Emitter<'a> {
+    cfg: &'a WindowConfig,
+    frames: &'a [Stamped<Vec<Point>>],
+    sensor: Modality,
+    w0: usize,
+}
+
+impl Emitter<'_> {
+    /// [`Emit::PerFrame`]: a candidate at each frame of `e0..e1` where the cluster `seq` has
+    /// enough points, within the largest extent.
+    fn per_frame(&self, seq: &ClusterSeq, (e0, e1): (usize, usize), out: &mut Vec<Candidate>) {
+        for k in e0..e1 {
+            let Some(fp) = seq.frames.get(k - self.w0) else {
+                debug_assert!(false, "frame {k} outside the window");
+                continue;
+            };
+            if fp.len() < self.cfg.min_frame_points.max(1) {
+                continue;
+            }
+            if !within_extent(fp, self.cfg.max_extent) {
+                continue;
+            }
+            let (Some(t), Some(centroid)) = (self.frames.get(k).map(|f| f.t), mean(fp.iter()))
+            else {
+                debug_assert!(false, "frame {k}: no time, or no points");
+                continue;
+            };
+            out.push(Candidate {
+                t,
+                sensor: self.sensor,
+                points: fp.clone(),
+                centroid,
+                seq: seq.clone(),
+            });
+        }
+    }
+
+    /// [`Emit::WindowCentre`]: one candidate for the cluster `seq`, at the midpoint of the
+    /// window's first and last frame times, within the largest extent.
+    fn window_centre(&self, seq: ClusterSeq, out: &mut Vec<Candidate>) {
+        let points: Vec<Point> = seq.all_points().copied().collect();
+        if !within_extent(&points, self.cfg.max_extent) {
+            return;
+        }
+        let (Some(first), Some(last), Some(centroid)) =
+            (seq.times.first(), seq.times.last(), mean(points.iter()))
+        else {
+            debug_assert!(false, "a cluster without frames or points");
+            return;
+        };
+        let t = first.offset(last.since(*first) / 2);
+        out.push(Candidate {
+            t,
+            sensor: self.sensor,
+            seq,
+            points,
+            centroid,
+        });
     }
 }
 

@@ -258,31 +258,7 @@ fn plan_and_check(
         let most = cfg
             .flight_attempts
             .clamp(1, crate::config::MAX_FLIGHT_ATTEMPTS);
-        // The most promising flight so far: highest upper bound, then lower bound.
-        let mut best: Option<((f64, f64), Trajectory)> = None;
-        let mut kept = None;
-        for attempt in 0..most {
-            if attempt > 0 {
-                world.trajectory = draw_flight(attempt, &world.scene.ground);
-            }
-            let c = check(&world);
-            if c.passes {
-                kept = Some((c, attempt + 1));
-                break;
-            }
-            let score = (c.upper, c.lower);
-            if best.as_ref().is_none_or(|b| score > b.0) {
-                best = Some((score, world.trajectory.clone()));
-            }
-        }
-        match (kept, best) {
-            (Some((c, n)), _) => (Some(c), n, false),
-            (None, Some((_, tr))) => {
-                world.trajectory = tr;
-                (None, most, true)
-            }
-            (None, None) => (None, most, true),
-        }
+        choose_flight(&mut world, most, draw_flight, check)
     } else {
         (None, 1, false)
     };
@@ -305,6 +281,42 @@ fn plan_and_check(
         observability_fallback,
     };
     (plan, reusable)
+}
+
+/// Draws flights for `world` (attempt 0's is in it already) until one passes the
+/// observability `check`, at most `most` attempts; returns the passing check, the attempts
+/// made and whether none passed. Without a pass, `world` keeps the most promising flight:
+/// highest upper bound, then lower bound.
+fn choose_flight(
+    world: &mut World,
+    most: usize,
+    draw_flight: impl Fn(usize, &crate::scene::Ground) -> Trajectory,
+    check: impl Fn(&World) -> observe::Check,
+) -> (Option<observe::Check>, usize, bool) {
+    let mut best: Option<((f64, f64), Trajectory)> = None;
+    let mut kept = None;
+    for attempt in 0..most {
+        if attempt > 0 {
+            world.trajectory = draw_flight(attempt, &world.scene.ground);
+        }
+        let c = check(world);
+        if c.passes {
+            kept = Some((c, attempt + 1));
+            break;
+        }
+        let score = (c.upper, c.lower);
+        if best.as_ref().is_none_or(|b| score > b.0) {
+            best = Some((score, world.trajectory.clone()));
+        }
+    }
+    match (kept, best) {
+        (Some((c, n)), _) => (Some(c), n, false),
+        (None, Some((_, tr))) => {
+            world.trajectory = tr;
+            (None, most, true)
+        }
+        (None, None) => (None, most, true),
+    }
 }
 
 /// Simulates sequence `index` (0-based) of `split`: the plan and every sensor.

@@ -71,9 +71,33 @@ fn easy_sequence_looks_like_the_real_sample() {
     assert_eq!(sim.sequences, SEQUENCES);
     let report = format!("real: {real:#?}\nsim: {sim:#?}");
 
+    check_mid360(&real, &sim, &report);
+    for m in Modality::POINT_SENSORS {
+        let (r, s) = (stream(&real, m), stream(&sim, m));
+        assert!(
+            within(s.rate_hz, r.rate_hz, RATE_TOL),
+            "{m} rate {} vs real {}",
+            s.rate_hz,
+            r.rate_hz
+        );
+    }
+
+    check_avia(&sim, &report);
+    check_radar(&sim, &report);
+    assert!(
+        within(sim.truth_rate_hz, TRUTH_RATE_HZ, 0.05),
+        "truth rate {}",
+        sim.truth_rate_hz
+    );
+    eprintln!("{report}");
+}
+
+/// Mid-360: median points, horizontal range and height percentiles near the real sample's,
+/// no empty frame, the real row counts.
+fn check_mid360(real: &SequenceStats, sim: &SequenceStats, report: &str) {
     let (rm, sm) = (
-        stream(&real, Modality::Lidar360),
-        stream(&sim, Modality::Lidar360),
+        stream(real, Modality::Lidar360),
+        stream(sim, Modality::Lidar360),
     );
     assert!(
         within(
@@ -117,18 +141,11 @@ fn easy_sequence_looks_like_the_real_sample() {
         [19968, 20064].contains(&sm.rows_min) && [19968, 20064].contains(&sm.rows_max),
         "Mid-360 rows\n{report}"
     );
+}
 
-    for m in Modality::POINT_SENSORS {
-        let (r, s) = (stream(&real, m), stream(&sim, m));
-        assert!(
-            within(s.rate_hz, r.rate_hz, RATE_TOL),
-            "{m} rate {} vs real {}",
-            s.rate_hz,
-            r.rate_hz
-        );
-    }
-
-    let sa = stream(&sim, Modality::Avia);
+/// Avia: nearly empty, but many points while the UAV hovers above the rig; full rows.
+fn check_avia(sim: &SequenceStats, report: &str) {
+    let sa = stream(sim, Modality::Avia);
     assert!(
         sa.points_median <= AVIA_MEDIAN_MAX,
         "Avia median {}\n{report}",
@@ -140,8 +157,11 @@ fn easy_sequence_looks_like_the_real_sample() {
         sa.points_max
     );
     assert_eq!((sa.rows_min, sa.rows_max), (24000, 24000));
+}
 
-    let sr = stream(&sim, Modality::Radar);
+/// Radar: few points a message, its rate, a share of empty messages, and the UAV seen.
+fn check_radar(sim: &SequenceStats, report: &str) {
+    let sr = stream(sim, Modality::Radar);
     assert!(sr.points_max <= RADAR_MAX_POINTS);
     assert!(
         within(sr.rate_hz, RADAR_RATE_HZ, RATE_TOL),
@@ -154,10 +174,4 @@ fn easy_sequence_looks_like_the_real_sample() {
         "radar empty fraction {empty}\n{report}"
     );
     assert!(sr.points_max >= 5, "the radar never saw the UAV\n{report}");
-    assert!(
-        within(sim.truth_rate_hz, TRUTH_RATE_HZ, 0.05),
-        "truth rate {}",
-        sim.truth_rate_hz
-    );
-    eprintln!("{report}");
 }
