@@ -1,4 +1,5 @@
 //! `mmuav`: multi-modal anti-UAV perception on MMAUD-layout data: simulate, train, run, score, report.
+//! It reads the lidar and radar point clouds; camera images are not read yet.
 
 mod cmd;
 
@@ -11,7 +12,10 @@ use clap::{Parser, Subcommand};
 #[command(
     name = "mmuav",
     version,
-    about = "Multi-modal anti-UAV perception: find, track and type small drones from lidar, radar and camera data"
+    about = "Multi-modal anti-UAV perception: find, track and type small drones from lidar and radar point clouds",
+    long_about = "Multi-modal anti-UAV perception: find, track and type small drones from lidar and radar point \
+                  clouds in the MMAUD layout.\n\nCamera images are not read yet: the UAV type comes from the \
+                  lidar returns' size cue (points × range² of the UAV's detections)."
 )]
 struct Cli {
     #[command(subcommand)]
@@ -20,7 +24,8 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
-    /// The main job on built-in data: simulate, train, run, score, report.
+    /// The main job on built-in data: simulate, train, run, score, ablation, report (3 to 4
+    /// minutes on two cores, after the build).
     Demo(cmd::demo::Args),
     /// Train every learned part on a split with ground truth.
     Train(cmd::train::Args),

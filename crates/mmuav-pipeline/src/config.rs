@@ -1,10 +1,15 @@
-//! The methods and the ablation ladder between them.
+//! The methods and the stages between them, and every value the pipeline was tuned with.
 //!
 //! `original` reproduces the challenge winner's settings: DBSCAN eps 2 m / 10 points over
 //! non-overlapping 20-frame windows of each lidar, the 9 features and a 64-unit LSTM, a CV Kalman
 //! filter with q = 0.15 and R = 0.001 I, a 3 m gate, deletion at covariance trace 30, lidar only,
 //! a smoothing spline with s = 0.5 and linear extrapolation. `full` is this project's method.
-//! The ablation ([`Stages::ladder`]) adds one improvement at a time between the two.
+//! The ablation ([`crate::ablation::ladder`]) adds one improvement at a time between the two.
+//!
+//! Every threshold of the pipeline is a field of [`PipelineConfig`] (or of the detector's,
+//! tracker's and smoother's configurations it holds); the values [`PipelineConfig::from_stages`]
+//! sets in those are the constants below. Each says what it is, its unit, and where it was
+//! tuned ("not tuned" where it was a choice).
 
 use mmuav_core::Modality;
 use mmuav_detect::DetectConfig;
@@ -36,19 +41,62 @@ pub enum Finish {
     Rts,
 }
 
-/// How the ends beyond the first and last detection are extrapolated: the end velocity,
-/// bounded to a UAV's top speed, decaying with a time constant long enough for a cruising UAV
-/// (tuned on the development splits, seeds 99 and 4242).
+/// How the ends beyond the first and last detection are extrapolated (both non-original
+/// finishes): the end velocity, bounded to a UAV's top speed, decaying with a time constant long
+/// enough for a cruising UAV.
 fn extrapolation() -> Extrapolation {
     Extrapolation::BoundedVelocity {
-        max_speed: 12.0,
-        tau_s: TAU_S,
-        window_s: 1.0,
+        max_speed: EXTRAPOLATION_MAX_SPEED_MPS,
+        tau_s: EXTRAPOLATION_TAU_S,
+        window_s: EXTRAPOLATION_WINDOW_S,
         ground_z: None,
     }
 }
 
-const TAU_S: f64 = 6.0;
+/// Top speed the extrapolated end velocity is bounded to, m/s. Not tuned: the fastest simulated
+/// flight (4 to 12 m/s, `mmuav-sim`), chosen with the time constant in commit 83b9567.
+pub const EXTRAPOLATION_MAX_SPEED_MPS: f64 = 12.0;
+
+/// Time constant of the extrapolated velocity's decay, seconds. Tuned on the development splits
+/// (seeds 99 and 4242, commit 83b9567): long enough for a cruising UAV.
+pub const EXTRAPOLATION_TAU_S: f64 = 6.0;
+
+/// Length of the track's end over which the end velocity is estimated, seconds. Not tuned:
+/// chosen with the time constant (commit 83b9567).
+pub const EXTRAPOLATION_WINDOW_S: f64 = 1.0;
+
+/// The RTS finish's smoothing factor per track point, m² (the spline's `s` is this × points).
+/// Not tuned: set with the first pipeline (commit 344daa9); no tuning is recorded.
+pub const RTS_SMOOTHING_PER_POINT: f64 = 0.0025;
+
+/// The fused tracker's smallest extent (metres) a track must move to win the selection. Not
+/// tuned: switched off (commit b3306b1). The tracker's default takes tracks that never move
+/// 2 m for static clutter; here the background model and the classifier have removed static
+/// structure already, and a UAV hovering near the rig (the real sample) must win on its score.
+pub const FUSED_MIN_EXTENT_M: f64 = 0.0;
+
+/// Classifier probability a candidate needs to start a track ([`PipelineConfig::threshold`]).
+/// Not tuned: the classifier's even odds (set with the first pipeline, commit 344daa9).
+pub const THRESHOLD: f32 = 0.5;
+
+/// The score every radar candidate without a lidar verdict gets ([`PipelineConfig::radar_prior`]).
+/// Not tuned: neutral, at [`THRESHOLD`], so radar-only candidates reach the tracker and its
+/// M-of-N birth, gate and track score decide (commit 67791e3).
+pub const RADAR_PRIOR: f32 = 0.5;
+
+/// The fused pipeline's lowest track score (a log-likelihood ratio) a track must exceed to stay
+/// ([`PipelineConfig::min_track_score`]). Not tuned: zero is where target and clutter are
+/// equally likely; it replaced a minimum of 8 hits that dropped a high UAV's sparse Avia
+/// fragments (commit 3db6664).
+pub const MIN_TRACK_SCORE: f64 = 0.0;
+
+/// Height of a landed UAV's centre above the ground, metres ([`PipelineConfig::ground_clearance_m`]).
+/// Not tuned: half a small UAV's height (commit 871e6e0).
+pub const GROUND_CLEARANCE_M: f64 = 0.2;
+
+/// Distance from the answer within which a kept detection counts as used, metres
+/// ([`PipelineConfig::used_radius_m`]). Not tuned: set with the first pipeline (commit 344daa9).
+pub const USED_RADIUS_M: f64 = 2.0;
 
 /// Classifier probability a candidate needs to extend a confirmed track, when the hysteresis is
 /// on ([`PipelineConfig::continuation_threshold`]). Near zero: whatever
@@ -94,46 +142,31 @@ impl Stages {
         fusion: true,
         finish: Finish::Rts,
     };
+}
 
-    /// The ablation rows: the original, then one improvement added at a time.
-    pub fn ladder() -> Vec<(&'static str, Stages)> {
-        let base = Stages {
-            detection: true,
-            classifier: false,
-            centre: false,
-            bias: false,
-            fusion: false,
-            finish: Finish::Original,
-        };
-        let c = Stages {
-            classifier: true,
-            ..base
-        };
-        let ce = Stages { centre: true, ..c };
-        let b = Stages { bias: true, ..ce };
-        let f = Stages { fusion: true, ..b };
-        vec![
-            ("original", Stages::ORIGINAL),
-            ("+ background suppression, per-frame windows", base),
-            ("+ attention-LSTM classifier (15 features)", c),
-            ("+ PointNet centre regression", ce),
-            ("+ polynomial bias correction", b),
-            ("+ radar fusion, GNN tracker", f),
-            (
-                "+ completion: smoothing spline, bounded extrapolation",
-                Stages {
-                    finish: Finish::Spline,
-                    ..f
-                },
-            ),
-            (
-                "+ RTS smoother instead of the spline (full)",
-                Stages {
-                    finish: Finish::Rts,
-                    ..f
-                },
-            ),
-        ]
+/// How a radar candidate finds the lidar candidates of the same object, whose verdict it takes
+/// ([`PipelineConfig::radar_prior`]): within `window_us` in time and within
+/// `base_m + per_m × range` in space (the radar's angle noise grows with range).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct RadarMatch {
+    /// Largest time difference, microseconds. Not tuned: 150 ms, chosen with the cross-check
+    /// (commit 7cdc7fd).
+    pub window_us: i64,
+    /// Distance allowed at the rig, metres. Not tuned: the training labels' 1.5 m (commit
+    /// 7cdc7fd).
+    pub base_m: f64,
+    /// Distance allowed per metre of range (metres per metre). Not tuned: 0.05, about twice
+    /// the radar's 1.5° angle noise (commit 7cdc7fd).
+    pub per_m: f64,
+}
+
+impl Default for RadarMatch {
+    fn default() -> Self {
+        Self {
+            window_us: 150_000,
+            base_m: 1.5,
+            per_m: 0.05,
+        }
     }
 }
 
@@ -143,19 +176,35 @@ pub struct PipelineConfig {
     pub stages: Stages,
     pub detect: DetectConfig,
     /// Candidates whose classifier probability is below this start no track (and, without
-    /// `continuation_threshold`, are dropped).
+    /// `continuation_threshold`, are dropped). Probability, 0..=1; default [`THRESHOLD`].
     pub threshold: f32,
     /// Hysteresis: candidates scoring at least this (but under `threshold`) still go to the
     /// tracker, where only an already confirmed track may take them (see
     /// `TrackerConfig::continuation_min_score`); they keep their centroid (no centre
-    /// regression). `None`: everything under `threshold` is dropped.
+    /// regression). `None`: everything under `threshold` is dropped. Probability; default
+    /// `None` (on: [`CONTINUATION_THRESHOLD`]).
     #[serde(default)]
     pub continuation_threshold: Option<f32>,
     /// The score given to every radar candidate instead of the classifier's (`None`: classify
-    /// them like the lidar's).
+    /// them like the lidar's). A radar candidate with lidar candidates near it
+    /// ([`PipelineConfig::radar_match`]) takes their best score instead. Probability; default
+    /// [`RADAR_PRIOR`] with fusion.
     pub radar_prior: Option<f32>,
+    /// Which lidar candidates lend their verdict to a radar candidate.
+    pub radar_match: RadarMatch,
     pub tracker: TrackerConfig,
+    /// Tracks whose score (a log-likelihood ratio) is not above this are dropped before the
+    /// selection: radar clutter can string a few returns into a confirmed track. `None`: all
+    /// kept. Default [`MIN_TRACK_SCORE`] with fusion, `None` without.
+    pub min_track_score: Option<f64>,
     pub smooth: SmoothConfig,
+    /// The ends are not extrapolated below the Mid-360's ground under them plus this, metres
+    /// (a landed UAV's centre). Default [`GROUND_CLEARANCE_M`].
+    pub ground_clearance_m: f64,
+    /// A kept detection within this distance of the answer at its time is "used": the trace
+    /// and the report mark it, and the used lidar detections are what the UAV-type model
+    /// judges. Metres; default [`USED_RADIUS_M`].
+    pub used_radius_m: f64,
 }
 
 impl PipelineConfig {
@@ -185,10 +234,7 @@ impl PipelineConfig {
             TrackerConfig::original()
         };
         if stages.fusion {
-            // The tracker's default takes tracks that never move 2 m for static clutter. Here
-            // the background model and the classifier have removed static structure already,
-            // and a UAV hovering near the rig (the real sample) must win on its score.
-            tracker.selection.min_extent_m = 0.0;
+            tracker.selection.min_extent_m = FUSED_MIN_EXTENT_M;
         }
         let smooth = match stages.finish {
             Finish::Original => SmoothConfig::original(),
@@ -198,7 +244,7 @@ impl PipelineConfig {
             },
             Finish::Rts => SmoothConfig {
                 smoothing: Smoothing {
-                    factor: SmoothingFactor::PerPoint(0.0025),
+                    factor: SmoothingFactor::PerPoint(RTS_SMOOTHING_PER_POINT),
                     ..Smoothing::default()
                 },
                 extrapolation: extrapolation(),
@@ -208,15 +254,19 @@ impl PipelineConfig {
         Self {
             stages,
             detect,
-            threshold: 0.5,
+            threshold: THRESHOLD,
             // Hysteresis is off by default (`Some(CONTINUATION_THRESHOLD)` turns it on): on 100
             // development sequences (seeds 5150, 6160, 31415) it saved a sparse overhead UAV
             // the classifier turns against (98.7 -> 0.3 m²) but let a bird the classifier once
             // accepted outscore a sparse UAV (4.5 -> 1146 m²).
             continuation_threshold: None,
-            radar_prior: stages.fusion.then_some(0.5),
+            radar_prior: stages.fusion.then_some(RADAR_PRIOR),
+            radar_match: RadarMatch::default(),
             tracker,
+            min_track_score: stages.fusion.then_some(MIN_TRACK_SCORE),
             smooth,
+            ground_clearance_m: GROUND_CLEARANCE_M,
+            used_radius_m: USED_RADIUS_M,
         }
     }
 

@@ -3,7 +3,8 @@
 //! ([`mmuav_track`]), completion and smoothing ([`mmuav_smooth`]); training of every learned
 //! part and the submission rows.
 //!
-//! - [`config`]: the methods (`original`, `full`) and the ablation stages between them;
+//! - [`config`]: the methods (`original`, `full`), the stages between them, and every tuned value;
+//! - [`ablation`]: the ablation ladder from `original` to `full`, run and scored on a split;
 //! - [`sensors`]: one sequence's point clouds, loaded;
 //! - [`stage`]: candidates → scored, centre-corrected [`mmuav_core::Detection`]s;
 //! - [`train`]: training data from ground truth, and training;
@@ -11,6 +12,7 @@
 //! - [`models`]: the models directory, and the default models shipped in the repository;
 //! - [`label`], [`query`]: truth at any time, and the times to answer.
 
+pub mod ablation;
 pub mod config;
 pub mod error;
 pub mod label;

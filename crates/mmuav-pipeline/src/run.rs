@@ -42,7 +42,8 @@ pub struct SequenceResult {
     pub class: Option<UavType>,
     /// Every candidate's detection (scored and corrected), time-sorted.
     pub detections: Vec<Detection>,
-    /// Whether each detection passed the classifier and lies on the answer (within 2 m).
+    /// Whether each detection passed the classifier and lies on the answer (within
+    /// [`PipelineConfig::used_radius_m`]).
     pub used: Vec<bool>,
     /// The tracked trajectory the answer was made from.
     pub track: Vec<Stamped<Point>>,
@@ -111,13 +112,13 @@ pub fn run_loaded(
     let clock = Instant::now();
     let mut fallback = None;
     // The UAV cannot be extrapolated into the ground: where the Mid-360 found it, the lower of
-    // its heights under the track's two ends (plus a UAV's half height) bounds the ends.
+    // its heights under the track's two ends (plus a landed UAV's clearance) bounds the ends.
     let mut smooth = cfg.smooth;
     if let (Some(g), Some(first), Some(last)) = (&ground, track.first(), track.last()) {
         let floor = g
             .height_at(first.value.x, first.value.y)
             .min(g.height_at(last.value.x, last.value.y))
-            + GROUND_CLEARANCE_M;
+            + cfg.ground_clearance_m;
         smooth.extrapolation = smooth.extrapolation.with_ground(floor);
     }
     let fitted = if track.len() >= 2 {
@@ -149,7 +150,7 @@ pub fn run_loaded(
     };
     let answer = |t: Timestamp| fitted.as_ref().map_or(hold, |f| f.position(t));
     let positions: Vec<Point> = queries.iter().map(|&q| answer(q)).collect();
-    let on_answer = |d: &Detection| (answer(d.t) - d.position).norm() < 2.0;
+    let on_answer = |d: &Detection| (answer(d.t) - d.position).norm() < cfg.used_radius_m;
     let used: Vec<bool> = scored
         .detections
         .iter()
@@ -178,25 +179,22 @@ pub fn run_loaded(
     })
 }
 
-/// The tracking stage: every track the configured tracker builds from `kept` (less, with
-/// fusion, those whose score is not positive) and the UAV's stitched trajectory.
+/// The tracking stage: every track the configured tracker builds from `kept` (less those whose
+/// score is not above [`PipelineConfig::min_track_score`]) and the UAV's stitched trajectory.
 pub fn track_stage(
     kept: &[Detection],
     cfg: &PipelineConfig,
 ) -> Result<(Vec<Track>, Option<Stitched>), PipelineError> {
     let tracker = cfg.tracker_config();
     let mut tracks = track_detections(tracker.clone(), kept)?;
-    if cfg.stages.fusion {
-        // A track whose score (a log-likelihood ratio) is not positive is likelier clutter than
+    if let Some(min) = cfg.min_track_score {
+        // A track whose score (a log-likelihood ratio) is not above it is likelier clutter than
         // a target: radar clutter can string a few returns into a confirmed track.
-        tracks.retain(|t| t.score > 0.0);
+        tracks.retain(|t| t.score > min);
     }
     let stitched = best_trajectory(&tracks, &tracker, cfg.stages.finish == Finish::Rts)?;
     Ok((tracks, stitched))
 }
-
-/// Height of a landed UAV's centre above the ground, metres.
-const GROUND_CLEARANCE_M: f64 = 0.2;
 
 /// Per-axis median.
 fn median(points: &[Point]) -> Option<Point> {

@@ -19,12 +19,6 @@ pub struct Scored {
     pub keep: Vec<bool>,
 }
 
-/// A radar candidate and a lidar candidate are the same object when they are this close in time
-/// and within `RADAR_MATCH_M + RADAR_MATCH_PER_M × range` of each other (radar angle noise).
-const RADAR_MATCH_US: i64 = 150_000;
-const RADAR_MATCH_M: f64 = 1.5;
-const RADAR_MATCH_PER_M: f64 = 0.05;
-
 fn is_lidar(m: Modality) -> bool {
     matches!(m, Modality::Lidar360 | Modality::Avia)
 }
@@ -58,6 +52,9 @@ pub fn score(
         // return takes the lidar's verdict (a walker the Mid-360 saw and rejected is no UAV
         // for the radar either); elsewhere (beyond the lidars' reach) it goes to the tracker
         // with a neutral score, and M-of-N birth, gating and the track score sort it out.
+        // Matching (`cfg.radar_match`): a lidar candidate within its time window and within
+        // `base_m + per_m × range` of the radar candidate is the same object.
+        let m = cfg.radar_match;
         let lidar_probs = probs.clone();
         let mut by_time = lidar.clone();
         by_time.sort_by_key(|&i| cands[i].t);
@@ -65,11 +62,11 @@ pub fn score(
             if c.sensor != Modality::Radar {
                 continue;
             }
-            let reach = RADAR_MATCH_M + RADAR_MATCH_PER_M * c.centroid.coords.norm();
-            let from = by_time.partition_point(|&i| cands[i].t.since(c.t) < -RADAR_MATCH_US);
+            let reach = m.base_m + m.per_m * c.centroid.coords.norm();
+            let from = by_time.partition_point(|&i| cands[i].t.since(c.t) < -m.window_us);
             let verdict = by_time[from..]
                 .iter()
-                .take_while(|&&i| cands[i].t.since(c.t) <= RADAR_MATCH_US)
+                .take_while(|&&i| cands[i].t.since(c.t) <= m.window_us)
                 .filter(|&&i| (cands[i].centroid - c.centroid).norm() <= reach)
                 .filter_map(|&i| lidar_probs.get(i).copied())
                 .fold(None, |m: Option<f32>, v| Some(m.map_or(v, |m| m.max(v))));

@@ -64,6 +64,8 @@ pub fn abs_time(t_us: i64) -> String {
 /// The plot files of one sequence, relative to the report folder.
 pub struct SeqPlots {
     pub top: String,
+    /// What the top view frames (for its caption).
+    pub top_frame: crate::plots::TopFrame,
     pub altitude: String,
     pub error: Option<String>,
     pub detections: String,
@@ -347,12 +349,22 @@ fn display_name(name: &str) -> &str {
 }
 
 fn sequence(h: &mut String, i: usize, v: &SeqView, p: &SeqPlots) {
-    let name = &v.seq.name;
     let _ = writeln!(
         h,
         "<section class=\"seq\" id=\"seq-{i}\">\n<h2>{}</h2>",
-        escape(display_name(name))
+        escape(display_name(&v.seq.name))
     );
+    scoreline(h, v);
+    let _ = writeln!(h, "<p class=\"meta\">{}</p>", escape(&meta_line(v)));
+    if v.has_truth() && v.stats.is_some() {
+        worst_stretches(h, v);
+    }
+    figures(h, &v.seq.name, p);
+    h.push_str("</section>\n");
+}
+
+/// The sequence's scores (or why it has none) and its class.
+fn scoreline(h: &mut String, v: &SeqView) {
     h.push_str("<p class=\"scoreline\">");
     match v.stats {
         Some(s) => {
@@ -377,7 +389,10 @@ fn sequence(h: &mut String, i: usize, v: &SeqView, p: &SeqPlots) {
     }
     let _ = write!(h, "<span>class {}</span>", class_cell(v));
     h.push_str("</p>\n");
+}
 
+/// Counts of points and detections (by sensor), thinning, the time origin, skipped points.
+fn meta_line(v: &SeqView) -> String {
     let n_est: usize = v.estimate_runs.iter().map(Vec::len).sum();
     let mut meta = format!(
         "{n_est} estimate points, {} truth points, {} detections",
@@ -404,47 +419,70 @@ fn sequence(h: &mut String, i: usize, v: &SeqView, p: &SeqPlots) {
     if v.skipped > 0 {
         let _ = write!(meta, "; {} non-finite points skipped", v.skipped);
     }
-    let _ = writeln!(h, "<p class=\"meta\">{}</p>", escape(&meta));
+    meta
+}
 
-    if v.has_truth() && v.stats.is_some() {
+/// The worst-stretches heading, its rule and its table.
+fn worst_stretches(h: &mut String, v: &SeqView) {
+    let _ = writeln!(
+        h,
+        "<h3>Worst stretches</h3>\n<p class=\"meta\">Runs where the error stays above {} m \
+         (2 × RMSE, at least 1 m), longest and highest first.</p>",
+        num(v.threshold)
+    );
+    if v.stretches.is_empty() {
+        h.push_str("<p class=\"muted\">None: the error never exceeds the threshold.</p>\n");
+        return;
+    }
+    h.push_str(
+        "<table class=\"narrow\">\n<thead><tr><th>#</th><th>Start [s]</th><th>End [s]</th>\
+         <th>Duration [s]</th><th>Points</th><th>Mean error [m]</th><th>Max error [m]</th>\
+         </tr></thead>\n<tbody>\n",
+    );
+    for (k, s) in v.stretches.iter().enumerate() {
         let _ = writeln!(
             h,
-            "<h3>Worst stretches</h3>\n<p class=\"meta\">Runs where the error stays above {} m \
-             (2 × RMSE, at least 1 m), longest and highest first.</p>",
-            num(v.threshold)
+            "<tr><td>{}</td><td>{:.2}</td><td>{:.2}</td><td>{:.2}</td><td>{}</td>\
+             <td>{}</td><td>{}</td></tr>",
+            k + 1,
+            v.secs(s.start_us),
+            v.secs(s.end_us),
+            s.end_us.saturating_sub(s.start_us) as f64 / 1e6,
+            s.n,
+            num(s.mean_error),
+            num(s.max_error)
         );
-        if v.stretches.is_empty() {
-            h.push_str("<p class=\"muted\">None: the error never exceeds the threshold.</p>\n");
-        } else {
-            h.push_str(
-                "<table class=\"narrow\">\n<thead><tr><th>#</th><th>Start [s]</th><th>End [s]</th>\
-                 <th>Duration [s]</th><th>Points</th><th>Mean error [m]</th><th>Max error [m]</th>\
-                 </tr></thead>\n<tbody>\n",
-            );
-            for (k, s) in v.stretches.iter().enumerate() {
-                let _ = writeln!(
-                    h,
-                    "<tr><td>{}</td><td>{:.2}</td><td>{:.2}</td><td>{:.2}</td><td>{}</td>\
-                     <td>{}</td><td>{}</td></tr>",
-                    k + 1,
-                    v.secs(s.start_us),
-                    v.secs(s.end_us),
-                    s.end_us.saturating_sub(s.start_us) as f64 / 1e6,
-                    s.n,
-                    num(s.mean_error),
-                    num(s.max_error)
-                );
-            }
-            h.push_str("</tbody>\n</table>\n");
+    }
+    h.push_str("</tbody>\n</table>\n");
+}
+
+/// The top view's caption: what it frames, and what it leaves out.
+pub fn top_caption(frame: &crate::plots::TopFrame) -> String {
+    let mut c = "Top view (x–y, equal scale), framed on the truth and the estimate. ".to_string();
+    c += if frame.rig_inside {
+        "Rig ▲ at the origin; "
+    } else {
+        "The rig (the origin) lies outside the frame; "
+    };
+    c += "filled markers: detections the tracker used, hollow: rejected.";
+    match frame.clipped {
+        0 => {}
+        1 => c += " 1 detection outside the frame is not drawn.",
+        n => {
+            let _ = write!(c, " {n} detections outside the frame are not drawn.");
         }
     }
+    c
+}
 
+/// The plots of one sequence.
+fn figures(h: &mut String, name: &str, p: &SeqPlots) {
     h.push_str("<div class=\"plots\">\n");
     figure(
         h,
         &p.top,
         &format!("top view of {name}"),
-        "Top view (x–y, equal scale). Rig ▲ at the origin; filled markers: detections the tracker used, hollow: rejected.",
+        &top_caption(&p.top_frame),
     );
     figure(
         h,
@@ -466,7 +504,7 @@ fn sequence(h: &mut String, i: usize, v: &SeqView, p: &SeqPlots) {
         &format!("detections of {name}"),
         "Range from the rig over time, one colour per sensor; lines: estimate and truth.",
     );
-    h.push_str("</div>\n</section>\n");
+    h.push_str("</div>\n");
 }
 
 #[cfg(test)]

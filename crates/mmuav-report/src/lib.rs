@@ -100,7 +100,8 @@ pub fn write_report(input: &ReportInput, out_dir: &Path) -> Result<ReportSummary
             written.push(path);
             Ok(format!("{PLOTS_DIR}/{file}"))
         };
-        let top = put("top", plots::top_view(v)?)?;
+        let top_frame = plots::top_frame(v);
+        let top = put("top", plots::top_view(v, &top_frame)?)?;
         let altitude = put("altitude", plots::altitude(v)?)?;
         let error = if v.has_truth() {
             Some(put("error", plots::error_over_time(v)?)?)
@@ -110,6 +111,7 @@ pub fn write_report(input: &ReportInput, out_dir: &Path) -> Result<ReportSummary
         let detections = put("detections", plots::detections_over_time(v)?)?;
         seq_plots.push(SeqPlots {
             top,
+            top_frame,
             altitude,
             error,
             detections,

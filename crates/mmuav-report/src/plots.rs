@@ -163,10 +163,12 @@ fn empty_note(chart: &mut Chart<'_, '_>, text: &str) -> DrawResult {
 
 /// Detection markers mapped to plot coordinates: rejected ones (hollow) below used ones
 /// (filled), and within each the most numerous sensor at the bottom so sparse sensors stay
-/// visible. No legend entries; see [`sensor_legend`].
-fn draw_markers<F>(chart: &mut Chart<'_, '_>, view: &SeqView, map: F) -> DrawResult
+/// visible. Only the detections `keep` accepts are drawn. No legend entries; see
+/// [`sensor_legend`].
+fn draw_markers<F, K>(chart: &mut Chart<'_, '_>, view: &SeqView, map: F, keep: K) -> DrawResult
 where
     F: Fn(&SensorDetection) -> (f64, f64),
+    K: Fn(&SensorDetection) -> bool,
 {
     let mut order: Vec<usize> = (0..view.detections.len()).collect();
     order.sort_by_key(|&i| (std::cmp::Reverse(view.detections[i].1.len()), i));
@@ -181,7 +183,7 @@ where
             };
             chart.draw_series(
                 dets.iter()
-                    .filter(|d| d.used == used)
+                    .filter(|d| d.used == used && keep(d))
                     .map(|d| Circle::new(map(d), 3, style)),
             )?;
         }
@@ -314,28 +316,125 @@ fn ranges(points: &[(f64, f64)]) -> ((f64, f64), (f64, f64)) {
     )
 }
 
-/// Top view (x–y) of estimate, truth and detections, with the rig at the origin.
-pub fn top_view(view: &SeqView) -> Result<String, ReportError> {
-    let mut pts = all_points(view, |d| (d.x, d.y), |p| (p.x, p.y));
-    pts.push((0.0, 0.0));
-    let (x, y) = ranges(&pts);
-    let px = (
+/// The top view's frame reaches this fraction of the trajectory's larger side beyond it, on
+/// every side; not tuned (a choice: the detections near the flight stay in view).
+pub const TOP_MARGIN_FRACTION: f64 = 0.15;
+/// ... and at least this far, metres (a hovering UAV's frame is not a few centimetres wide);
+/// not tuned.
+pub const TOP_MIN_MARGIN_M: f64 = 5.0;
+
+/// What the top view shows: its ranges (metres, equal scale on both axes) and what falls
+/// outside them.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TopFrame {
+    pub x: (f64, f64),
+    pub y: (f64, f64),
+    /// Finite detections (before thinning) outside the frame: not drawn.
+    pub clipped: usize,
+    /// Whether the rig (the origin) lies inside the frame (else its marker is left out).
+    pub rig_inside: bool,
+}
+
+impl TopFrame {
+    /// Whether `(x, y)` lies inside the frame (edges included).
+    pub fn contains(&self, x: f64, y: f64) -> bool {
+        x >= self.x.0 && x <= self.x.1 && y >= self.y.0 && y <= self.y.1
+    }
+}
+
+/// The pixel size of the top view's plotting area (a guess from the label and margin sizes).
+fn top_view_px() -> (f64, f64) {
+    (
         f64::from(PLOT_SIZE.0 - 2 * MARGIN - Y_LABEL_AREA),
         f64::from(PLOT_SIZE.1 - 2 * MARGIN - X_LABEL_AREA - CAPTION - 10),
-    );
-    let (x, y) = equal_aspect(x, y, px);
+    )
+}
+
+/// The trajectory's bounding box grown by the margin on every side; `None` when that is not
+/// finite.
+fn around(track: &[(f64, f64)]) -> Option<((f64, f64), (f64, f64))> {
+    let lo_hi = |f: fn(&(f64, f64)) -> f64| {
+        track
+            .iter()
+            .map(f)
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| {
+                (lo.min(v), hi.max(v))
+            })
+    };
+    let (x, y) = (lo_hi(|p| p.0), lo_hi(|p| p.1));
+    let side = (x.1 - x.0).max(y.1 - y.0);
+    let m = (TOP_MARGIN_FRACTION * side).max(TOP_MIN_MARGIN_M);
+    let frame = ((x.0 - m, x.1 + m), (y.0 - m, y.1 + m));
+    let ends = [frame.0 .0, frame.0 .1, frame.1 .0, frame.1 .1];
+    (ends.iter().all(|v| v.is_finite())
+        && (frame.0 .1 - frame.0 .0).is_finite()
+        && (frame.1 .1 - frame.1 .0).is_finite())
+    .then_some(frame)
+}
+
+/// The top view's frame: the truth and the estimate plus a margin (at equal scale), so far
+/// clutter does not shrink the flight to a dot; detections outside it are counted, not drawn.
+/// Without a trajectory (or where its frame would overflow) the frame holds every detection and
+/// the rig.
+pub fn top_frame(view: &SeqView) -> TopFrame {
+    let track: Vec<(f64, f64)> = view
+        .truth
+        .iter()
+        .chain(view.estimate_points())
+        .map(|p| (p.x, p.y))
+        .collect();
+    let (x, y) = around(&track).unwrap_or_else(|| {
+        let mut pts = all_points(view, |d| (d.x, d.y), |p| (p.x, p.y));
+        pts.push((0.0, 0.0));
+        ranges(&pts)
+    });
+    let (x, y) = equal_aspect(x, y, top_view_px());
+    let mut frame = TopFrame {
+        x,
+        y,
+        clipped: 0,
+        rig_inside: false,
+    };
+    frame.clipped = view
+        .seq
+        .detections
+        .iter()
+        .filter(|d| d.is_finite() && !frame.contains(d.x, d.y))
+        .count();
+    frame.rig_inside = frame.contains(0.0, 0.0);
+    frame
+}
+
+/// Top view (x–y) of estimate, truth and the detections within `frame`, with the rig at the
+/// origin when it is inside.
+pub fn top_view(view: &SeqView, frame: &TopFrame) -> Result<String, ReportError> {
+    let (x, y) = (frame.x, frame.y);
+    let mut pts = all_points(view, |d| (d.x, d.y), |p| (p.x, p.y));
+    pts.retain(|&(px, py)| frame.contains(px, py));
     let corner = legend_corner(&pts, x, y);
+    let caption = match frame.clipped {
+        0 => "Top view".to_string(),
+        1 => "Top view (1 far detection not drawn)".to_string(),
+        n => format!("Top view ({n} far detections not drawn)"),
+    };
     render("top view", |root| {
-        let mut chart = builder(root, "Top view").build_cartesian_2d(x.0..x.1, y.0..y.1)?;
+        let mut chart = builder(root, &caption).build_cartesian_2d(x.0..x.1, y.0..y.1)?;
         mesh!(chart, "x [m]", "y [m]");
-        draw_markers(&mut chart, view, |d| (d.x, d.y))?;
+        draw_markers(
+            &mut chart,
+            view,
+            |d| (d.x, d.y),
+            |d| frame.contains(d.x, d.y),
+        )?;
         draw_track(&mut chart, view, |p| (p.x, p.y))?;
         sensor_legend(&mut chart, view)?;
-        chart.draw_series(std::iter::once(
-            EmptyElement::at((0.0, 0.0))
-                + TriangleMarker::new((0, 0), 7, BLACK.filled())
-                + Text::new("rig", (9, -4), (FONT, 14).into_font()),
-        ))?;
+        if frame.rig_inside {
+            chart.draw_series(std::iter::once(
+                EmptyElement::at((0.0, 0.0))
+                    + TriangleMarker::new((0, 0), 7, BLACK.filled())
+                    + Text::new("rig", (9, -4), (FONT, 14).into_font()),
+            ))?;
+        }
         if no_data(view) {
             empty_note(&mut chart, "no positions")?;
         }
@@ -357,7 +456,7 @@ pub fn altitude(view: &SeqView) -> Result<String, ReportError> {
         let mut chart =
             builder(root, "Altitude over time").build_cartesian_2d(t.0..t.1, z.0..z.1)?;
         mesh!(chart, "time since start [s]", "z [m]");
-        draw_markers(&mut chart, view, det)?;
+        draw_markers(&mut chart, view, det, |_| true)?;
         draw_track(&mut chart, view, pt)?;
         sensor_legend(&mut chart, view)?;
         if no_data(view) {
@@ -455,7 +554,7 @@ pub fn detections_over_time(view: &SeqView) -> Result<String, ReportError> {
     render("detections", |root| {
         let mut chart = builder(root, &caption).build_cartesian_2d(t.0..t.1, r.0..r.1)?;
         mesh!(chart, "time since start [s]", "range from rig [m]");
-        draw_markers(&mut chart, view, det)?;
+        draw_markers(&mut chart, view, det, |_| true)?;
         draw_track(&mut chart, view, pt)?;
         sensor_legend(&mut chart, view)?;
         if view.n_drawn == 0 {
@@ -488,6 +587,74 @@ mod tests {
         assert!(matches!(pos, SeriesLabelPosition::LowerRight));
         let pos = legend_corner(&[], (0.0, 10.0), (0.0, 10.0));
         assert!(matches!(pos, SeriesLabelPosition::UpperRight));
+    }
+
+    fn det(x: f64, y: f64) -> SensorDetection {
+        SensorDetection {
+            t_us: 0,
+            x,
+            y,
+            z: 10.0,
+            sensor: "radar".into(),
+            score: 1.0,
+            used: true,
+        }
+    }
+
+    #[test]
+    fn top_view_frames_the_trajectory_and_counts_what_it_clips() {
+        use crate::model::SequenceReport;
+        // Truth from (40, 45) to (60, 55), the estimate inside it: a 20 m side, so the margin
+        // is its 5 m floor (15 % would be 3 m).
+        let truth: Vec<TimedPoint> = (0..=10)
+            .map(|i| TimedPoint::new(i, 40.0 + 2.0 * i as f64, 45.0 + i as f64, 10.0))
+            .collect();
+        let estimate = vec![
+            TimedPoint::new(4, 49.0, 49.0, 10.0),
+            TimedPoint::new(5, 50.0, 50.0, 10.0),
+        ];
+        let seq = SequenceReport {
+            name: "s".into(),
+            estimate,
+            truth,
+            detections: vec![
+                det(50.0, 50.0),
+                det(66.0, 50.0), // beyond the margin in x, inside the equal-scale widening
+                det(200.0, 0.0),
+                det(-150.0, 30.0),
+                det(50.0, 61.0),
+                det(f64::NAN, 0.0), // skipped, not clipped
+            ],
+            ..Default::default()
+        };
+        let view = SeqView::new(&seq);
+        let f = top_frame(&view);
+        // y: the trajectory's 45..55 plus 5 m; x widened about its middle to the same scale.
+        assert!(
+            (f.y.0 - 40.0).abs() < 1e-9 && (f.y.1 - 60.0).abs() < 1e-9,
+            "{f:?}"
+        );
+        let px = top_view_px();
+        let half_x = 0.5 * 20.0 / px.1 * px.0;
+        assert!((f.x.0 - (50.0 - half_x)).abs() < 1e-9, "{f:?}");
+        assert!((f.x.1 - (50.0 + half_x)).abs() < 1e-9, "{f:?}");
+        assert!(f.x.0 < 35.0 && f.x.1 > 66.0);
+        assert_eq!(f.clipped, 3);
+        assert!(!f.rig_inside);
+
+        // The drawn markers are the two inside the frame (plus the legend's dot).
+        let svg = top_view(&view, &f).unwrap();
+        assert_eq!(svg.matches("<circle").count(), 2 + 1);
+        assert!(svg.contains("Top view (3 far detections not drawn)"));
+        // Without a trajectory the frame holds every detection and the rig.
+        let bare = SequenceReport {
+            detections: seq.detections.clone(),
+            ..Default::default()
+        };
+        let view = SeqView::new(&bare);
+        let f = top_frame(&view);
+        assert_eq!(f.clipped, 0);
+        assert!(f.rig_inside && f.x.0 < -150.0 && f.x.1 > 200.0);
     }
 
     #[test]

@@ -98,3 +98,48 @@ fn report_has_no_broken_references_and_valid_svgs() {
     let top: Vec<_> = std::fs::read_dir(dir.path()).unwrap().collect();
     assert_eq!(top.len(), 2);
 }
+
+/// Radar clutter far from the flight is left out of the top view, and the page says how much.
+#[test]
+fn far_clutter_is_clipped_from_the_top_view_with_a_count() {
+    let mut input = common::synthetic_input();
+    let clutter = |i: i64| mmuav_report::SensorDetection {
+        t_us: 1_700_000_000_000_000 + i * 1_000_000,
+        x: -250.0 + 10.0 * i as f64,
+        y: 180.0,
+        z: 30.0,
+        sensor: "radar".into(),
+        score: 0.5,
+        used: false,
+    };
+    input.sequences[0].detections.extend((0..4).map(clutter));
+    let dir = tempfile::tempdir().unwrap();
+    let summary = mmuav_report::write_report(&input, dir.path()).unwrap();
+    let page = std::fs::read_to_string(dir.path().join("index.html")).unwrap();
+    assert_eq!(
+        page.matches("4 detections outside the frame are not drawn")
+            .count(),
+        1,
+        "{page}"
+    );
+    // The other sequence has nothing far away.
+    assert_eq!(page.matches("outside the frame are not drawn").count(), 1);
+    let top = |i: usize| {
+        let p = summary
+            .plots
+            .iter()
+            .find(|p| {
+                let n = p.file_name().unwrap().to_string_lossy();
+                n.starts_with(&format!("{i:03}-")) && n.ends_with("-top.svg")
+            })
+            .unwrap();
+        std::fs::read_to_string(p).unwrap()
+    };
+    let (a, b) = (top(0), top(1));
+    assert!(a.contains("Top view (4 far detections not drawn)"));
+    assert!(!b.contains("far detection"));
+    // The frame stays on the flight (x from -32 to 48 m): no tick as far out as the clutter.
+    for far in [">-250<", ">-200<", ">-150<", ">150<"] {
+        assert!(!a.contains(far), "tick {far} in the top view");
+    }
+}

@@ -1,20 +1,16 @@
 //! `mmuav ablation`: on a simulated split with truth, the pose MSE of the original method and
-//! of each improvement added in turn, with detection precision/recall and timings.
+//! of each improvement added in turn, with detection precision/recall and timings. The ladder,
+//! its scoring and its constants are `mmuav_pipeline::ablation`; this prints and writes them.
 
 use std::path::{Path, PathBuf};
-use std::time::Instant;
+use std::sync::Mutex;
 
-use anyhow::{Context, Result};
-use mmuav_eval::{evaluate, EvalConfig};
-use mmuav_io::csv::{read_results, ResultRow};
-use mmuav_pipeline::config::Stages;
-use mmuav_pipeline::label::Truth;
-use mmuav_pipeline::metrics::{detection_counts, DetectionCounts};
-use mmuav_pipeline::run::submission_rows;
-use mmuav_pipeline::PipelineConfig;
-use serde::Serialize;
+use anyhow::Result;
+use indicatif::ProgressBar;
+use mmuav_pipeline::ablation::{Ablation, AblationConfig, Progress, Row, Step};
 
-use super::run::{load_models, run_split};
+use super::progress::bar;
+use super::run::load_models;
 
 #[derive(clap::Args)]
 pub struct Args {
@@ -30,27 +26,15 @@ pub struct Args {
     pub json: Option<PathBuf>,
 }
 
-#[derive(Debug, Clone, Serialize, serde::Deserialize)]
-pub struct Row {
-    pub name: String,
-    pub mse: f64,
-    pub rmse: f64,
-    pub accuracy: f64,
-    pub precision: f64,
-    pub recall: f64,
-    pub ms_per_seq: f64,
-}
-
-impl From<Row> for mmuav_report::AblationRow {
-    fn from(r: Row) -> Self {
-        Self {
-            name: r.name,
-            mse: r.mse,
-            rmse: r.rmse,
-            precision: Some(r.precision),
-            recall: Some(r.recall),
-            ms_per_seq: Some(r.ms_per_seq),
-        }
+/// The report's form of a row.
+pub fn report_row(r: Row) -> mmuav_report::AblationRow {
+    mmuav_report::AblationRow {
+        name: r.name,
+        mse: r.mse,
+        rmse: r.rmse,
+        precision: Some(r.precision),
+        recall: Some(r.recall),
+        ms_per_seq: Some(r.ms_per_seq),
     }
 }
 
@@ -63,63 +47,50 @@ pub fn run(a: Args) -> Result<()> {
     Ok(())
 }
 
-/// Truth per sequence from a truth CSV.
-pub fn truth_by_sequence(rows: &[ResultRow]) -> std::collections::BTreeMap<String, Truth> {
-    let mut m: std::collections::BTreeMap<String, Vec<mmuav_core::Stamped<mmuav_core::Point>>> =
-        Default::default();
-    for r in rows {
-        if let Some(p) = r.position {
-            m.entry(r.sequence.clone())
-                .or_default()
-                .push(mmuav_core::Stamped::new(r.t, p));
+/// A progress bar per step, and each step's MSE on stderr.
+struct Bars(Mutex<Option<ProgressBar>>);
+
+impl Bars {
+    fn with(&self, f: impl FnOnce(&mut Option<ProgressBar>)) {
+        // A poisoned lock only loses the bar.
+        if let Ok(mut b) = self.0.lock() {
+            f(&mut b);
         }
     }
-    m.into_iter()
-        .map(|(k, v)| (k, Truth::new(v, 500_000)))
-        .collect()
 }
 
+impl Progress for Bars {
+    fn step_started(&self, _step: &Step, sequences: usize) {
+        self.with(|b| *b = Some(bar(sequences, "run")));
+    }
+    fn sequence_done(&self, sequence: &str) {
+        self.with(|b| {
+            if let Some(b) = b {
+                b.set_message(sequence.to_string());
+                b.inc(1);
+            }
+        });
+    }
+    fn step_run(&self, _step: &Step) {
+        self.with(|b| {
+            if let Some(b) = b.take() {
+                b.finish_and_clear();
+            }
+        });
+    }
+    fn step_done(&self, row: &Row) {
+        eprintln!("  {}: MSE {:.3}", row.name, row.mse);
+    }
+}
+
+/// Runs the whole ladder on `<root>/<split>` with progress on stderr.
 pub fn ablation(root: &Path, split: &str, models: Option<&Path>) -> Result<Vec<Row>> {
     let models = load_models(models)?;
-    let truth_path = root.join(format!("{split}_truth.csv"));
-    let truth = read_results(&truth_path)
-        .with_context(|| format!("the ablation needs {}", truth_path.display()))?;
-    let truths = truth_by_sequence(&truth);
-    let q = mmuav_pipeline::query::by_sequence(&truth);
-    let data = root.join(split);
-    let mut out = Vec::new();
-    for (name, stages) in Stages::ladder() {
-        let cfg = PipelineConfig::from_stages(stages);
-        let clock = Instant::now();
-        let results = run_split(&data, Some(&q), &cfg, &models)?;
-        let secs = clock.elapsed().as_secs_f64();
-        let rep = evaluate(&submission_rows(&results), &truth, EvalConfig::default())?;
-        let mut c = DetectionCounts::default();
-        for r in &results {
-            if let Some(t) = truths.get(&r.name) {
-                c.add(&detection_counts(
-                    r,
-                    t,
-                    f64::from(cfg.threshold),
-                    1.5,
-                    100_000,
-                ));
-            }
-        }
-        out.push(Row {
-            name: name.to_string(),
-            mse: rep.mse,
-            rmse: rep.rmse,
-            accuracy: rep.accuracy,
-            precision: c.precision(),
-            recall: c.recall(),
-            ms_per_seq: 1e3 * secs / results.len().max(1) as f64,
-        });
-        eprintln!("  {name}: MSE {:.3}", rep.mse);
-    }
-    Ok(out)
+    let ab = Ablation::open(root, split, AblationConfig::default())?;
+    Ok(ab.run(&models, &Bars(Mutex::new(None)))?)
 }
 
+/// The rows as a fixed-width table.
 pub fn table(rows: &[Row]) -> String {
     let mut s = format!(
         "{:<56} {:>10} {:>8} {:>6} {:>9} {:>7} {:>9}\n",

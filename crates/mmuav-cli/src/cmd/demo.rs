@@ -91,7 +91,7 @@ pub fn run(a: Args) -> Result<()> {
     let ablation_text = super::ablation::table(&rows);
 
     eprintln!("[5/5] report");
-    let ablation: Vec<AblationRow> = rows.into_iter().map(AblationRow::from).collect();
+    let ablation: Vec<AblationRow> = rows.into_iter().map(super::ablation::report_row).collect();
     let notes = vec![format!(
         "simulated with seed {}: {} train, {} test sequences of {} s; method: full",
         a.seed, a.train, a.test, a.seconds

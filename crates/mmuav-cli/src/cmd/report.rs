@@ -64,11 +64,11 @@ fn group(rows: &[ResultRow]) -> BTreeMap<&str, Vec<&ResultRow>> {
 pub fn run(a: Args) -> Result<()> {
     let ablation: Vec<AblationRow> = match &a.ablation {
         Some(p) => {
-            let rows: Vec<super::ablation::Row> = serde_json::from_str(
+            let rows: Vec<mmuav_pipeline::ablation::Row> = serde_json::from_str(
                 &std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?,
             )
             .with_context(|| format!("{}: not ablation rows", p.display()))?;
-            rows.into_iter().map(AblationRow::from).collect()
+            rows.into_iter().map(super::ablation::report_row).collect()
         }
         None => Vec::new(),
     };

@@ -1,0 +1,440 @@
+//! The ablation: on a simulated split with truth, the original method, then one improvement
+//! added at a time up to the full method ([`ladder`]), each scored the way the challenge scores
+//! (pose MSE, RMSE, type accuracy), with the detections' precision and recall against the truth
+//! ([`crate::metrics`]) and the time per sequence.
+//!
+//! Each step runs [`PipelineConfig::from_stages`] of its [`Stages`]; what the scoring itself
+//! needs is in [`AblationConfig`]. Nothing here prints: a [`Progress`] hears of each step.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use mmuav_core::{Point, Stamped, Timestamp};
+use mmuav_eval::{evaluate, EvalConfig, EvalError};
+use mmuav_io::csv::{read_results, ResultRow};
+use mmuav_io::{IoError, Sequence};
+use serde::{Deserialize, Serialize};
+
+use crate::config::Stages;
+use crate::label::Truth;
+use crate::metrics::{detection_counts, DetectionCounts};
+use crate::run::{run_dataset, submission_rows};
+use crate::{Finish, PipelineConfig, PipelineError, PipelineModels};
+
+/// What one step of the ladder switches on, relative to the step before it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Change {
+    /// The first step: the original method itself ([`Stages::ORIGINAL`]).
+    Original,
+    /// The new detection front end (background suppression, per-frame windows), with the
+    /// learned stages off: the original's classifier, centre and bias were trained on its own
+    /// clusters, so each comes back in a later step, trained on the new candidates.
+    Detection,
+    /// The attention-LSTM classifier.
+    Classifier,
+    /// PointNet centre regression.
+    Centre,
+    /// Polynomial bias correction.
+    Bias,
+    /// Radar detections and the improved tracker.
+    Fusion,
+    /// The finish becomes this one.
+    Finish(Finish),
+}
+
+impl Change {
+    /// `before` with this change made.
+    pub fn apply(self, before: Stages) -> Stages {
+        match self {
+            Change::Original => Stages::ORIGINAL,
+            Change::Detection => Stages {
+                detection: true,
+                classifier: false,
+                centre: false,
+                bias: false,
+                ..before
+            },
+            Change::Classifier => Stages {
+                classifier: true,
+                ..before
+            },
+            Change::Centre => Stages {
+                centre: true,
+                ..before
+            },
+            Change::Bias => Stages {
+                bias: true,
+                ..before
+            },
+            Change::Fusion => Stages {
+                fusion: true,
+                ..before
+            },
+            Change::Finish(finish) => Stages { finish, ..before },
+        }
+    }
+}
+
+/// One row of the ablation: its name in the table, the change it makes and the stages it runs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Step {
+    pub name: &'static str,
+    pub change: Change,
+    pub stages: Stages,
+}
+
+/// The ladder's names and changes, in order; [`ladder`] adds the stages.
+const STEPS: [(&str, Change); 8] = [
+    ("original", Change::Original),
+    (
+        "+ background suppression, per-frame windows",
+        Change::Detection,
+    ),
+    (
+        "+ attention-LSTM classifier (15 features)",
+        Change::Classifier,
+    ),
+    ("+ PointNet centre regression", Change::Centre),
+    ("+ polynomial bias correction", Change::Bias),
+    ("+ radar fusion, GNN tracker", Change::Fusion),
+    (
+        "+ completion: smoothing spline, bounded extrapolation",
+        Change::Finish(Finish::Spline),
+    ),
+    (
+        "+ RTS smoother instead of the spline (full)",
+        Change::Finish(Finish::Rts),
+    ),
+];
+
+/// The ablation's rows: the original, then one improvement added at a time, ending at the full
+/// method ([`Stages::FULL`]).
+pub fn ladder() -> Vec<Step> {
+    let mut stages = Stages::ORIGINAL;
+    STEPS
+        .iter()
+        .map(|&(name, change)| {
+            stages = change.apply(stages);
+            Step {
+                name,
+                change,
+                stages,
+            }
+        })
+        .collect()
+}
+
+/// How the ablation scores each step.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct AblationConfig {
+    /// The official scoring of the positions and types: the challenge's matching and its
+    /// missing-row penalty (`EvalConfig::default()`, 1 ms tolerance, a missing row counts as
+    /// the origin).
+    pub eval: EvalConfig,
+    /// Truth samples further apart than this are not interpolated across when a detection's
+    /// truth is looked up, microseconds. Not tuned: the training labels' 500 ms
+    /// (`TrainOptions::truth_max_gap_us`), set with the first ablation (commit 344daa9).
+    pub truth_max_gap_us: i64,
+    /// A kept detection within this distance of the truth at its time is a true positive,
+    /// metres. Not tuned: the training labels' 1.5 m (`TrainOptions::label_distance_m`), so
+    /// precision counts what the classifier was taught to accept (commit 344daa9).
+    pub label_m: f64,
+    /// A truth sample counts as detected when a true positive lies within this time of it,
+    /// microseconds. Not tuned: 100 ms, one Mid-360 frame (commit 344daa9).
+    pub recall_window_us: i64,
+}
+
+impl Default for AblationConfig {
+    fn default() -> Self {
+        Self {
+            eval: EvalConfig::default(),
+            truth_max_gap_us: 500_000,
+            label_m: 1.5,
+            recall_window_us: 100_000,
+        }
+    }
+}
+
+/// One step's scores.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Row {
+    /// The step's name ([`Step::name`]).
+    pub name: String,
+    /// Pose MSE over the truth rows, m².
+    pub mse: f64,
+    /// Its square root, m.
+    pub rmse: f64,
+    /// Type accuracy, 0..=1.
+    pub accuracy: f64,
+    /// Kept detections that are true positives, 0..=1 ([`crate::metrics`]).
+    pub precision: f64,
+    /// Truth samples with a true positive near them in time, 0..=1 (a floor: the UAV is not
+    /// always in view).
+    pub recall: f64,
+    /// Wall time of the run (not of the scoring) per sequence, milliseconds.
+    pub ms_per_seq: f64,
+}
+
+/// Why the ablation could not run.
+#[derive(Debug, thiserror::Error)]
+pub enum AblationError {
+    #[error("the ablation needs {path}: {source}")]
+    Truth {
+        path: PathBuf,
+        #[source]
+        source: IoError,
+    },
+    #[error("the ablation's split {path}: {source}")]
+    Split {
+        path: PathBuf,
+        #[source]
+        source: IoError,
+    },
+    #[error("ablation step {step:?}: {source}")]
+    Run {
+        step: String,
+        #[source]
+        source: PipelineError,
+    },
+    #[error("scoring ablation step {step:?}: {source}")]
+    Score {
+        step: String,
+        #[source]
+        source: EvalError,
+    },
+}
+
+/// What the caller hears while the ablation runs (from the worker threads too, hence `Sync`).
+/// Every method does nothing by default.
+pub trait Progress: Sync {
+    /// A step starts running `sequences` sequences.
+    fn step_started(&self, _step: &Step, _sequences: usize) {}
+    /// A sequence of the running step is done.
+    fn sequence_done(&self, _sequence: &str) {}
+    /// A step's run is over (before its scoring).
+    fn step_run(&self, _step: &Step) {}
+    /// A step is scored.
+    fn step_done(&self, _row: &Row) {}
+}
+
+/// A [`Progress`] that hears nothing.
+pub struct Quiet;
+
+impl Progress for Quiet {}
+
+/// A split opened for the ablation: its sequences, its truth (`<root>/<split>_truth.csv`) and
+/// its query times (the truth's times).
+pub struct Ablation {
+    cfg: AblationConfig,
+    sequences: Vec<Sequence>,
+    truth: Vec<ResultRow>,
+    truths: BTreeMap<String, Truth>,
+    queries: BTreeMap<String, Vec<Timestamp>>,
+}
+
+impl Ablation {
+    /// Opens `<root>/<split>/` and reads `<root>/<split>_truth.csv` (what `mmuav simulate`
+    /// writes).
+    pub fn open(root: &Path, split: &str, cfg: AblationConfig) -> Result<Self, AblationError> {
+        let truth_path = root.join(format!("{split}_truth.csv"));
+        let truth = read_results(&truth_path).map_err(|source| AblationError::Truth {
+            path: truth_path,
+            source,
+        })?;
+        let data = root.join(split);
+        let ds = mmuav_io::Dataset::open(&data)
+            .map_err(|source| AblationError::Split { path: data, source })?;
+        Ok(Self {
+            truths: truth_by_sequence(&truth, cfg.truth_max_gap_us),
+            queries: crate::query::by_sequence(&truth),
+            cfg,
+            sequences: ds.sequences,
+            truth,
+        })
+    }
+
+    /// Runs every step of the [`ladder`], in order.
+    pub fn run(
+        &self,
+        models: &PipelineModels,
+        progress: &dyn Progress,
+    ) -> Result<Vec<Row>, AblationError> {
+        ladder()
+            .iter()
+            .map(|step| self.run_step(step, models, progress))
+            .collect()
+    }
+
+    /// Runs and scores one step.
+    pub fn run_step(
+        &self,
+        step: &Step,
+        models: &PipelineModels,
+        progress: &dyn Progress,
+    ) -> Result<Row, AblationError> {
+        let cfg = PipelineConfig::from_stages(step.stages);
+        progress.step_started(step, self.sequences.len());
+        let clock = Instant::now();
+        let results = run_dataset(&self.sequences, Some(&self.queries), &cfg, models, &|s| {
+            progress.sequence_done(s)
+        })
+        .map_err(|source| AblationError::Run {
+            step: step.name.to_string(),
+            source,
+        })?;
+        let secs = clock.elapsed().as_secs_f64();
+        progress.step_run(step);
+        let rep =
+            evaluate(&submission_rows(&results), &self.truth, self.cfg.eval).map_err(|source| {
+                AblationError::Score {
+                    step: step.name.to_string(),
+                    source,
+                }
+            })?;
+        let mut c = DetectionCounts::default();
+        for r in &results {
+            if let Some(t) = self.truths.get(&r.name) {
+                c.add(&detection_counts(
+                    r,
+                    t,
+                    f64::from(cfg.threshold),
+                    self.cfg.label_m,
+                    self.cfg.recall_window_us,
+                ));
+            }
+        }
+        let row = Row {
+            name: step.name.to_string(),
+            mse: rep.mse,
+            rmse: rep.rmse,
+            accuracy: rep.accuracy,
+            precision: c.precision(),
+            recall: c.recall(),
+            ms_per_seq: 1e3 * secs / results.len().max(1) as f64,
+        };
+        progress.step_done(&row);
+        Ok(row)
+    }
+}
+
+/// The truth of each sequence of a truth CSV (rows without a position are left out).
+pub fn truth_by_sequence(rows: &[ResultRow], max_gap_us: i64) -> BTreeMap<String, Truth> {
+    let mut m: BTreeMap<String, Vec<Stamped<Point>>> = BTreeMap::new();
+    for r in rows {
+        if let Some(p) = r.position {
+            m.entry(r.sequence.clone())
+                .or_default()
+                .push(Stamped::new(r.t, p));
+        }
+    }
+    m.into_iter()
+        .map(|(k, v)| (k, Truth::new(v, max_gap_us)))
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The names of the fields two stage sets differ in.
+    fn differing(a: &Stages, b: &Stages) -> Vec<&'static str> {
+        let mut d = Vec::new();
+        for (name, differs) in [
+            ("detection", a.detection != b.detection),
+            ("classifier", a.classifier != b.classifier),
+            ("centre", a.centre != b.centre),
+            ("bias", a.bias != b.bias),
+            ("fusion", a.fusion != b.fusion),
+            ("finish", a.finish != b.finish),
+        ] {
+            if differs {
+                d.push(name);
+            }
+        }
+        d
+    }
+
+    #[test]
+    fn the_ladder_goes_from_the_original_to_the_full_method_one_change_at_a_time() {
+        let l = ladder();
+        let names: Vec<&str> = l.iter().map(|s| s.name).collect();
+        assert_eq!(
+            names,
+            [
+                "original",
+                "+ background suppression, per-frame windows",
+                "+ attention-LSTM classifier (15 features)",
+                "+ PointNet centre regression",
+                "+ polynomial bias correction",
+                "+ radar fusion, GNN tracker",
+                "+ completion: smoothing spline, bounded extrapolation",
+                "+ RTS smoother instead of the spline (full)",
+            ]
+        );
+        assert_eq!(l[0].stages, Stages::ORIGINAL);
+        assert_eq!(l[l.len() - 1].stages, Stages::FULL);
+        // What each step changes, field by field, written out by hand.
+        let expected: [&[&str]; 7] = [
+            &["detection", "classifier", "centre", "bias"],
+            &["classifier"],
+            &["centre"],
+            &["bias"],
+            &["fusion"],
+            &["finish"],
+            &["finish"],
+        ];
+        for (w, want) in l.windows(2).zip(expected) {
+            assert_eq!(differing(&w[0].stages, &w[1].stages), want, "{}", w[1].name);
+        }
+        // The new front end starts with every learned stage off; each later step switches on
+        // what it names.
+        let s = &l[1].stages;
+        assert!(s.detection && !s.classifier && !s.centre && !s.bias && !s.fusion);
+        assert!(l[2].stages.classifier && l[3].stages.centre && l[4].stages.bias);
+        assert!(l[5].stages.fusion && l[5].stages.finish == Finish::Original);
+        assert_eq!(l[6].stages.finish, Finish::Spline);
+        assert_eq!(l[7].stages.finish, Finish::Rts);
+    }
+
+    #[test]
+    fn every_change_is_the_one_its_step_names() {
+        for w in ladder().windows(2) {
+            assert_eq!(w[1].change.apply(w[0].stages), w[1].stages);
+            assert_ne!(w[0].stages, w[1].stages, "{} changes nothing", w[1].name);
+        }
+    }
+
+    #[test]
+    fn truth_is_grouped_by_sequence_and_interpolated() {
+        let row = |seq: &str, t: i64, x: Option<f64>| ResultRow {
+            sequence: seq.to_string(),
+            t: Timestamp::from_micros(t),
+            position: x.map(|x| Point::new(x, 0.0, 0.0)),
+            class: None,
+        };
+        let rows = [
+            row("b", 200, Some(2.0)),
+            row("a", 0, Some(0.0)),
+            row("b", 0, Some(0.0)),
+            row("a", 100, None),
+            row("b", 1_000, Some(10.0)),
+        ];
+        let t = truth_by_sequence(&rows, 500);
+        assert_eq!(t.keys().collect::<Vec<_>>(), ["a", "b"]);
+        assert_eq!(t["a"].samples().len(), 1);
+        let b = &t["b"];
+        assert_eq!(b.at(Timestamp::from_micros(100)).map(|p| p.x), Some(1.0));
+        // 800 µs between the last two samples: wider than the gap allowed.
+        assert_eq!(b.at(Timestamp::from_micros(600)), None);
+    }
+
+    #[test]
+    fn a_missing_truth_file_is_named() {
+        let dir = std::env::temp_dir().join("mmuav-ablation-no-such-root");
+        let Err(e) = Ablation::open(&dir, "test", AblationConfig::default()) else {
+            panic!("opened a root without a truth file");
+        };
+        assert!(e.to_string().contains("test_truth.csv"), "{e}");
+    }
+}
