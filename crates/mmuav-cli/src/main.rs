@@ -24,8 +24,8 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
-    /// The main job on built-in data: simulate, train, run, score, ablation, report (3 to 4
-    /// minutes on two cores, after the build).
+    /// The main job on built-in data: simulate, train, run, score, ablation, report (about
+    /// 3½ minutes on two cores).
     Demo(cmd::demo::Args),
     /// Train every learned part on a split with ground truth.
     Train(cmd::train::Args),

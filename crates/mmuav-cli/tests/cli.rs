@@ -130,6 +130,33 @@ fn report_of_a_simulated_split_renders_with_scores() {
         stdout.contains("pose MSE") && stdout.contains("seq0002"),
         "{stdout}"
     );
+    let ablation = d.path().join("ablation.json");
+    let (ok, table, err) = mmuav(&["ablation", "--data", s(&sim), "--json", s(&ablation)]);
+    assert!(ok, "{err}");
+    let rows: Vec<serde_json::Value> =
+        serde_json::from_str(&std::fs::read_to_string(&ablation).unwrap()).unwrap();
+    // The header, then the original and the seven improvements, in the table and the JSON.
+    assert_eq!(rows.len(), 8, "{table}");
+    assert_eq!(table.lines().count(), 1 + 8, "{table}");
+    assert!(
+        table.starts_with("stage") && table.contains("MSE m²"),
+        "{table}"
+    );
+    assert_eq!(rows[0]["name"], "original");
+    assert_eq!(
+        rows[7]["name"],
+        "+ RTS smoother instead of the spline (full)"
+    );
+    for r in &rows {
+        let name = r["name"].as_str().unwrap();
+        assert!(table.contains(name), "{name} not in {table}");
+        assert!(err.contains(&format!("{name}: MSE")), "{err}");
+        let (mse, rmse) = (r["mse"].as_f64().unwrap(), r["rmse"].as_f64().unwrap());
+        assert!((rmse * rmse - mse).abs() <= 1e-9 * mse.max(1.0), "{r}");
+        for k in ["accuracy", "precision", "recall"] {
+            assert!((0.0..=1.0).contains(&r[k].as_f64().unwrap()), "{k} of {r}");
+        }
+    }
     let out = d.path().join("report");
     let (ok, _, err) = mmuav(&[
         "report",
@@ -141,6 +168,8 @@ fn report_of_a_simulated_split_renders_with_scores() {
         s(&truth),
         "--trace",
         s(&trace),
+        "--ablation",
+        s(&ablation),
         "--out",
         s(&out),
     ]);
@@ -149,6 +178,22 @@ fn report_of_a_simulated_split_renders_with_scores() {
     assert!(assert_no_broken_references(&out) >= 8);
     let html = std::fs::read_to_string(out.join("index.html")).unwrap();
     assert!(html.contains("seq0001") && html.contains("seq0002"));
+    assert!(
+        html.contains("+ PointNet centre regression"),
+        "ablation table"
+    );
+}
+
+#[test]
+fn help_does_not_claim_camera_input() {
+    let (ok, stdout, err) = mmuav(&["--help"]);
+    assert!(ok, "{err}");
+    assert!(stdout.contains("lidar and radar"), "{stdout}");
+    assert!(
+        stdout.contains("Camera images are not read yet"),
+        "{stdout}"
+    );
+    assert!(!stdout.contains("camera data"), "{stdout}");
 }
 
 #[test]

@@ -458,7 +458,12 @@ fn worst_stretches(h: &mut String, v: &SeqView) {
 
 /// The top view's caption: what it frames, and what it leaves out.
 pub fn top_caption(frame: &crate::plots::TopFrame) -> String {
-    let mut c = "Top view (x–y, equal scale), framed on the truth and the estimate. ".to_string();
+    let mut c = if frame.on_track {
+        "Top view (x–y, equal scale), framed on the truth and the estimate. "
+    } else {
+        "Top view (x–y, equal scale). "
+    }
+    .to_string();
     c += if frame.rig_inside {
         "Rig ▲ at the origin; "
     } else {

@@ -191,9 +191,16 @@ where
     Ok(())
 }
 
-/// Legend entries for the sensors (and for rejected detections when there are any).
-fn sensor_legend(chart: &mut Chart<'_, '_>, view: &SeqView) -> DrawResult {
-    for (i, (sensor, _)) in view.detections.iter().enumerate() {
+/// Legend entries for the sensors with a drawn detection (one `keep` accepts), and for
+/// rejected detections when any is drawn.
+fn sensor_legend<K>(chart: &mut Chart<'_, '_>, view: &SeqView, keep: K) -> DrawResult
+where
+    K: Fn(&SensorDetection) -> bool,
+{
+    for (i, (sensor, dets)) in view.detections.iter().enumerate() {
+        if !dets.iter().any(|d| keep(d)) {
+            continue;
+        }
         chart
             .draw_series(std::iter::empty::<Circle<(f64, f64), i32>>())?
             .label(sensor.as_str())
@@ -202,7 +209,7 @@ fn sensor_legend(chart: &mut Chart<'_, '_>, view: &SeqView) -> DrawResult {
     if view
         .detections
         .iter()
-        .any(|(_, d)| d.iter().any(|d| !d.used))
+        .any(|(_, d)| d.iter().any(|d| !d.used && keep(d)))
     {
         chart
             .draw_series(std::iter::empty::<Circle<(f64, f64), i32>>())?
@@ -333,6 +340,8 @@ pub struct TopFrame {
     pub clipped: usize,
     /// Whether the rig (the origin) lies inside the frame (else its marker is left out).
     pub rig_inside: bool,
+    /// Whether the frame was set by the trajectory (else by every detection and the rig).
+    pub on_track: bool,
 }
 
 impl TopFrame {
@@ -364,12 +373,9 @@ fn around(track: &[(f64, f64)]) -> Option<((f64, f64), (f64, f64))> {
     let (x, y) = (lo_hi(|p| p.0), lo_hi(|p| p.1));
     let side = (x.1 - x.0).max(y.1 - y.0);
     let m = (TOP_MARGIN_FRACTION * side).max(TOP_MIN_MARGIN_M);
-    let frame = ((x.0 - m, x.1 + m), (y.0 - m, y.1 + m));
-    let ends = [frame.0 .0, frame.0 .1, frame.1 .0, frame.1 .1];
-    (ends.iter().all(|v| v.is_finite())
-        && (frame.0 .1 - frame.0 .0).is_finite()
-        && (frame.1 .1 - frame.1 .0).is_finite())
-    .then_some(frame)
+    let (x, y) = ((x.0 - m, x.1 + m), (y.0 - m, y.1 + m));
+    // A finite width implies finite ends (no track: infinite ends, a NaN width).
+    ((x.1 - x.0).is_finite() && (y.1 - y.0).is_finite()).then_some((x, y))
 }
 
 /// The top view's frame: the truth and the estimate plus a margin (at equal scale), so far
@@ -383,7 +389,9 @@ pub fn top_frame(view: &SeqView) -> TopFrame {
         .chain(view.estimate_points())
         .map(|p| (p.x, p.y))
         .collect();
-    let (x, y) = around(&track).unwrap_or_else(|| {
+    let framed = around(&track);
+    let on_track = framed.is_some();
+    let (x, y) = framed.unwrap_or_else(|| {
         let mut pts = all_points(view, |d| (d.x, d.y), |p| (p.x, p.y));
         pts.push((0.0, 0.0));
         ranges(&pts)
@@ -394,6 +402,7 @@ pub fn top_frame(view: &SeqView) -> TopFrame {
         y,
         clipped: 0,
         rig_inside: false,
+        on_track,
     };
     frame.clipped = view
         .seq
@@ -427,7 +436,7 @@ pub fn top_view(view: &SeqView, frame: &TopFrame) -> Result<String, ReportError>
             |d| frame.contains(d.x, d.y),
         )?;
         draw_track(&mut chart, view, |p| (p.x, p.y))?;
-        sensor_legend(&mut chart, view)?;
+        sensor_legend(&mut chart, view, |_| true)?;
         if frame.rig_inside {
             chart.draw_series(std::iter::once(
                 EmptyElement::at((0.0, 0.0))
@@ -458,7 +467,7 @@ pub fn altitude(view: &SeqView) -> Result<String, ReportError> {
         mesh!(chart, "time since start [s]", "z [m]");
         draw_markers(&mut chart, view, det, |_| true)?;
         draw_track(&mut chart, view, pt)?;
-        sensor_legend(&mut chart, view)?;
+        sensor_legend(&mut chart, view, |_| true)?;
         if no_data(view) {
             empty_note(&mut chart, "no positions")?;
         }
@@ -556,7 +565,7 @@ pub fn detections_over_time(view: &SeqView) -> Result<String, ReportError> {
         mesh!(chart, "time since start [s]", "range from rig [m]");
         draw_markers(&mut chart, view, det, |_| true)?;
         draw_track(&mut chart, view, pt)?;
-        sensor_legend(&mut chart, view)?;
+        sensor_legend(&mut chart, view, |_| true)?;
         if view.n_drawn == 0 {
             empty_note(&mut chart, "no detections")?;
         }
@@ -640,7 +649,7 @@ mod tests {
         assert!((f.x.1 - (50.0 + half_x)).abs() < 1e-9, "{f:?}");
         assert!(f.x.0 < 35.0 && f.x.1 > 66.0);
         assert_eq!(f.clipped, 3);
-        assert!(!f.rig_inside);
+        assert!(!f.rig_inside && f.on_track);
 
         // The drawn markers are the two inside the frame (plus the legend's dot).
         let svg = top_view(&view, &f).unwrap();
@@ -654,7 +663,7 @@ mod tests {
         let view = SeqView::new(&bare);
         let f = top_frame(&view);
         assert_eq!(f.clipped, 0);
-        assert!(f.rig_inside && f.x.0 < -150.0 && f.x.1 > 200.0);
+        assert!(f.rig_inside && !f.on_track && f.x.0 < -150.0 && f.x.1 > 200.0);
     }
 
     #[test]
