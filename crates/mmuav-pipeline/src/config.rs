@@ -102,7 +102,9 @@ pub const USED_RADIUS_M: f64 = 2.0;
 /// on ([`PipelineConfig::continuation_threshold`]). Near zero: whatever
 /// the classifier thinks of one window, a detection that the kinematics put on a confirmed
 /// UAV track is most likely that UAV (the classifier's verdicts on one object over time are
-/// not independent: a sparse UAV far overhead stays "bird-like" for seconds).
+/// not independent: a sparse UAV far overhead stays "bird-like" for seconds). Not tuned beyond
+/// on/off: the 100 development sequences of commit 81d8bc1 decided to leave it off (see
+/// [`PipelineConfig::from_stages`]).
 pub const CONTINUATION_THRESHOLD: f32 = 0.0;
 
 /// Which improvements are switched on.
@@ -305,6 +307,44 @@ impl PipelineConfig {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The values the methods ran with before the thresholds became fields, written out.
+    #[test]
+    fn the_methods_keep_their_tuned_values() {
+        let full = PipelineConfig::method(Method::Full);
+        assert_eq!(full.threshold, 0.5);
+        assert_eq!(full.radar_prior, Some(0.5));
+        assert_eq!(full.continuation_threshold, None);
+        assert_eq!(full.min_track_score, Some(0.0));
+        assert_eq!(full.ground_clearance_m, 0.2);
+        assert_eq!(full.used_radius_m, 2.0);
+        let m = full.radar_match;
+        assert_eq!((m.window_us, m.base_m, m.per_m), (150_000, 1.5, 0.05));
+        assert_eq!(full.tracker.selection.min_extent_m, 0.0);
+        assert_eq!(
+            full.smooth.smoothing.factor,
+            SmoothingFactor::PerPoint(0.0025)
+        );
+        let bounded = Extrapolation::BoundedVelocity {
+            max_speed: 12.0,
+            tau_s: 6.0,
+            window_s: 1.0,
+            ground_z: None,
+        };
+        assert_eq!(full.smooth.extrapolation, bounded);
+        let spline = PipelineConfig::method(Method::FullSpline);
+        assert_eq!(spline.smooth.extrapolation, bounded);
+        assert_eq!(spline.smooth.smoothing, SmoothConfig::default().smoothing);
+
+        // Without fusion: no radar, no track-score cut, the original tracker and finish.
+        let orig = PipelineConfig::method(Method::Original);
+        assert_eq!(orig.radar_prior, None);
+        assert_eq!(orig.min_track_score, None);
+        assert_eq!(orig.detect.radar, None);
+        assert_eq!(orig.tracker, TrackerConfig::original());
+        assert_eq!(orig.smooth, SmoothConfig::original());
+        assert_eq!((orig.threshold, orig.used_radius_m), (0.5, 2.0));
+    }
 
     /// The hysteresis is switched in one place: the tracker and the keep rule follow it.
     #[test]

@@ -83,11 +83,16 @@ impl Progress for Bars {
     }
 }
 
+/// Progress on stderr: a bar per step, then the step's MSE.
+pub fn progress() -> impl Progress {
+    Bars(Mutex::new(None))
+}
+
 /// Runs the whole ladder on `<root>/<split>` with progress on stderr.
 pub fn ablation(root: &Path, split: &str, models: Option<&Path>) -> Result<Vec<Row>> {
     let models = load_models(models)?;
     let ab = Ablation::open(root, split, AblationConfig::default())?;
-    Ok(ab.run(&models, &Bars(Mutex::new(None)))?)
+    Ok(ab.run(&models, &progress())?)
 }
 
 /// The rows as a fixed-width table.

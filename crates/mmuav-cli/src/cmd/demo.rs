@@ -8,6 +8,7 @@ use std::time::Instant;
 use anyhow::Result;
 use mmuav_eval::{evaluate, EvalConfig};
 use mmuav_io::csv::read_results;
+use mmuav_pipeline::ablation::{Ablation, AblationConfig};
 use mmuav_pipeline::run::submission_rows;
 use mmuav_pipeline::train::TrainOptions;
 use mmuav_pipeline::{Method, PipelineConfig, PipelineModels};
@@ -87,7 +88,8 @@ pub fn run(a: Args) -> Result<()> {
     }
 
     eprintln!("[4/5] ablation");
-    let rows = super::ablation::ablation(&data, "test", Some(&models_dir))?;
+    let rows = Ablation::open(&data, "test", AblationConfig::default())?
+        .run(&models, &super::ablation::progress())?;
     let ablation_text = super::ablation::table(&rows);
 
     eprintln!("[5/5] report");
