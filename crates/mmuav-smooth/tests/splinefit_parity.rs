@@ -34,7 +34,11 @@ fn run<const K: usize>(case: &Case) -> Result<(Vec<f64>, Vec<f64>, Vec<f64>, Vec
         b.smoothing_spline((case.s / m).sqrt())
     }
     .map_err(|e| e.to_string())?;
-    let ye: Vec<f64> = case.xe.iter().map(|&x| evaluate(&sp, &[x]).unwrap()[0]).collect();
+    let ye: Vec<f64> = case
+        .xe
+        .iter()
+        .map(|&x| evaluate(&sp, &[x]).unwrap()[0])
+        .collect();
     let yd = evaluate(&sp, &case.x).unwrap();
     Ok((sp.t.clone(), sp.c.clone(), ye, yd))
 }
@@ -61,22 +65,38 @@ fn probe() {
         let span = case.x[case.x.len() - 1] - case.x[0];
         let (x0, x1) = (case.x[0], case.x[case.x.len() - 1]);
         let kd = if t.len() == case.t.len() {
-            t.iter().zip(&case.t).map(|(a, b)| (a - b).abs() / span).fold(0.0, f64::max)
+            t.iter()
+                .zip(&case.t)
+                .map(|(a, b)| (a - b).abs() / span)
+                .fold(0.0, f64::max)
         } else {
             f64::NAN
         };
         let cs = case.c.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-        let cd = c.iter().zip(&case.c).map(|(a, b)| (a - b).abs() / cs).fold(0.0, f64::max);
+        let cd = c
+            .iter()
+            .zip(&case.c)
+            .map(|(a, b)| (a - b).abs() / cs)
+            .fold(0.0, f64::max);
         let ys = case.ye.iter().fold(0.0f64, |m, v| m.max(v.abs()));
         let mut vin = 0.0f64;
         let mut vout = 0.0f64;
         for ((&x, &g), &want) in case.xe.iter().zip(&ye).zip(&case.ye) {
             let d = (g - want).abs() / ys;
-            if x >= x0 && x <= x1 { vin = vin.max(d) } else { vout = vout.max(d) }
+            if x >= x0 && x <= x1 {
+                vin = vin.max(d)
+            } else {
+                vout = vout.max(d)
+            }
         }
         let w1 = vec![1.0; case.x.len()];
         let w = case.w.as_ref().unwrap_or(&w1);
-        let fp: f64 = yd.iter().zip(&case.y).zip(w).map(|((g, y), w)| (w * (y - g)).powi(2)).sum();
+        let fp: f64 = yd
+            .iter()
+            .zip(&case.y)
+            .zip(w)
+            .map(|((g, y), w)| (w * (y - g)).powi(2))
+            .sum();
         println!(
             "{:<18} n {:>2}/{:>2} knot {kd:.1e} coef {cd:.1e} in {vin:.1e} out {vout:.1e} fp {:.1e} ier {}",
             case.name, t.len(), case.t.len(), (fp - case.fp).abs() / case.fp.max(1e-9), case.ier

@@ -42,8 +42,6 @@ fn status_of(ier: i32) -> FitStatus {
         0 => FitStatus::Smoothing,
         -1 => FitStatus::Interpolating,
         -2 => FitStatus::Polynomial,
-        2 => FitStatus::Irregular,
-        3 => FitStatus::MaxIterations,
         other => panic!("unexpected ier {other}"),
     }
 }
