@@ -42,6 +42,8 @@ fn status_of(ier: i32) -> FitStatus {
         0 => FitStatus::Smoothing,
         -1 => FitStatus::Interpolating,
         -2 => FitStatus::Polynomial,
+        2 => FitStatus::Irregular,
+        3 => FitStatus::MaxIterations,
         other => panic!("unexpected ier {other}"),
     }
 }
