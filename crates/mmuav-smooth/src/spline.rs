@@ -2,11 +2,26 @@
 //!
 //! This is a hand-written implementation of the smoothing-spline algorithm of P. Dierckx
 //! ("Curve and Surface Fitting with Splines", 1993, ch. 5; FITPACK's `curfit`), which is what
-//! `scipy.interpolate.splrep(x, y, w, k, s)` runs. It is hand-written because no crate on
-//! crates.io offers splrep-parity smoothing splines (the automatic knot placement driven by the
-//! smoothing factor `s` is the part every B-spline crate leaves out); nothing suitable was in the
-//! local cargo registry either (and `cargo search` was not reachable from the build machine).
-//! No FITPACK code was copied; the steps below follow the published algorithm.
+//! `scipy.interpolate.splrep(x, y, w, k, s)` runs. No FITPACK code was copied; the steps below
+//! follow the published algorithm.
+//!
+//! # Why not the `splinefit` crate
+//! `splinefit` 0.4.1 (a pure-Rust translation of FITPACK) fits all 24 fixtures of
+//! `tests/splrep_parity.rs` like scipy (same knots, coefficients within 1.2e-14 and values inside
+//! the data within 2.8e-15 of the largest value, `fp` to 1e-6), but it fails where this module
+//! may not (all asserted in `tests/splinefit_parity.rs`, which fails when a release changes it):
+//! * its `evaluate` clamps to the data range, so every fixture's points 5 % beyond the data are
+//!   off (by 1.1e-2 to 1.0 of the largest value); `splev` extrapolates;
+//! * `k = 1`: it sizes its knot array `m k + 1 = m + 1`, one short of an interpolating fit's
+//!   `m + 2`: it refuses `s = 0` and `m = 2` (the pipeline fits `k = 1` on two-node grids), and
+//!   where a smoothing fit needs `m + 2` knots it fails or stops at `m + 1` (not scipy's knots);
+//! * where FITPACK ends with `ier = 2` or `3` (scipy warns and returns the last iterate) it
+//!   returns no spline, and it reports neither `fp` nor `ier`;
+//! * on a noisy 10 Hz track (`tests/fixtures/splinefit_hang.json`: 106 nodes, 1 m noise, the
+//!   full method's `s = 0.0025 sum w²`) it does not return (spinning in its knot placement,
+//!   measured > 60 s; this module takes 1.4 ms). On 1 500 synthetic 10 Hz tracks, each fitted
+//!   with the three methods' settings, it hung once and failed 5 times (of 4 500 fits), all
+//!   with 1 m noise; with 2 to 30 cm noise it returned a fit wherever this module did.
 //!
 //! # The algorithm
 //! Given data `(x_i, y_i, w_i)`, `i = 1..m`, degree `k` and smoothing factor `s >= 0`, find the
