@@ -1,7 +1,9 @@
-//! Shared types of mmuav: time in integer microseconds, 3-D points, sensor modalities and the
-//! UAV types. Every other crate speaks in these.
+//! Shared types of mmuav: time in integer microseconds, 3-D points, sensor modalities, the
+//! UAV types, and the feature contract between detection and the learned models
+//! ([`features`]). Every other crate speaks in these.
 
 pub mod disjoint;
+pub mod features;
 pub mod modality;
 pub mod time;
 pub mod uav;

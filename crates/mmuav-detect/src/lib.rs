@@ -21,6 +21,6 @@ pub use background::{BackgroundConfig, BackgroundModel, BackgroundStats, GroundM
 pub use dbscan::{Clustering, Dbscan};
 pub use detect::{detect_candidates, DetectConfig, DetectStats, Detections};
 pub use error::DetectError;
-pub use features::{ClusterSeq, FrameFeatures, N_FEATURES, N_ORIGINAL_FEATURES};
+pub use features::{ClusterSeq, Feature, FeatureRow, N_FEATURES};
 pub use radar::{radar_candidates, RadarConfig, RadarStats};
 pub use window::{Candidate, Emit, WindowClusterer, WindowConfig, WindowStats};

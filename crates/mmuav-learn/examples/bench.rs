@@ -9,8 +9,8 @@ use std::time::Instant;
 
 use candle_core::{DType, Device, Tensor};
 use candle_nn::rnn::{LSTMConfig, RNN};
+use mmuav_core::features::ClusterSeq;
 use mmuav_core::Point;
-use mmuav_detect::ClusterSeq;
 use mmuav_learn::nn::lstm_sequence;
 use mmuav_learn::{
     CentreConfig, CentreRegressor, CentreTrainConfig, Classifier, ClassifierConfig,

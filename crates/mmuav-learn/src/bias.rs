@@ -17,7 +17,7 @@ use nalgebra::DMatrix;
 use serde::{Deserialize, Serialize};
 
 use crate::error::{LearnError, Result};
-use crate::store::{load_json, save_json};
+use crate::store::{parse_json, save_json, Blob, ModelSource};
 
 /// File name of the bias model in a models directory.
 pub const BIAS_CONFIG: &str = "bias.json";
@@ -240,8 +240,21 @@ impl BiasModel {
 
     /// Loads a bias model; errors name the file.
     pub fn load_file(path: &Path) -> Result<Self> {
-        let m: Self = load_json(path)?;
-        let bad = |msg: &str| LearnError::Config(format!("{}: {msg}", path.display()));
+        Self::from_blob(&Blob::read(path)?)
+    }
+
+    /// The bias model of a [`ModelSource`], `None` where it has no [`BIAS_CONFIG`].
+    pub fn read_from(source: &dyn ModelSource) -> Result<Option<Self>> {
+        source
+            .read(BIAS_CONFIG)?
+            .map(|b| Self::from_blob(&b))
+            .transpose()
+    }
+
+    /// A bias model from the bytes of its file (the one loading path underneath the others).
+    pub fn from_blob(blob: &Blob) -> Result<Self> {
+        let m: Self = parse_json(blob)?;
+        let bad = |msg: &str| LearnError::Config(format!("{}: {msg}", blob.path.display()));
         if m.format != FORMAT {
             return Err(bad("unsupported format"));
         }

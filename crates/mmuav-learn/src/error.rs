@@ -34,6 +34,12 @@ pub enum LearnError {
         found: Vec<usize>,
         expected: Vec<usize>,
     },
+    /// A model file records other feature columns than this build computes.
+    #[error("{}: {mismatch} (the model was trained on another feature layout: retrain it)", path.display())]
+    Schema {
+        path: PathBuf,
+        mismatch: mmuav_core::features::SchemaMismatch,
+    },
     /// A config (from JSON or from the caller) is inconsistent.
     #[error("invalid config: {0}")]
     Config(String),

@@ -2,31 +2,42 @@
 //! ([`classifier`]), the PointNet-style centre regressor ([`centre`]) and the polynomial bias
 //! model ([`bias`], plain least squares).
 //!
+//! The networks share their scaffolding: layers ([`nn`]) built from a named parameter store
+//! ([`params`]), one training loop ([`train`]), and one model-file format ([`model`]:
+//! safetensors + JSON with the feature schema, checked on load). A new network implements
+//! [`Network`] and an objective, and gets training, saving and loading from these.
+//!
 //! Every model saves into a models directory (`classifier.safetensors` + `classifier.json`,
-//! `centre.safetensors` + `centre.json`, `bias.json`) with atomic writes; loading errors name
-//! the file. Training is deterministic: every random draw comes from a `ChaCha8Rng` seeded by
-//! the training config, and training reports progress through a callback (the library never
-//! prints).
+//! `centre.safetensors` + `centre.json`, `bias.json`) with atomic writes, and loads from a
+//! folder or from bytes in memory ([`ModelSource`]); loading errors name the file. Training is
+//! deterministic: every random draw comes from a `ChaCha8Rng` seeded by the training schedule,
+//! and training reports progress through a callback (the library never prints).
 
 pub mod bias;
 pub mod centre;
 pub mod classifier;
 pub mod error;
+pub mod model;
 pub mod nn;
+pub mod params;
 mod store;
-
-use std::path::Path;
+pub mod train;
 
 pub use bias::{BiasModel, BIAS_CONFIG, N_MONOMIALS};
 pub use centre::{
-    CentreConfig, CentreNorm, CentreRegressor, CentreTrainConfig, CENTRE_CONFIG, CENTRE_WEIGHTS,
+    CentreConfig, CentreNet, CentreNorm, CentreRegressor, CentreTrainConfig, CENTRE_CONFIG,
+    CENTRE_WEIGHTS,
 };
 pub use classifier::{
-    Augment, Classifier, ClassifierConfig, ClassifierTrainConfig, FeatureNorm, FeatureSet,
-    CLASSIFIER_CONFIG, CLASSIFIER_WEIGHTS,
+    Augment, Classifier, ClassifierConfig, ClassifierNet, ClassifierTrainConfig, FeatureNorm,
+    FeatureSet, CLASSIFIER_CONFIG, CLASSIFIER_WEIGHTS,
 };
 pub use error::{LearnError, Result};
-pub use nn::{ClassMetrics, EpochReport, TrainEvent};
+pub use model::{Network, Trained, MODEL_FORMAT};
+pub use store::{Blob, DirSource, MemorySource, ModelSource, SubSource};
+pub use train::{ClassMetrics, EpochReport, Schedule, TrainEvent};
+
+use std::path::Path;
 
 /// The models of a models directory; each is optional.
 #[derive(Debug, Clone, Default)]
@@ -40,25 +51,15 @@ impl Models {
     /// Loads whichever models `dir` holds. A model whose config file is absent is `None`; a
     /// model whose files are present but broken is an error naming the file.
     pub fn load(dir: &Path) -> Result<Self> {
-        let classifier = if dir.join(CLASSIFIER_CONFIG).exists() {
-            Some(Classifier::load(dir)?)
-        } else {
-            None
-        };
-        let centre = if dir.join(CENTRE_CONFIG).exists() {
-            Some(CentreRegressor::load(dir)?)
-        } else {
-            None
-        };
-        let bias = if dir.join(BIAS_CONFIG).exists() {
-            Some(BiasModel::load(dir)?)
-        } else {
-            None
-        };
+        Self::read_from(&DirSource(dir))
+    }
+
+    /// [`Models::load`] from any [`ModelSource`] (a folder, files in memory).
+    pub fn read_from(source: &dyn ModelSource) -> Result<Self> {
         Ok(Self {
-            classifier,
-            centre,
-            bias,
+            classifier: Classifier::read_from(source)?,
+            centre: CentreRegressor::read_from(source)?,
+            bias: BiasModel::read_from(source)?,
         })
     }
 

@@ -1,14 +1,14 @@
-//! Persistence helpers: atomic file writes, named-tensor safetensors files, JSON configs, and
-//! the parameter sources a network's weights are built from (seeded random init for training,
-//! a loaded file for inference).
+//! Persistence helpers: atomic file writes, named-tensor safetensors files, JSON, and the
+//! [`ModelSource`]s a model set is read from: a folder on disk ([`DirSource`]) or files held
+//! in memory ([`MemorySource`], e.g. embedded in a binary). Both hand the loaders [`Blob`]s,
+//! the bytes of one file with the path that errors name, so loading has one code path.
 
+use std::borrow::Cow;
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU64, Ordering};
 
-use candle_core::{DType, Device, Tensor, Var};
-use rand::Rng;
-use rand_chacha::ChaCha8Rng;
+use candle_core::Tensor;
 use serde::{de::DeserializeOwned, Serialize};
 
 use crate::error::{LearnError, Result};
@@ -58,11 +58,10 @@ pub(crate) fn save_json<T: Serialize>(path: &Path, value: &T) -> Result<()> {
     write_atomic(path, &text)
 }
 
-/// Loads a JSON value; errors name the file.
-pub(crate) fn load_json<T: DeserializeOwned>(path: &Path) -> Result<T> {
-    let bytes = std::fs::read(path).map_err(|e| io_err(path, e))?;
-    serde_json::from_slice(&bytes).map_err(|source| LearnError::Json {
-        path: path.to_path_buf(),
+/// Parses a JSON blob; errors name its file.
+pub(crate) fn parse_json<T: DeserializeOwned>(blob: &Blob) -> Result<T> {
+    serde_json::from_slice(&blob.bytes).map_err(|source| LearnError::Json {
+        path: blob.path.clone(),
         source,
     })
 }
@@ -81,90 +80,102 @@ pub(crate) fn save_tensors(path: &Path, tensors: &[(&str, &Tensor)]) -> Result<(
     })
 }
 
-/// How a parameter is initialised when training starts.
-#[derive(Debug, Clone, Copy)]
-pub(crate) enum Init {
-    /// Uniform in ±1/sqrt(fan_in).
-    FanIn(usize),
-    /// All zeros.
-    Zeros,
-    /// LSTM gate bias, gate order `[i, f, o, g]`: 1 for the forget gate, 0 elsewhere.
-    LstmBias(usize),
-}
-
-/// Where a network's parameters come from.
-pub(crate) trait ParamSource {
-    /// The parameter `name` of shape `shape`.
-    fn param(&mut self, name: &str, shape: &[usize], init: Init) -> Result<Tensor>;
-}
-
-/// Fresh, trainable parameters drawn from a seeded RNG (never candle's thread RNG).
-pub(crate) struct RandomSource<'a> {
-    pub rng: &'a mut ChaCha8Rng,
-    pub vars: Vec<Var>,
-}
-
-impl ParamSource for RandomSource<'_> {
-    fn param(&mut self, _name: &str, shape: &[usize], init: Init) -> Result<Tensor> {
-        let n: usize = shape.iter().product();
-        let values: Vec<f32> = match init {
-            Init::FanIn(fan_in) => {
-                let a = 1.0 / (fan_in.max(1) as f32).sqrt();
-                (0..n).map(|_| self.rng.random_range(-a..=a)).collect()
-            }
-            Init::Zeros => vec![0.0; n],
-            Init::LstmBias(h) => (0..n)
-                .map(|i| if (h..2 * h).contains(&i) { 1.0 } else { 0.0 })
-                .collect(),
-        };
-        let t = Tensor::from_vec(values, shape, &Device::Cpu)?;
-        let var = Var::from_tensor(&t)?;
-        let out = var.as_tensor().clone();
-        self.vars.push(var);
-        Ok(out)
-    }
-}
-
-/// Parameters read from a safetensors file, checked against the expected shapes.
-pub(crate) struct FileSource {
+/// The bytes of one model file, and the path that errors about it name.
+#[derive(Debug, Clone)]
+pub struct Blob<'a> {
     pub path: PathBuf,
-    pub tensors: HashMap<String, Tensor>,
+    pub bytes: Cow<'a, [u8]>,
 }
 
-impl FileSource {
-    /// Reads a safetensors file; errors name it.
-    pub fn open(path: &Path) -> Result<Self> {
+impl Blob<'static> {
+    /// Reads a file from disk; errors name it.
+    pub fn read(path: &Path) -> Result<Self> {
         let bytes = std::fs::read(path).map_err(|e| io_err(path, e))?;
-        let tensors = candle_core::safetensors::load_buffer(&bytes, &Device::Cpu).map_err(|e| {
-            LearnError::Safetensors {
-                path: path.to_path_buf(),
-                msg: e.to_string(),
-            }
-        })?;
         Ok(Self {
             path: path.to_path_buf(),
-            tensors,
+            bytes: Cow::Owned(bytes),
         })
     }
 }
 
-impl ParamSource for FileSource {
-    fn param(&mut self, name: &str, shape: &[usize], _init: Init) -> Result<Tensor> {
-        let t = self
-            .tensors
-            .remove(name)
-            .ok_or_else(|| LearnError::MissingTensor {
-                path: self.path.clone(),
-                name: name.to_string(),
-            })?;
-        if t.dims() != shape || t.dtype() != DType::F32 {
-            return Err(LearnError::BadTensor {
-                path: self.path.clone(),
-                name: name.to_string(),
-                found: t.dims().to_vec(),
-                expected: shape.to_vec(),
-            });
+/// Where the files of a model set come from. Names are relative, `/`-separated
+/// (`"classifier.json"`, `"full/centre.json"`).
+pub trait ModelSource {
+    /// The file `name`, or `None` when the set has no such file.
+    fn read(&self, name: &str) -> Result<Option<Blob<'_>>>;
+
+    /// The file `name`, which must exist (else a not-found error naming it).
+    fn require(&self, name: &str) -> Result<Blob<'_>> {
+        self.read(name)?.ok_or_else(|| LearnError::Io {
+            path: self.path(name),
+            source: std::io::ErrorKind::NotFound.into(),
+        })
+    }
+
+    /// How errors name the file `name`.
+    fn path(&self, name: &str) -> PathBuf;
+}
+
+/// A model set in a folder on disk.
+#[derive(Debug, Clone, Copy)]
+pub struct DirSource<'a>(pub &'a Path);
+
+impl ModelSource for DirSource<'_> {
+    fn read(&self, name: &str) -> Result<Option<Blob<'_>>> {
+        let path = self.path(name);
+        match std::fs::read(&path) {
+            Ok(bytes) => Ok(Some(Blob {
+                path,
+                bytes: Cow::Owned(bytes),
+            })),
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(None),
+            Err(e) => Err(io_err(&path, e)),
         }
-        Ok(t)
+    }
+
+    fn path(&self, name: &str) -> PathBuf {
+        self.0.join(name)
+    }
+}
+
+/// A model set held in memory: `(relative name, bytes)` pairs; `origin` is the folder errors
+/// name (for embedded files, where they were embedded from).
+#[derive(Debug, Clone, Copy)]
+pub struct MemorySource<'a> {
+    pub origin: &'a Path,
+    pub files: &'a [(&'a str, &'a [u8])],
+}
+
+impl ModelSource for MemorySource<'_> {
+    fn read(&self, name: &str) -> Result<Option<Blob<'_>>> {
+        Ok(self
+            .files
+            .iter()
+            .find(|(n, _)| *n == name)
+            .map(|(_, bytes)| Blob {
+                path: self.path(name),
+                bytes: Cow::Borrowed(*bytes),
+            }))
+    }
+
+    fn path(&self, name: &str) -> PathBuf {
+        self.origin.join(name)
+    }
+}
+
+/// The files of `inner` under the folder `folder`.
+#[derive(Clone, Copy)]
+pub struct SubSource<'a> {
+    pub inner: &'a dyn ModelSource,
+    pub folder: &'a str,
+}
+
+impl ModelSource for SubSource<'_> {
+    fn read(&self, name: &str) -> Result<Option<Blob<'_>>> {
+        self.inner.read(&format!("{}/{name}", self.folder))
+    }
+
+    fn path(&self, name: &str) -> PathBuf {
+        self.inner.path(&format!("{}/{name}", self.folder))
     }
 }

@@ -2,9 +2,10 @@
 
 mod common;
 
-use mmuav_detect::ClusterSeq;
+use mmuav_core::features::ClusterSeq;
 use mmuav_learn::{
-    Classifier, ClassifierConfig, ClassifierTrainConfig, FeatureSet, LearnError, TrainEvent,
+    Classifier, ClassifierConfig, ClassifierTrainConfig, FeatureSet, LearnError, Schedule,
+    TrainEvent,
 };
 
 fn accuracy(p: &[f32], labels: &[bool]) -> f64 {
@@ -19,8 +20,11 @@ fn accuracy(p: &[f32], labels: &[bool]) -> f64 {
 fn learns_uav_vs_clutter_and_survives_save_load() {
     let data = common::cluster_dataset(1, 800);
     let train = ClassifierTrainConfig {
-        epochs: 10,
-        seed: 3,
+        schedule: Schedule {
+            epochs: 10,
+            seed: 3,
+            ..Schedule::default()
+        },
         ..ClassifierTrainConfig::default()
     };
     let mut last_val = None;
@@ -121,9 +125,12 @@ fn same_seed_same_model() {
         head_hidden: 8,
     };
     let train = ClassifierTrainConfig {
-        epochs: 2,
-        batch_size: 32,
-        seed: 9,
+        schedule: Schedule {
+            epochs: 2,
+            batch_size: 32,
+            seed: 9,
+            ..Schedule::default()
+        },
         ..ClassifierTrainConfig::default()
     };
     let fit = || Classifier::fit(&data, &cfg, &train, &mut |_| {}).unwrap();
@@ -135,7 +142,10 @@ fn same_seed_same_model() {
         &data,
         &cfg,
         &ClassifierTrainConfig {
-            seed: 10,
+            schedule: Schedule {
+                seed: 10,
+                ..train.schedule.clone()
+            },
             ..train.clone()
         },
         &mut |_| {},
@@ -158,7 +168,10 @@ fn rejects_single_class_and_bad_config() {
     );
     assert!(matches!(e, Err(LearnError::Data(_))));
     let bad = ClassifierTrainConfig {
-        val_fraction: 1.5,
+        schedule: Schedule {
+            val_fraction: 1.5,
+            ..Schedule::default()
+        },
         ..ClassifierTrainConfig::default()
     };
     let e = Classifier::fit(&data, &ClassifierConfig::default(), &bad, &mut |_| {});

@@ -1,16 +1,49 @@
 //! The models directory: the full method's models in `DIR/full/`, the original method's in
 //! `DIR/original/` (they were trained on the original clustering's clusters), and the UAV-type
-//! model in `DIR/uav_type.json`. The default models, trained on simulated data, are shipped in
-//! the repository's `models/default/` (see the README for the command that reproduces them).
+//! model in `DIR/uav_type.json`.
+//!
+//! The default models, trained on simulated data (see the README for the command that
+//! reproduces them), live in the repository's `models/default/` and are embedded in the
+//! binary ([`DEFAULT_FILES`], [`PipelineModels::embedded`]): an installed `mmuav` needs no
+//! source tree. A folder on disk and the embedded files load through the same code
+//! ([`PipelineModels::read_from`] over a [`ModelSource`]).
 
 use std::path::{Path, PathBuf};
 
-use mmuav_learn::Models;
+use mmuav_learn::{DirSource, MemorySource, ModelSource, Models, SubSource};
 
 use crate::uavtype::TypeModel;
 use crate::PipelineError;
 
 pub const TYPE_MODEL: &str = "uav_type.json";
+
+/// `(name, bytes of models/default/name)`.
+macro_rules! embed {
+    ($name:literal) => {
+        (
+            $name,
+            include_bytes!(concat!("../../../models/default/", $name)),
+        )
+    };
+}
+/// The files of `models/default/`, embedded at build time: `(path relative to the folder,
+/// bytes)`.
+pub const DEFAULT_FILES: &[(&str, &[u8])] = &[
+    embed!("full/bias.json"),
+    embed!("full/centre.json"),
+    embed!("full/centre.safetensors"),
+    embed!("full/classifier.json"),
+    embed!("full/classifier.safetensors"),
+    embed!("original/bias.json"),
+    embed!("original/centre.json"),
+    embed!("original/centre.safetensors"),
+    embed!("original/classifier.json"),
+    embed!("original/classifier.safetensors"),
+    embed!("uav_type.json"),
+];
+
+/// What errors about the embedded files call their folder.
+const EMBEDDED_ORIGIN: &str = "<built-in>/models/default";
 
 #[derive(Debug, Clone, Default)]
 pub struct PipelineModels {
@@ -19,12 +52,15 @@ pub struct PipelineModels {
     pub uav_type: TypeModel,
 }
 
-/// Where the shipped default models live in the source tree.
+/// Where the default models live in the source tree (what [`DEFAULT_FILES`] embeds). Only
+/// meaningful inside the source tree (tests, retraining); a binary uses
+/// [`PipelineModels::embedded`].
 pub fn default_dir() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../../models/default")
 }
 
 impl PipelineModels {
+    /// The models of a models folder on disk.
     pub fn load(dir: &Path) -> Result<Self, PipelineError> {
         if !dir.is_dir() {
             return Err(PipelineError::Data(format!(
@@ -32,17 +68,35 @@ impl PipelineModels {
                 dir.display()
             )));
         }
-        let full = Models::load(&dir.join("full"))?;
-        let original = Models::load(&dir.join("original"))?;
-        let p = dir.join(TYPE_MODEL);
-        let uav_type = if p.exists() {
-            let text = std::fs::read_to_string(&p)
-                .map_err(|e| PipelineError::Data(format!("{}: {e}", p.display())))?;
-            serde_json::from_str(&text).map_err(|e| {
-                PipelineError::Data(format!("{}: not a UAV-type model: {e}", p.display()))
-            })?
-        } else {
-            TypeModel::default()
+        Self::read_from(&DirSource(dir))
+    }
+
+    /// The default models embedded in the binary.
+    pub fn embedded() -> Result<Self, PipelineError> {
+        Self::read_from(&MemorySource {
+            origin: Path::new(EMBEDDED_ORIGIN),
+            files: DEFAULT_FILES,
+        })
+    }
+
+    /// The models of any [`ModelSource`] laid out as a models folder.
+    pub fn read_from(source: &dyn ModelSource) -> Result<Self, PipelineError> {
+        let set = |folder| {
+            Models::read_from(&SubSource {
+                inner: source,
+                folder,
+            })
+        };
+        let full = set("full")?;
+        let original = set("original")?;
+        let uav_type = match source.read(TYPE_MODEL)? {
+            Some(blob) => serde_json::from_slice(&blob.bytes).map_err(|e| {
+                PipelineError::Data(format!(
+                    "{}: not a UAV-type model: {e}",
+                    blob.path.display()
+                ))
+            })?,
+            None => TypeModel::default(),
         };
         Ok(Self {
             full,
@@ -67,5 +121,113 @@ impl PipelineModels {
         } else {
             &self.full
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Every file below `dir`, as a `/`-separated path relative to it.
+    fn files_below(dir: &Path, rel: &str, out: &mut Vec<String>) {
+        for entry in std::fs::read_dir(dir).unwrap() {
+            let entry = entry.unwrap();
+            let name = entry.file_name().into_string().unwrap();
+            let rel = if rel.is_empty() {
+                name
+            } else {
+                format!("{rel}/{name}")
+            };
+            if entry.file_type().unwrap().is_dir() {
+                files_below(&entry.path(), &rel, out);
+            } else {
+                out.push(rel);
+            }
+        }
+    }
+
+    #[test]
+    fn embedded_files_equal_the_folder_byte_for_byte() {
+        let dir = default_dir();
+        let mut on_disk = Vec::new();
+        files_below(&dir, "", &mut on_disk);
+        on_disk.sort();
+        let mut embedded: Vec<String> = DEFAULT_FILES.iter().map(|(n, _)| n.to_string()).collect();
+        embedded.sort();
+        assert_eq!(
+            embedded, on_disk,
+            "models/default and DEFAULT_FILES list other files"
+        );
+        for (name, bytes) in DEFAULT_FILES {
+            let disk = std::fs::read(dir.join(name)).unwrap();
+            assert!(
+                disk == *bytes,
+                "{name}: the embedded copy differs from the file"
+            );
+        }
+    }
+
+    #[test]
+    fn embedded_models_load_like_the_folder() {
+        let mem = PipelineModels::embedded().unwrap();
+        let disk = PipelineModels::load(&default_dir()).unwrap();
+        for (m, d) in [(&mem.full, &disk.full), (&mem.original, &disk.original)] {
+            let (mc, dc) = (
+                m.classifier.as_ref().unwrap(),
+                d.classifier.as_ref().unwrap(),
+            );
+            assert_eq!(mc.config(), dc.config());
+            assert_eq!(mc.norm(), dc.norm());
+            assert_eq!(mc.weights().names(), dc.weights().names());
+            assert_eq!(
+                m.centre.as_ref().unwrap().norm(),
+                d.centre.as_ref().unwrap().norm()
+            );
+            assert_eq!(m.bias, d.bias);
+        }
+        assert_eq!(
+            serde_json::to_string(&mem.uav_type).unwrap(),
+            serde_json::to_string(&disk.uav_type).unwrap()
+        );
+    }
+
+    #[test]
+    fn saving_the_embedded_models_writes_the_same_bytes() {
+        let out = tempfile::tempdir().unwrap();
+        PipelineModels::embedded()
+            .unwrap()
+            .save(out.path())
+            .unwrap();
+        for (name, bytes) in DEFAULT_FILES {
+            let saved = std::fs::read(out.path().join(name)).unwrap();
+            assert!(saved == *bytes, "{name}: saved again, it differs");
+        }
+    }
+
+    #[test]
+    fn errors_name_the_embedded_file() {
+        let broken: Vec<(&str, &[u8])> = DEFAULT_FILES
+            .iter()
+            .map(|&(n, b)| {
+                (
+                    n,
+                    if n == "full/centre.json" {
+                        &b"{"[..]
+                    } else {
+                        b
+                    },
+                )
+            })
+            .collect();
+        let e = PipelineModels::read_from(&MemorySource {
+            origin: Path::new(EMBEDDED_ORIGIN),
+            files: &broken,
+        })
+        .unwrap_err();
+        assert!(
+            e.to_string()
+                .contains("<built-in>/models/default/full/centre.json"),
+            "{e}"
+        );
     }
 }

@@ -18,7 +18,7 @@ use mmuav_detect::{detect_candidates, ClusterSeq, DetectConfig};
 use mmuav_io::Sequence;
 use mmuav_learn::{
     BiasModel, CentreConfig, CentreRegressor, CentreTrainConfig, Classifier, ClassifierConfig,
-    ClassifierTrainConfig, Models, TrainEvent,
+    ClassifierTrainConfig, Models, Schedule, TrainEvent,
 };
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -224,8 +224,11 @@ fn train_set(
     rep.negatives_used = used;
     rep.negatives_total = total;
     let tc = ClassifierTrainConfig {
-        epochs: opts.classifier_epochs,
-        seed: opts.seed,
+        schedule: Schedule {
+            epochs: opts.classifier_epochs,
+            seed: opts.seed,
+            ..Schedule::default()
+        },
         ..ClassifierTrainConfig::default()
     };
     let classifier = Classifier::fit(&cls, classifier_cfg, &tc, &mut |event| {

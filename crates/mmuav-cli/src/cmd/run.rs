@@ -23,7 +23,7 @@ pub struct Args {
     /// lidar_360/ stems.
     #[arg(long)]
     pub timestamps: Option<PathBuf>,
-    /// A models folder from `mmuav train`; default: the models shipped in the repository.
+    /// A models folder from `mmuav train`; default: the repository's default models, built in.
     #[arg(long)]
     pub models: Option<PathBuf>,
     #[arg(long, value_enum, default_value = "full")]
@@ -55,10 +55,12 @@ impl From<MethodArg> for Method {
 }
 
 pub fn load_models(dir: Option<&Path>) -> Result<PipelineModels> {
-    let d = dir
-        .map(Path::to_path_buf)
-        .unwrap_or_else(mmuav_pipeline::models::default_dir);
-    PipelineModels::load(&d).with_context(|| format!("loading models from {}", d.display()))
+    match dir {
+        Some(d) => {
+            PipelineModels::load(d).with_context(|| format!("loading models from {}", d.display()))
+        }
+        None => PipelineModels::embedded().context("loading the built-in default models"),
+    }
 }
 
 pub fn queries(path: Option<&Path>) -> Result<Option<BTreeMap<String, Vec<Timestamp>>>> {

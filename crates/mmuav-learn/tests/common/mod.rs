@@ -2,8 +2,8 @@
 //! clusters, all from seeded RNGs.
 #![allow(dead_code)]
 
+use mmuav_core::features::ClusterSeq;
 use mmuav_core::{Point, Timestamp, Vec3};
-use mmuav_detect::ClusterSeq;
 use rand::Rng;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
