@@ -21,7 +21,7 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
 use crate::error::{LearnError, Result};
-use crate::model::{Network, Trained};
+use crate::model::{positive_sizes, Network, Trained};
 use crate::nn::loss::mse;
 use crate::nn::Mlp;
 use crate::params::{Init, Params};
@@ -68,12 +68,8 @@ impl Default for CentreConfig {
 
 impl CentreConfig {
     fn validate(&self) -> Result<()> {
-        if self.n_points == 0 || self.mlp1 == 0 || self.mlp2 == 0 || self.head_hidden == 0 {
-            return Err(LearnError::Config(
-                "centre regressor sizes must be positive".into(),
-            ));
-        }
-        Ok(())
+        let sizes = [self.n_points, self.mlp1, self.mlp2, self.head_hidden];
+        positive_sizes("centre regressor sizes", &sizes)
     }
 
     fn head_in(&self) -> usize {
@@ -352,7 +348,7 @@ impl Objective<CentreNet> for CentreObjective<'_> {
         mse(&pred, &t).map(Some)
     }
 
-    fn validate(&self, net: &CentreNet) -> Result<Validation> {
+    fn validate(&mut self, net: &CentreNet) -> Result<Validation> {
         let Some((p, g, t)) = &self.val else {
             return Err(LearnError::Data("no validation samples".into()));
         };

@@ -23,7 +23,7 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
 use crate::error::{LearnError, Result};
-use crate::model::{Network, Trained};
+use crate::model::{positive_sizes, Network, Trained};
 use crate::nn::loss::{bce, sigmoid_f32, weighted_bce_with_logits};
 use crate::nn::{squeeze_last, to_vec_flat, Attention, Lstm, Mlp, MASKED};
 use crate::params::Params;
@@ -110,12 +110,8 @@ impl ClassifierConfig {
     }
 
     fn validate(&self) -> Result<()> {
-        if self.hidden == 0 || self.attention == 0 || self.head_hidden == 0 {
-            return Err(LearnError::Config(
-                "classifier layer sizes must be positive".into(),
-            ));
-        }
-        Ok(())
+        let sizes = [self.hidden, self.attention, self.head_hidden];
+        positive_sizes("classifier layer sizes", &sizes)
     }
 
     /// Network input width: the features plus the empty-frame flag.
@@ -456,7 +452,7 @@ impl Objective<ClassifierNet> for ClassifierObjective<'_> {
         weighted_bce_with_logits(&z, &y, &wts).map(Some)
     }
 
-    fn validate(&self, net: &ClassifierNet) -> Result<Validation> {
+    fn validate(&mut self, net: &ClassifierNet) -> Result<Validation> {
         let z = logits_of(self.config, self.norm, net, &self.val)?;
         let probs: Vec<f32> = z.iter().map(|&z| sigmoid_f32(z)).collect();
         Ok(Validation {

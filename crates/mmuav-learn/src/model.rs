@@ -45,6 +45,14 @@ pub trait Network: Sized + Debug + Clone {
     fn build(config: &Self::Config, params: &mut Params) -> Result<Self>;
 }
 
+/// A config error unless every one of `sizes` (layer widths, counts) is positive.
+pub(crate) fn positive_sizes(what: &str, sizes: &[usize]) -> Result<()> {
+    if sizes.contains(&0) {
+        return Err(LearnError::Config(format!("{what} must be positive")));
+    }
+    Ok(())
+}
+
 /// A trained network: the classifier ([`crate::Classifier`]) and the centre regressor
 /// ([`crate::CentreRegressor`]) are this for their [`Network`]s.
 #[derive(Debug, Clone)]

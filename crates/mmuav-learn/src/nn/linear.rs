@@ -1,4 +1,4 @@
-//! Affine layers: [`linear`], the [`Linear`] layer and the two-layer [`Mlp`] head.
+//! Affine layers: `linear`, the [`Linear`] layer and the two-layer [`Mlp`] head.
 
 use candle_core::Tensor;
 

@@ -1,9 +1,9 @@
-//! The training scaffold every learned network uses: one loop ([`fit`]) of epochs over shuffled
+//! The training scaffold every learned network uses: one loop (`fit`) of epochs over shuffled
 //! mini-batches with AdamW, validation after each epoch, a snapshot of the best epoch's
 //! weights, early stopping after [`Schedule::patience`] epochs without a better validation loss,
 //! the best weights restored at the end, and [`TrainEvent`]s for a progress bar.
 //!
-//! A model supplies an [`Objective`] (the loss of a mini-batch, the numbers of a validation
+//! A model supplies an `Objective` (the loss of a mini-batch, the numbers of a validation
 //! pass) and its [`Network`]'s builder; the loop owns the parameters, the optimiser and the
 //! bookkeeping. Every random draw (initial weights, shuffles, whatever the objective draws for
 //! augmentation) comes from the one `ChaCha8Rng` the caller seeded from [`Schedule::seed`].
@@ -90,7 +90,7 @@ pub(crate) trait Objective<N> {
 
     /// The validation numbers under `net` (detached weights); called only with a validation
     /// split.
-    fn validate(&self, net: &N) -> Result<Validation>;
+    fn validate(&mut self, net: &N) -> Result<Validation>;
 }
 
 /// The best epoch so far and a copy of its weights.
@@ -203,4 +203,176 @@ fn detached<N: Network>(config: &N::Config, vars: &Trainable) -> Result<(N, Weig
     let mut params = Params::stored(&current);
     let net = N::build(config, &mut params)?;
     Ok((net, params.into_weights(Path::new("<trained>"))))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::nn::linear::Linear;
+    use candle_core::Device;
+    use mmuav_core::features::FeatureSchema;
+    use rand::SeedableRng;
+
+    /// `y = x W + b` on 2 inputs.
+    #[derive(Debug, Clone)]
+    struct Toy(Linear);
+
+    impl Network for Toy {
+        type Config = usize;
+        type Norm = ();
+        const WEIGHTS: &'static str = "toy.safetensors";
+        const CONFIG: &'static str = "toy.json";
+        fn schema(_: &usize) -> FeatureSchema {
+            FeatureSchema::of(&[])
+        }
+        fn check(_: &usize, _: &()) -> std::result::Result<(), String> {
+            Ok(())
+        }
+        fn build(outputs: &usize, p: &mut Params) -> Result<Self> {
+            Ok(Toy(Linear::new(p, "w", "b", 2, *outputs)?))
+        }
+    }
+
+    /// The network's outputs at (0,0), (1,0), (0,1): `b`, `w0 + b`, `w1 + b`.
+    fn values(net: &Toy) -> Vec<f32> {
+        let probe = Tensor::from_vec(vec![0f32, 0.0, 1.0, 0.0, 0.0, 1.0], (3, 2), &Device::Cpu);
+        let out = net.0.forward(&probe.unwrap()).unwrap();
+        out.flatten_all().unwrap().to_vec1().unwrap()
+    }
+
+    /// Least squares towards `y = x0 − 2 x1`, with scripted validation losses; records what
+    /// each validation saw.
+    struct Scripted {
+        x: Tensor,
+        y: Tensor,
+        val_losses: Vec<f32>,
+        seen: Vec<Vec<f32>>,
+    }
+
+    impl Scripted {
+        fn new(val_losses: Vec<f32>) -> Self {
+            let xs: Vec<f32> = (0..16)
+                .flat_map(|i| [i as f32 / 8.0, (i % 5) as f32])
+                .collect();
+            let ys: Vec<f32> = xs.chunks(2).map(|c| c[0] - 2.0 * c[1]).collect();
+            Self {
+                x: Tensor::from_vec(xs, (16, 2), &Device::Cpu).unwrap(),
+                y: Tensor::from_vec(ys, (16, 1), &Device::Cpu).unwrap(),
+                val_losses,
+                seen: Vec::new(),
+            }
+        }
+    }
+
+    impl Objective<Toy> for Scripted {
+        fn loss(&mut self, net: &Toy, ids: &[usize], _: &mut ChaCha8Rng) -> Result<Option<Tensor>> {
+            let rows: Vec<u32> = ids.iter().map(|&i| i as u32).collect();
+            let idx = Tensor::from_vec(rows, ids.len(), &Device::Cpu)?;
+            let pred = net.0.forward(&self.x.index_select(&idx, 0)?)?;
+            let d = (pred - self.y.index_select(&idx, 0)?)?;
+            Ok(Some(d.sqr()?.mean_all()?))
+        }
+
+        fn validate(&mut self, net: &Toy) -> Result<Validation> {
+            let loss = self.val_losses[self.seen.len()];
+            self.seen.push(values(net));
+            Ok(Validation {
+                loss,
+                metrics: None,
+                rmse: None,
+            })
+        }
+    }
+
+    fn schedule(epochs: usize, patience: Option<usize>, seed: u64) -> Schedule {
+        Schedule {
+            epochs,
+            batch_size: 4,
+            learning_rate: 0.05,
+            patience,
+            seed,
+            ..Schedule::default()
+        }
+    }
+
+    fn run(s: &Schedule, n_val: usize, obj: &mut Scripted) -> (Toy, Vec<TrainEvent>) {
+        let mut rng = ChaCha8Rng::seed_from_u64(s.seed);
+        let mut events = Vec::new();
+        let train = (0..16).collect();
+        let (net, _) =
+            fit::<Toy>(&1, s, train, n_val, &mut rng, obj, &mut |e| events.push(e)).unwrap();
+        (net, events)
+    }
+
+    fn epochs(events: &[TrainEvent]) -> Vec<(usize, bool)> {
+        events
+            .iter()
+            .filter_map(|e| match e {
+                TrainEvent::Epoch(r) => Some((r.epoch, r.best)),
+                _ => None,
+            })
+            .collect()
+    }
+
+    #[test]
+    fn same_seed_same_weights_other_seed_other_weights() {
+        let fit = |seed| values(&run(&schedule(3, None, seed), 0, &mut Scripted::new(vec![])).0);
+        assert_eq!(fit(5), fit(5));
+        assert_ne!(fit(5), fit(6));
+    }
+
+    #[test]
+    fn patience_stops_early_and_the_best_epoch_is_restored() {
+        let mut obj = Scripted::new(vec![3.0, 1.0, 2.0, 2.5, 2.7, 0.5, 0.4]);
+        let (net, events) = run(&schedule(7, Some(2), 1), 1, &mut obj);
+        assert_eq!(
+            epochs(&events),
+            vec![(1, true), (2, true), (3, false), (4, false)]
+        );
+        assert_eq!(
+            events.last(),
+            Some(&TrainEvent::EarlyStop {
+                epoch: 4,
+                best_epoch: 2
+            })
+        );
+        assert_eq!(obj.seen.len(), 4);
+        assert_ne!(obj.seen[1], obj.seen[3], "training moved the weights");
+        assert_eq!(values(&net), obj.seen[1]);
+    }
+
+    #[test]
+    fn without_validation_every_epoch_runs_and_the_last_is_kept() {
+        let mut obj = Scripted::new(vec![]);
+        let (net, events) = run(&schedule(4, Some(1), 2), 0, &mut obj);
+        assert_eq!(
+            epochs(&events),
+            vec![(1, true), (2, true), (3, true), (4, true)]
+        );
+        let batches = events
+            .iter()
+            .filter(|e| matches!(e, TrainEvent::Batch { .. }))
+            .count();
+        assert_eq!(batches, 16);
+        assert!(obj.seen.is_empty());
+        assert!(matches!(
+            events[0],
+            TrainEvent::Start {
+                n_train: 16,
+                n_val: 0,
+                batches_per_epoch: 4,
+                epochs: 4
+            }
+        ));
+        // It learnt: the loss of the last epoch is below the first's.
+        let losses: Vec<f32> = events
+            .iter()
+            .filter_map(|e| match e {
+                TrainEvent::Epoch(r) => Some(r.train_loss),
+                _ => None,
+            })
+            .collect();
+        assert!(losses[3] < losses[0], "{losses:?}");
+        assert_eq!(values(&net).len(), 3);
+    }
 }
