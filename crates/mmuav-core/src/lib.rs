@@ -1,14 +1,18 @@
-//! Shared types of mmuav: time in integer microseconds, 3-D points, sensor modalities, the
-//! UAV types, and the feature contract between detection and the learned models
-//! ([`features`]). Every other crate speaks in these.
+//! Shared types of mmuav: time in integer microseconds, 3-D points, the rig's sensors
+//! ([`Sensor`]) and the folders of a sequence ([`Modality`]), the UAV types, and the feature
+//! contract between detection and the learned models ([`features`]). Every other crate speaks
+//! in these.
 
+pub mod atomic;
 pub mod disjoint;
 pub mod features;
 pub mod modality;
+pub mod sensor;
 pub mod time;
 pub mod uav;
 
 pub use modality::Modality;
+pub use sensor::Sensor;
 pub use time::{Timestamp, TimestampError};
 pub use uav::{UavType, UavTypeError};
 
@@ -38,7 +42,7 @@ pub struct Detection {
     /// Estimated UAV centre, metres.
     pub position: Point,
     /// The sensor it came from (decides its measurement noise).
-    pub sensor: Modality,
+    pub sensor: Sensor,
     /// Confidence that this is the UAV, 0..=1 (1 where no classifier ran).
     pub score: f64,
     /// Number of points behind it.

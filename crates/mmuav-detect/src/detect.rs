@@ -6,7 +6,7 @@
 
 use std::time::Instant;
 
-use mmuav_core::{Modality, Point, Stamped};
+use mmuav_core::{Sensor, Point, Stamped};
 use serde::{Deserialize, Serialize};
 
 use crate::background::GroundMap;
@@ -84,7 +84,7 @@ pub fn detect_candidates(
 
     let clock = Instant::now();
     let mut wc = WindowClusterer::new(cfg.mid360.clone())?;
-    let (c, s, bg) = wc.background_and_run(mid360, Modality::Lidar360, None)?;
+    let (c, s, bg) = wc.background_and_run(mid360, Sensor::Lidar360, None)?;
     candidates.extend(c);
     stats.mid360 = s;
     stats.mid360_us = elapsed_us(clock);
@@ -93,7 +93,7 @@ pub fn detect_candidates(
 
     let clock = Instant::now();
     let mut wc = WindowClusterer::new(cfg.avia.clone())?;
-    let (c, s, _) = wc.background_and_run(avia, Modality::Avia, ground)?;
+    let (c, s, _) = wc.background_and_run(avia, Sensor::Avia, ground)?;
     candidates.extend(c);
     stats.avia = s;
     stats.avia_us = elapsed_us(clock);

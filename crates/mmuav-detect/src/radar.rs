@@ -23,7 +23,7 @@
 //! Each candidate's [`ClusterSeq`] spans `seq_half_frames` distinct clouds either side, holding
 //! the surviving points within `seq_radius_m` of the candidate's centroid in each.
 
-use mmuav_core::{disjoint, Modality, Point, Stamped, Timestamp};
+use mmuav_core::{disjoint, Sensor, Point, Stamped, Timestamp};
 use serde::{Deserialize, Serialize};
 
 use crate::background::{BackgroundConfig, BackgroundModel, GroundMap};
@@ -166,7 +166,7 @@ pub fn radar_candidates(
             let seq = sequence_around(i, (&times, &clouds), &points, centroid, cfg);
             out.push(Candidate {
                 t: *t,
-                sensor: Modality::Radar,
+                sensor: Sensor::Radar,
                 seq,
                 points,
                 centroid,

@@ -19,7 +19,7 @@
 //!   `stride` frames (non-overlapping when `stride == frames`), one candidate per cluster at the
 //!   midpoint of the window's first and last frame times, with the centroid of all its points.
 
-use mmuav_core::{Modality, Point, Stamped, Timestamp};
+use mmuav_core::{Sensor, Point, Stamped, Timestamp};
 use serde::{Deserialize, Serialize};
 
 use crate::background::{BackgroundConfig, BackgroundModel, GroundMap};
@@ -33,7 +33,7 @@ use crate::voxel::is_real;
 pub struct Candidate {
     /// Time of the frame it stands for.
     pub t: Timestamp,
-    pub sensor: Modality,
+    pub sensor: Sensor,
     /// The cluster's points split by frame over the window it was found in.
     pub seq: ClusterSeq,
     /// Its points at `t` (the whole window's for [`Emit::WindowCentre`]).
@@ -244,7 +244,7 @@ impl WindowClusterer {
     pub fn background_and_run(
         &mut self,
         frames: &[Stamped<Vec<Point>>],
-        sensor: Modality,
+        sensor: Sensor,
         ground: Option<&GroundMap>,
     ) -> Result<(Vec<Candidate>, WindowStats, Option<BackgroundModel>), DetectError> {
         let model = match &self.cfg.background {
@@ -270,7 +270,7 @@ impl WindowClusterer {
     pub fn run(
         &mut self,
         frames: &[Stamped<Vec<Point>>],
-        sensor: Modality,
+        sensor: Sensor,
         background: Option<&BackgroundModel>,
     ) -> (Vec<Candidate>, WindowStats) {
         self.run_inner(frames, sensor, background, false)
@@ -280,7 +280,7 @@ impl WindowClusterer {
     fn run_inner(
         &mut self,
         frames: &[Stamped<Vec<Point>>],
-        sensor: Modality,
+        sensor: Sensor,
         background: Option<&BackgroundModel>,
         tracked: bool,
     ) -> (Vec<Candidate>, WindowStats) {
@@ -372,7 +372,7 @@ impl WindowClusterer {
     fn window(
         &mut self,
         frames: &[Stamped<Vec<Point>>],
-        sensor: Modality,
+        sensor: Sensor,
         (w0, w1): (usize, usize),
         (e0, e1): (usize, usize),
         out: &mut Vec<Candidate>,
@@ -469,7 +469,7 @@ fn split_by_frame(
 struct Emitter<'a> {
     cfg: &'a WindowConfig,
     frames: &'a [Stamped<Vec<Point>>],
-    sensor: Modality,
+    sensor: Sensor,
     w0: usize,
 }
 

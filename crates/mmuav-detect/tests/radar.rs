@@ -1,6 +1,6 @@
 //! The radar stage: ghosts, static clutter, repeats, merging.
 
-use mmuav_core::{Modality, Point, Stamped, Timestamp};
+use mmuav_core::{Sensor, Point, Stamped, Timestamp};
 use mmuav_detect::{radar_candidates, GroundMap, RadarConfig};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -57,7 +57,7 @@ fn ghosts_static_clutter_and_repeats_are_dropped() {
     assert_eq!(stats.distinct_frames, 40, "every second cloud is a repeat");
     assert_eq!(stats.ghosts, 40);
     assert!(stats.static_points >= 38, "static {}", stats.static_points);
-    assert!(cands.iter().all(|c| c.sensor == Modality::Radar));
+    assert!(cands.iter().all(|c| c.sensor == Sensor::Radar));
     // No ghost, no clutter at the lamp post.
     assert!(cands.iter().all(|c| c.centroid.z > GROUND));
     assert!(!cands

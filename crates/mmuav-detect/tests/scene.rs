@@ -4,7 +4,7 @@
 mod common;
 
 use common::{scene, SceneSpec, Src, GROUND_Z};
-use mmuav_core::{Modality, Point, Stamped};
+use mmuav_core::{Sensor, Point, Stamped};
 use mmuav_detect::{
     detect_candidates, BackgroundConfig, BackgroundModel, DetectConfig, Emit, WindowClusterer,
     WindowConfig,
@@ -118,7 +118,7 @@ fn per_frame_windows_find_the_uav_in_its_frames() {
     let cfg = WindowConfig::mid360();
     let mut wc = WindowClusterer::new(cfg).unwrap();
     let bg = wc.background_for(&s.frames, None).unwrap();
-    let (cands, stats) = wc.run(&s.frames, Modality::Lidar360, bg.as_ref());
+    let (cands, stats) = wc.run(&s.frames, Sensor::Lidar360, bg.as_ref());
     assert_eq!(stats.frames, s.frames.len());
     assert!(stats.points_dynamic < stats.points_in / 5);
     let mut found = 0;
@@ -133,7 +133,7 @@ fn per_frame_windows_find_the_uav_in_its_frames() {
             found += 1;
             // blob noise: 12 points uniform in +-0.25 m: the mean is within ~0.15 m
             assert!((c.centroid - truth).norm() < 0.2);
-            assert_eq!(c.sensor, Modality::Lidar360);
+            assert_eq!(c.sensor, Sensor::Lidar360);
             // the sequence lines up with the frame times, and holds frame k's points at t
             let i = c.seq.times.iter().position(|t| *t == f.t).unwrap();
             assert_eq!(c.seq.frames[i], c.points);
@@ -182,7 +182,7 @@ fn window_centre_mode_is_the_original() {
     assert_eq!(cfg.emit, Emit::WindowCentre);
     assert!(cfg.background.is_none());
     let mut wc = WindowClusterer::new(cfg).unwrap();
-    let (cands, stats) = wc.run(&s.frames, Modality::Lidar360, None);
+    let (cands, stats) = wc.run(&s.frames, Sensor::Lidar360, None);
     assert_eq!(stats.windows, 3);
     assert_eq!(stats.points_dynamic, stats.points_in);
     for w in 0..3 {
@@ -243,7 +243,7 @@ fn sparse_avia_clusters_survive_and_isolated_far_returns_do_not() {
     let bg = wc
         .background_for(&frames, Some(&mmuav_detect::GroundMap::flat(GROUND_Z)))
         .unwrap();
-    let (cands, _) = wc.run(&frames, Modality::Avia, bg.as_ref());
+    let (cands, _) = wc.run(&frames, Sensor::Avia, bg.as_ref());
     let uav = cands
         .iter()
         .filter(|c| (c.centroid.z - 110.0).abs() < 1.0)
@@ -305,7 +305,7 @@ fn real_sample_uav_is_kept_and_found() {
         .filter(|f| {
             d.candidates.iter().any(|c| {
                 c.t == f.t
-                    && c.sensor == Modality::Lidar360
+                    && c.sensor == Sensor::Lidar360
                     && c.centroid.x.hypot(c.centroid.y) < 3.0
                     && (1.0..2.5).contains(&c.centroid.z)
             })
@@ -326,10 +326,10 @@ fn building_and_running_in_one_go_matches_the_two_steps() {
     ] {
         let mut two = WindowClusterer::new(cfg.clone()).unwrap();
         let bg = two.background_for(&s.frames, None).unwrap();
-        let (want, want_stats) = two.run(&s.frames, Modality::Lidar360, bg.as_ref());
+        let (want, want_stats) = two.run(&s.frames, Sensor::Lidar360, bg.as_ref());
         let mut one = WindowClusterer::new(cfg).unwrap();
         let (got, got_stats, model) = one
-            .background_and_run(&s.frames, Modality::Lidar360, None)
+            .background_and_run(&s.frames, Sensor::Lidar360, None)
             .unwrap();
         assert_eq!(got, want);
         assert_eq!(got_stats, want_stats);

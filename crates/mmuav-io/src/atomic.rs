@@ -1,9 +1,9 @@
-//! Atomic file writes: write to a temporary file beside the target, flush, then rename over it,
-//! so a reader never sees a half-written file and a crash leaves the old file intact.
+//! Atomic file writes for the dataset layer: [`mmuav_core::atomic`] (temporary sibling, flush,
+//! rename; the old file intact on failure), with errors that name the file.
 
 use std::fs;
-use std::io::{BufWriter, Write};
-use std::path::{Path, PathBuf};
+use std::io::BufWriter;
+use std::path::Path;
 
 use crate::IoError;
 
@@ -12,38 +12,12 @@ pub fn write_atomic<F>(path: &Path, fill: F) -> Result<(), IoError>
 where
     F: FnOnce(&mut BufWriter<fs::File>) -> std::io::Result<()>,
 {
-    if let Some(parent) = path.parent().filter(|p| !p.as_os_str().is_empty()) {
-        fs::create_dir_all(parent).map_err(|e| IoError::io(parent, e))?;
-    }
-    let tmp = temp_path(path);
-    let result = (|| {
-        let file = fs::File::create(&tmp)?;
-        let mut w = BufWriter::with_capacity(1 << 16, file);
-        fill(&mut w)?;
-        w.flush()?;
-        Ok(())
-    })();
-    if let Err(e) = result {
-        let _ = fs::remove_file(&tmp);
-        return Err(IoError::io(path, e));
-    }
-    fs::rename(&tmp, path).map_err(|e| {
-        let _ = fs::remove_file(&tmp);
-        IoError::io(path, e)
-    })
+    mmuav_core::atomic::write_with(path, fill).map_err(|e| IoError::io(path, e))
 }
 
 /// Writes `bytes` to `path` atomically.
 pub fn write_bytes(path: &Path, bytes: &[u8]) -> Result<(), IoError> {
-    write_atomic(path, |w| w.write_all(bytes))
-}
-
-fn temp_path(path: &Path) -> PathBuf {
-    let name = path
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_default();
-    path.with_file_name(format!(".{name}.{}.tmp", std::process::id()))
+    mmuav_core::atomic::write_bytes(path, bytes).map_err(|e| IoError::io(path, e))
 }
 
 #[cfg(test)]

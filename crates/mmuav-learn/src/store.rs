@@ -1,4 +1,4 @@
-//! Persistence helpers: atomic file writes, named-tensor safetensors files, JSON, and the
+//! Persistence helpers: atomic file writes (through `mmuav_core::atomic`), named-tensor safetensors files, JSON, and the
 //! [`ModelSource`]s a model set is read from: a folder on disk ([`DirSource`]) or files held
 //! in memory ([`MemorySource`], e.g. embedded in a binary). Both hand the loaders [`Blob`]s,
 //! the bytes of one file with the path that errors name, so loading has one code path.
@@ -6,14 +6,11 @@
 use std::borrow::Cow;
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicU64, Ordering};
 
 use candle_core::Tensor;
 use serde::{de::DeserializeOwned, Serialize};
 
 use crate::error::{LearnError, Result};
-
-static TMP_COUNTER: AtomicU64 = AtomicU64::new(0);
 
 fn io_err(path: &Path, source: std::io::Error) -> LearnError {
     LearnError::Io {
@@ -22,31 +19,9 @@ fn io_err(path: &Path, source: std::io::Error) -> LearnError {
     }
 }
 
-/// A temporary sibling of `path` (same directory, so the final rename is atomic).
-fn tmp_path(path: &Path) -> PathBuf {
-    let n = TMP_COUNTER.fetch_add(1, Ordering::Relaxed);
-    let name = path
-        .file_name()
-        .map(|s| s.to_string_lossy().into_owned())
-        .unwrap_or_default();
-    path.with_file_name(format!(".{name}.tmp-{}-{n}", std::process::id()))
-}
-
-/// Writes through `write` into a temporary file next to `path`, then renames it over `path`.
-fn write_atomic_with(path: &Path, write: impl FnOnce(&Path) -> Result<()>) -> Result<()> {
-    let tmp = tmp_path(path);
-    let res = write(&tmp).and_then(|()| std::fs::rename(&tmp, path).map_err(|e| io_err(path, e)));
-    if res.is_err() {
-        let _ = std::fs::remove_file(&tmp);
-    }
-    res
-}
-
-/// Writes `bytes` to `path` atomically (temporary file + rename).
+/// Writes `bytes` to `path` atomically ([`mmuav_core::atomic`]).
 pub(crate) fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
-    write_atomic_with(path, |tmp| {
-        std::fs::write(tmp, bytes).map_err(|e| io_err(path, e))
-    })
+    mmuav_core::atomic::write_bytes(path, bytes).map_err(|e| io_err(path, e))
 }
 
 /// Saves a value as pretty JSON, atomically.
@@ -72,12 +47,16 @@ pub(crate) fn save_tensors(path: &Path, tensors: &[(&str, &Tensor)]) -> Result<(
         .iter()
         .map(|(n, t)| ((*n).to_string(), (*t).clone()))
         .collect();
-    write_atomic_with(path, |tmp| {
-        candle_core::safetensors::save(&map, tmp).map_err(|e| LearnError::Safetensors {
-            path: path.to_path_buf(),
-            msg: e.to_string(),
-        })
-    })
+    mmuav_core::atomic::replace_with(
+        path,
+        |tmp| {
+            candle_core::safetensors::save(&map, tmp).map_err(|e| LearnError::Safetensors {
+                path: path.to_path_buf(),
+                msg: e.to_string(),
+            })
+        },
+        |e| io_err(path, e),
+    )
 }
 
 /// The bytes of one model file, and the path that errors about it name.

@@ -11,7 +11,7 @@
 //! sets in those are the constants below. Each says what it is, its unit, and where it was
 //! tuned ("not tuned" where it was a choice).
 
-use mmuav_core::Modality;
+use mmuav_core::Sensor;
 use mmuav_detect::DetectConfig;
 use mmuav_smooth::{Extrapolation, SmoothConfig, Smoothing, SmoothingFactor};
 use mmuav_track::TrackerConfig;
@@ -288,9 +288,9 @@ impl PipelineConfig {
     /// the hysteresis on, a lidar candidate needs only `continuation_threshold`; a radar
     /// return's score is only a prior or a lidar verdict at its place, and one the lidars
     /// rejected extends nothing, so it always needs `threshold`.
-    pub fn keep_threshold(&self, sensor: Modality) -> f32 {
+    pub fn keep_threshold(&self, sensor: Sensor) -> f32 {
         match self.continuation_threshold {
-            Some(k) if matches!(sensor, Modality::Lidar360 | Modality::Avia) => {
+            Some(k) if sensor.is_lidar() => {
                 k.min(self.threshold)
             }
             _ => self.threshold,
@@ -353,15 +353,15 @@ mod tests {
         let t = cfg.tracker_config();
         assert_eq!(t.continuation_min_score, None);
         assert_eq!(t.initiation.min_detection_score, 0.5);
-        assert_eq!(cfg.keep_threshold(Modality::Avia), 0.5);
+        assert_eq!(cfg.keep_threshold(Sensor::Avia), 0.5);
 
         cfg.continuation_threshold = Some(CONTINUATION_THRESHOLD);
         let t = cfg.tracker_config();
         assert_eq!(t.continuation_min_score, Some(0.0));
         assert_eq!(t.initiation.min_detection_score, 0.5);
-        assert_eq!(cfg.keep_threshold(Modality::Avia), 0.0);
-        assert_eq!(cfg.keep_threshold(Modality::Lidar360), 0.0);
-        assert_eq!(cfg.keep_threshold(Modality::Radar), 0.5);
+        assert_eq!(cfg.keep_threshold(Sensor::Avia), 0.0);
+        assert_eq!(cfg.keep_threshold(Sensor::Lidar360), 0.0);
+        assert_eq!(cfg.keep_threshold(Sensor::Radar), 0.5);
 
         // The original tracker is left as the original code had it.
         let orig = PipelineConfig::method(Method::Original);

@@ -7,7 +7,7 @@
 
 use std::time::Instant;
 
-use mmuav_core::{Detection, Modality, Point, Stamped, Timestamp, UavType};
+use mmuav_core::{Detection, Point, Stamped, Timestamp, UavType};
 use mmuav_detect::detect_candidates;
 use mmuav_io::Sequence;
 use mmuav_smooth::SmoothedTrajectory;
@@ -161,7 +161,7 @@ pub fn run_loaded(
         .detections
         .iter()
         .zip(&used)
-        .filter(|(d, u)| **u && matches!(d.sensor, Modality::Lidar360 | Modality::Avia))
+        .filter(|(d, u)| **u && d.sensor.is_lidar())
         .map(|(d, _)| d.clone())
         .collect();
     let class = models.uav_type.predict(&uav_lidar);

@@ -3,7 +3,7 @@
 //! correction (lidar only), and the threshold. Radar candidates keep their centroid: their
 //! error is the radar's noise, which the tracker models.
 
-use mmuav_core::{Detection, Modality};
+use mmuav_core::{Detection, Sensor};
 use std::collections::BTreeMap;
 
 use mmuav_detect::window::Candidate;
@@ -19,9 +19,6 @@ pub struct Scored {
     pub keep: Vec<bool>,
 }
 
-fn is_lidar(m: Modality) -> bool {
-    matches!(m, Modality::Lidar360 | Modality::Avia)
-}
 
 pub fn score(
     cands: &[Candidate],
@@ -43,7 +40,7 @@ pub fn score(
         _ => vec![1.0; cands.len()],
     };
     let lidar: Vec<usize> = (0..cands.len())
-        .filter(|&i| is_lidar(cands[i].sensor))
+        .filter(|&i| cands[i].sensor.is_lidar())
         .collect();
     let mut probs = probs;
     if let Some(p) = cfg.radar_prior {
@@ -59,7 +56,7 @@ pub fn score(
         let mut by_time = lidar.clone();
         by_time.sort_by_key(|&i| cands[i].t);
         for (c, q) in cands.iter().zip(probs.iter_mut()) {
-            if c.sensor != Modality::Radar {
+            if c.sensor != Sensor::Radar {
                 continue;
             }
             let reach = m.base_m + m.per_m * c.centroid.coords.norm();

@@ -136,7 +136,7 @@ pub fn collect_loaded(
             out.unlabelled += 1;
             continue;
         };
-        let lidar = matches!(c.sensor, Modality::Lidar360 | Modality::Avia);
+        let lidar = c.sensor.is_lidar();
         let tol = if lidar {
             opts.label_distance_m
         } else {

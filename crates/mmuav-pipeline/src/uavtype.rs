@@ -7,7 +7,7 @@
 
 use std::collections::BTreeMap;
 
-use mmuav_core::{Detection, Modality, UavType};
+use mmuav_core::{Detection, Sensor, UavType};
 use serde::{Deserialize, Serialize};
 
 /// Mean and spread of the size signature of each type, per lidar.
@@ -19,18 +19,16 @@ pub struct TypeModel {
     pub signatures: BTreeMap<String, BTreeMap<u8, (f64, f64, usize)>>,
 }
 
-const LIDARS: [Modality; 2] = [Modality::Lidar360, Modality::Avia];
-
 /// One detection's size signature, if it is a lidar detection with points.
 fn signature(d: &Detection) -> Option<f64> {
     let r2 = d.position.coords.norm_squared().max(1.0);
-    (LIDARS.contains(&d.sensor) && d.n_points > 0).then(|| ((d.n_points as f64) * r2).ln())
+    (d.sensor.is_lidar() && d.n_points > 0).then(|| ((d.n_points as f64) * r2).ln())
 }
 
 /// Median signature per lidar of a set of detections (the UAV's).
 fn medians(dets: &[Detection]) -> BTreeMap<&'static str, f64> {
     let mut out = BTreeMap::new();
-    for m in LIDARS {
+    for m in Sensor::LIDARS {
         let mut v: Vec<f64> = dets
             .iter()
             .filter(|d| d.sensor == m)
@@ -119,7 +117,7 @@ mod tests {
         Detection {
             t: Timestamp::from_micros(0),
             position: Point::new(0.0, 0.0, r),
-            sensor: Modality::Avia,
+            sensor: Sensor::Avia,
             score: 1.0,
             n_points: n,
         }

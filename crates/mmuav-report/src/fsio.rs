@@ -1,31 +1,17 @@
-//! Atomic file writes: the bytes go to a temporary file next to the target, are flushed, and
-//! the temporary file is renamed over the target, so a reader never sees half a file.
+//! File output of the report: atomic writes through [`mmuav_core::atomic`] (a reader never
+//! sees half a file), folders, errors that name the path.
 
 use std::fs;
-use std::io::Write;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use crate::ReportError;
 
 /// Writes `bytes` to `path` atomically (temporary sibling + rename).
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), ReportError> {
-    let io = |source| ReportError::Io {
+    mmuav_core::atomic::write_bytes(path, bytes).map_err(|source| ReportError::Io {
         path: path.to_path_buf(),
         source,
-    };
-    let tmp = temp_sibling(path);
-    let result = (|| {
-        let mut f = fs::File::create(&tmp)?;
-        f.write_all(bytes)?;
-        f.sync_all()?;
-        drop(f);
-        fs::rename(&tmp, path)
-    })();
-    if result.is_err() {
-        // Best effort: the temporary file is useless now.
-        let _ = fs::remove_file(&tmp);
-    }
-    result.map_err(io)
+    })
 }
 
 /// Creates `dir` and its parents.
@@ -34,14 +20,6 @@ pub fn create_dir(dir: &Path) -> Result<(), ReportError> {
         path: dir.to_path_buf(),
         source,
     })
-}
-
-fn temp_sibling(path: &Path) -> PathBuf {
-    let name = path
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_else(|| "out".to_string());
-    path.with_file_name(format!(".{name}.tmp-{}", std::process::id()))
 }
 
 #[cfg(test)]
@@ -60,10 +38,13 @@ mod tests {
     }
 
     #[test]
-    fn reports_missing_folder() {
+    fn names_the_file_it_cannot_write() {
         let dir = tempfile::tempdir().unwrap();
-        let p = dir.path().join("no/such/dir/a.txt");
+        // Missing folders are created; a file where a folder should be is an error.
+        write_atomic(&dir.path().join("new/dir/a.txt"), b"x").unwrap();
+        fs::write(dir.path().join("file"), b"").unwrap();
+        let p = dir.path().join("file/a.txt");
         let err = write_atomic(&p, b"x").unwrap_err();
-        assert!(matches!(err, ReportError::Io { .. }));
+        assert!(matches!(&err, ReportError::Io { path, .. } if path == &p), "{err}");
     }
 }

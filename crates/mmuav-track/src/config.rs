@@ -4,7 +4,7 @@
 //! the measurement model, the initiator, the deleter, the merger's config, the score): the
 //! tracker is built from them, and nothing holds a second copy.
 
-use mmuav_core::Modality;
+use mmuav_core::Sensor;
 use serde::{Deserialize, Serialize};
 
 use crate::deleter::{CompositeDeleter, TracePart};
@@ -64,7 +64,7 @@ pub struct StitchConfig {
 }
 
 fn default_anchor_sensors() -> SensorSet {
-    SensorSet::of(&[Modality::Lidar360, Modality::Avia])
+    SensorSet::of(&[Sensor::Lidar360, Sensor::Avia])
 }
 
 impl Default for StitchConfig {
@@ -87,7 +87,7 @@ pub struct TrackerConfig {
     /// Measurement noise per sensor.
     pub sensors: SensorNoiseConfig,
     /// Only detections of these sensors are used (the sensor filter).
-    pub use_sensors: Vec<Modality>,
+    pub use_sensors: Vec<Sensor>,
     pub scans: ScanPolicy,
     /// The gate of the hypothesiser.
     pub gate: Gate,
@@ -125,7 +125,7 @@ impl Default for TrackerConfig {
         Self {
             motion: ConstantVelocity::new(2.0),
             sensors: SensorNoiseConfig::default(),
-            use_sensors: Modality::POINT_SENSORS.to_vec(),
+            use_sensors: Sensor::POINT_CLOUDS.to_vec(),
             scans: ScanPolicy::PerMessage,
             gate: Gate::ChiSquare { threshold: 16.27 },
             initiation: MOfNInitiator::default(),
@@ -153,7 +153,7 @@ impl TrackerConfig {
         Self {
             motion: ConstantVelocity::new(0.15),
             sensors: SensorNoiseConfig::uniform(SensorNoise::isotropic_variance(0.001)),
-            use_sensors: vec![Modality::Lidar360, Modality::Avia],
+            use_sensors: vec![Sensor::Lidar360, Sensor::Avia],
             scans: ScanPolicy::PerMessage,
             gate: Gate::Euclidean { radius: 3.0 },
             initiation: MOfNInitiator {

@@ -282,7 +282,7 @@ mod tests {
     use crate::models::{StateMatrix, StateVector};
     use crate::predictor::KalmanPredictor;
     use crate::track::{StepKind, TrackStep};
-    use mmuav_core::{Modality, Point};
+    use mmuav_core::{Sensor, Point};
 
     fn step(t_us: i64, x: f64, hit: bool) -> TrackStep {
         let mut mean = StateVector::zeros();
@@ -293,7 +293,7 @@ mod tests {
             t,
             kind: if hit {
                 StepKind::Hit {
-                    sensor: Modality::Lidar360,
+                    sensor: Sensor::Lidar360,
                     measurement: Point::new(x, 0.0, 0.0),
                     detection_score: 1.0,
                     mahalanobis_sq: 0.0,

@@ -3,7 +3,7 @@
 //! `H = [I 0]`, and the per-sensor measurement noise `R` (constant Cartesian diagonal for the
 //! lidars, range/azimuth/elevation sigmas rotated into Cartesian for the radar).
 
-use mmuav_core::{Detection, Modality, Point, Timestamp, Vec3};
+use mmuav_core::{Detection, Sensor, Point, Timestamp, Vec3};
 use nalgebra::{SMatrix, SVector};
 use serde::{Deserialize, Serialize};
 
@@ -257,7 +257,7 @@ pub struct SensorNoiseConfig {
     pub avia: SensorNoise,
     /// mmWave radar.
     pub radar: SensorNoise,
-    /// Any other modality (image-derived positions and the like).
+    /// Any other sensor: the camera (image-derived positions).
     pub other: SensorNoise,
     /// Whether a radar detection is the mean of its `n_points` returns (the radar stage merges
     /// a target's scatter points): its polar noise is then divided by the count (the floor
@@ -294,12 +294,12 @@ impl SensorNoiseConfig {
         }
     }
 
-    pub fn for_sensor(&self, sensor: Modality) -> &SensorNoise {
+    pub fn for_sensor(&self, sensor: Sensor) -> &SensorNoise {
         match sensor {
-            Modality::Lidar360 => &self.lidar360,
-            Modality::Avia => &self.avia,
-            Modality::Radar => &self.radar,
-            _ => &self.other,
+            Sensor::Lidar360 => &self.lidar360,
+            Sensor::Avia => &self.avia,
+            Sensor::Radar => &self.radar,
+            Sensor::Camera => &self.other,
         }
     }
 
@@ -314,7 +314,7 @@ impl SensorNoiseConfig {
 impl MeasurementModel for SensorNoiseConfig {
     fn noise(&self, detection: &Detection) -> MeasMatrix {
         let model = self.for_sensor(detection.sensor);
-        if self.radar_mean_of_points && detection.sensor == Modality::Radar {
+        if self.radar_mean_of_points && detection.sensor == Sensor::Radar {
             model.covariance_of_mean(&detection.position, detection.n_points)
         } else {
             model.covariance(&detection.position)
@@ -338,22 +338,20 @@ pub struct SensorSet(u8);
 impl SensorSet {
     pub const EMPTY: SensorSet = SensorSet(0);
 
-    fn bit(sensor: Modality) -> u8 {
+    fn bit(sensor: Sensor) -> u8 {
         match sensor {
-            Modality::Lidar360 => 1,
-            Modality::Avia => 2,
-            Modality::Radar => 4,
-            Modality::Image => 8,
-            Modality::GroundTruth => 16,
-            Modality::Class => 32,
+            Sensor::Lidar360 => 1,
+            Sensor::Avia => 2,
+            Sensor::Radar => 4,
+            Sensor::Camera => 8,
         }
     }
 
-    pub fn insert(&mut self, sensor: Modality) {
+    pub fn insert(&mut self, sensor: Sensor) {
         self.0 |= Self::bit(sensor);
     }
 
-    pub fn contains(self, sensor: Modality) -> bool {
+    pub fn contains(self, sensor: Sensor) -> bool {
         self.0 & Self::bit(sensor) != 0
     }
 
@@ -366,7 +364,7 @@ impl SensorSet {
     }
 
     /// The set of `sensors`.
-    pub fn of(sensors: &[Modality]) -> Self {
+    pub fn of(sensors: &[Sensor]) -> Self {
         let mut s = Self::EMPTY;
         for &m in sensors {
             s.insert(m);
@@ -422,13 +420,13 @@ mod tests {
     fn sensor_set() {
         let mut s = SensorSet::EMPTY;
         assert!(s.is_empty());
-        s.insert(Modality::Radar);
-        assert!(s.contains(Modality::Radar));
-        assert!(!s.contains(Modality::Avia));
+        s.insert(Sensor::Radar);
+        assert!(s.contains(Sensor::Radar));
+        assert!(!s.contains(Sensor::Avia));
         let mut o = SensorSet::EMPTY;
-        o.insert(Modality::Avia);
+        o.insert(Sensor::Avia);
         assert!(!s.intersects(o));
-        o.insert(Modality::Radar);
+        o.insert(Sensor::Radar);
         assert!(s.intersects(o));
     }
 }

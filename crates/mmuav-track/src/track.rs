@@ -2,7 +2,7 @@
 //! filtered state, hit or miss, which sensor), counters, confirmation and deletion status, the
 //! track score, and the `TrackPoint` output form.
 
-use mmuav_core::{Modality, Point, Timestamp, Vec3};
+use mmuav_core::{Sensor, Point, Timestamp, Vec3};
 use serde::{Deserialize, Serialize};
 
 use crate::error::TrackError;
@@ -19,7 +19,7 @@ pub struct TrackId(pub u64);
 pub enum StepKind {
     /// Updated with (or, for the first step, started from) a detection.
     Hit {
-        sensor: Modality,
+        sensor: Sensor,
         /// The measured position.
         measurement: Point,
         /// The detection's score (detector confidence).
@@ -112,7 +112,7 @@ pub struct Track {
 /// the posterior and the innovation's squared Mahalanobis distance.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Hit {
-    pub sensor: Modality,
+    pub sensor: Sensor,
     pub measurement: Point,
     pub detection_score: f64,
     pub mahalanobis_sq: f64,
@@ -128,7 +128,7 @@ impl Track {
     pub(crate) fn born(
         id: TrackId,
         state: GaussianState,
-        sensor: Modality,
+        sensor: Sensor,
         measurement: Point,
         detection_score: f64,
         score: f64,
@@ -424,7 +424,7 @@ impl Track {
 /// Whether an output point came from a detection.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub enum PointKind {
-    Hit(Modality),
+    Hit(Sensor),
     Miss,
 }
 

@@ -7,7 +7,7 @@
 mod common;
 
 use common::{det, noisy, normal, secs};
-use mmuav_core::{Detection, Modality, Point, Timestamp, Vec3};
+use mmuav_core::{Detection, Sensor, Point, Timestamp, Vec3};
 use mmuav_track::{
     best_track, track_detections, DeleteReason, Deletion, GaussianState, SensorSet, StateMatrix,
     StateVector, StepKind, Track, TrackId, TrackStep, TrackerConfig,
@@ -44,10 +44,10 @@ fn duplicate_scene(seed: u64) -> Vec<Detection> {
     for k in 0..(END_S * 10.0) as i64 {
         let t = k * 100_000;
         let p = target(t as f64 / 1e6);
-        dets.push(det(t, noisy(&mut rng, p, 0.03), Modality::Lidar360));
+        dets.push(det(t, noisy(&mut rng, p, 0.03), Sensor::Lidar360));
         let ta = t + 14_000;
         let pa = target(ta as f64 / 1e6);
-        dets.push(det(ta, noisy(&mut rng, pa, 0.05), Modality::Avia));
+        dets.push(det(ta, noisy(&mut rng, pa, 0.05), Sensor::Avia));
     }
     let offset = Vec3::new(0.8, 0.9, 2.6);
     for k in 0..(END_S * 15.0) as i64 {
@@ -59,7 +59,7 @@ fn duplicate_scene(seed: u64) -> Vec<Detection> {
         // 1 for t <= 2.2 s, 0 from 3.2 s.
         let w = (3.2 - ts).clamp(0.0, 1.0);
         let p = target(ts) + offset * w;
-        dets.push(det(t, radar_return(&mut rng, p), Modality::Radar));
+        dets.push(det(t, radar_return(&mut rng, p), Sensor::Radar));
     }
     dets.sort_by_key(|d| (d.t, d.sensor));
     dets
@@ -74,7 +74,7 @@ fn lidar_owners(tracks: &[Track]) -> Vec<(TrackId, usize)> {
                 .steps()
                 .iter()
                 .filter(
-                    |s| matches!(s.kind, StepKind::Hit { sensor, .. } if sensor != Modality::Radar),
+                    |s| matches!(s.kind, StepKind::Hit { sensor, .. } if sensor != Sensor::Radar),
                 )
                 .count();
             (t.id(), n)
@@ -88,7 +88,7 @@ fn lidar_owners(tracks: &[Track]) -> Vec<(TrackId, usize)> {
 fn radar_duplicate_is_merged_into_the_lidar_track() {
     for seed in [1, 2, 3, 4] {
         let dets = duplicate_scene(seed);
-        let n_lidar = dets.iter().filter(|d| d.sensor != Modality::Radar).count();
+        let n_lidar = dets.iter().filter(|d| d.sensor != Sensor::Radar).count();
         let cfg = TrackerConfig::default();
         let tracks = track_detections(cfg.clone(), &dets).unwrap();
 
@@ -167,9 +167,9 @@ fn separate_targets_three_metres_apart_are_not_merged() {
         dets.push(det(
             t,
             noisy(&mut rng, target(ts), 0.05),
-            Modality::Lidar360,
+            Sensor::Lidar360,
         ));
-        dets.push(det(t, noisy(&mut rng, b(ts), 0.05), Modality::Lidar360));
+        dets.push(det(t, noisy(&mut rng, b(ts), 0.05), Sensor::Lidar360));
         if k % 2 == 0 {
             // Coarse radar returns of both, between the two.
             let tr = t + 30_000;
@@ -177,9 +177,9 @@ fn separate_targets_three_metres_apart_are_not_merged() {
             dets.push(det(
                 tr,
                 radar_return(&mut rng, target(trs)),
-                Modality::Radar,
+                Sensor::Radar,
             ));
-            dets.push(det(tr, radar_return(&mut rng, b(trs)), Modality::Radar));
+            dets.push(det(tr, radar_return(&mut rng, b(trs)), Sensor::Radar));
         }
     }
     dets.sort_by_key(|d| (d.t, d.sensor));
@@ -213,7 +213,7 @@ fn hijacked_tracks() -> Vec<Track> {
             StateMatrix::identity() * var,
         )
     };
-    let step = |t_us: i64, p: Point, var: f64, sensor: Option<Modality>| TrackStep {
+    let step = |t_us: i64, p: Point, var: f64, sensor: Option<Sensor>| TrackStep {
         t: Timestamp::from_micros(t_us),
         kind: match sensor {
             Some(sensor) => StepKind::Hit {
@@ -238,12 +238,12 @@ fn hijacked_tracks() -> Vec<Track> {
             t,
             truth(t as f64 / 1e6),
             0.004,
-            Some(Modality::Lidar360),
+            Some(Sensor::Lidar360),
         ));
     }
     for k in 0..6 {
         let t = 2_850_000 + k * 66_667;
-        a.push(step(t, reflector, 0.004, Some(Modality::Radar)));
+        a.push(step(t, reflector, 0.004, Some(Sensor::Radar)));
     }
     for k in 33..=48 {
         a.push(step(k * 100_000, reflector, 0.01 * (k - 31) as f64, None));
@@ -254,21 +254,21 @@ fn hijacked_tracks() -> Vec<Track> {
             1_210_000 + k * 67_000,
             high,
             0.08,
-            Some(Modality::Radar),
+            Some(Sensor::Radar),
         ));
     }
     for k in 14..=28 {
         b.push(step(k * 100_000, high, 0.1 * (k - 12) as f64, None));
     }
     // The first lidar hit lands on the target with a still large covariance.
-    b.push(step(2_850_000, truth(2.85), 0.03, Some(Modality::Avia)));
+    b.push(step(2_850_000, truth(2.85), 0.03, Some(Sensor::Avia)));
     for k in 29..=80 {
         let t = k * 100_000 + 14_000;
         b.push(step(
             t,
             truth(t as f64 / 1e6),
             0.004,
-            Some(Modality::Lidar360),
+            Some(Sensor::Lidar360),
         ));
     }
     let deleted = Deletion {

@@ -8,7 +8,7 @@
 mod common;
 
 use common::{det, normal, secs};
-use mmuav_core::{Modality, Point};
+use mmuav_core::{Sensor, Point};
 use mmuav_track::{PointKind, SensorNoise, SensorNoiseConfig, Smoother, Tracker, TrackerConfig};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -34,7 +34,7 @@ fn filter_beats_measurements_and_rts_beats_filter() {
             p.y + sigma * normal(&mut rng),
             p.z + sigma * normal(&mut rng),
         );
-        dets.push(det(t_us, z, Modality::Avia));
+        dets.push(det(t_us, z, Sensor::Avia));
     }
     let mut tracker = Tracker::new(cfg).unwrap();
     tracker.process(&dets).unwrap();
@@ -82,7 +82,7 @@ fn filter_beats_measurements_and_rts_beats_filter() {
     // Smoothed points keep the hit kinds.
     let pts = smoother.smooth_points(track.steps()).unwrap();
     assert_eq!(pts.len(), track.steps().len());
-    assert!(pts.iter().all(|p| p.kind == PointKind::Hit(Modality::Avia)));
+    assert!(pts.iter().all(|p| p.kind == PointKind::Hit(Sensor::Avia)));
 }
 
 /// The mean of n radar returns: the polar part of the noise divided by n, the floor kept.
@@ -104,10 +104,10 @@ fn radar_noise_of_a_mean_of_returns() {
 
     // The tracker uses it for radar detections (n_points), not for the lidars'.
     let cfg = mmuav_track::SensorNoiseConfig::default();
-    let mut d = det(0, z, Modality::Radar);
+    let mut d = det(0, z, Sensor::Radar);
     d.n_points = 4;
     assert!((cfg.noise(&d) - four).norm() < 1e-12);
-    let mut l = det(0, z, Modality::Avia);
+    let mut l = det(0, z, Sensor::Avia);
     l.n_points = 40;
     assert_eq!(cfg.noise(&l), cfg.avia.covariance(&z));
 }

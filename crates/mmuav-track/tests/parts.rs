@@ -7,7 +7,7 @@ mod common;
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::Arc;
 
-use mmuav_core::{Detection, Modality};
+use mmuav_core::{Detection, Sensor};
 use mmuav_track::{
     Candidates, DataAssociator, GatingHypothesiser, GaussianState, GreedyAssociator, Hypothesis,
     Hypothesiser, HysteresisHypothesiser, SensorNoise, Track, TrackError, Tracker, TrackerConfig,
@@ -62,7 +62,7 @@ fn greedy_association_keeps_crossing_identities() {
 /// other sensors' detections only.
 struct IgnoreSensor {
     inner: GatingHypothesiser,
-    ignored: Modality,
+    ignored: Sensor,
 }
 
 impl Hypothesiser for IgnoreSensor {
@@ -108,7 +108,7 @@ fn two_sensor_detections() -> Vec<Detection> {
         .map(|mut d| {
             let ts = d.t.micros() as f64 / 1e6;
             if (d.position - common::crossing_b(ts)).norm() < 0.5 && ts < 4.0 {
-                d.sensor = Modality::Avia;
+                d.sensor = Sensor::Avia;
             }
             d
         })
@@ -125,7 +125,7 @@ fn a_swapped_hypothesiser_decides_which_detections_update_tracks() {
         .unwrap()
         .with_hypothesiser(Box::new(IgnoreSensor {
             inner: gating,
-            ignored: Modality::Avia,
+            ignored: Sensor::Avia,
         }));
     tracker.process(&dets).unwrap();
     let tracks = tracker.into_tracks();
@@ -138,7 +138,7 @@ fn a_swapped_hypothesiser_decides_which_detections_update_tracks() {
                 matches!(
                     s.kind,
                     mmuav_track::StepKind::Hit {
-                        sensor: Modality::Avia,
+                        sensor: Sensor::Avia,
                         ..
                     }
                 )
@@ -154,7 +154,7 @@ fn a_swapped_hypothesiser_decides_which_detections_update_tracks() {
         .filter(|s| matches!(
             s.kind,
             mmuav_track::StepKind::Hit {
-                sensor: Modality::Avia,
+                sensor: Sensor::Avia,
                 ..
             }
         ))

@@ -7,7 +7,7 @@
 mod common;
 
 use common::{det, hit_measurements, noisy, normal, secs};
-use mmuav_core::{Detection, Modality, Point, Timestamp};
+use mmuav_core::{Detection, Sensor, Point, Timestamp};
 use mmuav_track::{
     best_track, DeleteReason, Gate, SensorNoise, StepKind, TracePart, Track, TrackError,
     TrackStatus, Tracker, TrackerConfig,
@@ -41,10 +41,10 @@ fn far_clutter_is_not_associated_by_mahalanobis_gate() {
             dets.push(det(
                 t,
                 p + mmuav_core::Vec3::new(0.0, 2.0, 0.0),
-                Modality::Avia,
+                Sensor::Avia,
             ));
         } else {
-            dets.push(det(t, noisy(&mut rng, p, 0.05), Modality::Avia));
+            dets.push(det(t, noisy(&mut rng, p, 0.05), Sensor::Avia));
         }
     }
     let mut cfg = TrackerConfig::default();
@@ -105,12 +105,12 @@ fn clutter_scene(seed: u64) -> (Vec<Detection>, impl Fn(f64) -> Point, Vec<Point
             scan.push(det(
                 t,
                 noisy(&mut rng, truth(t as f64 / 1e6), 0.1),
-                Modality::Avia,
+                Sensor::Avia,
             ));
         }
         for s in &statics {
             if rng.random_bool(0.95) {
-                scan.push(det(t, noisy(&mut rng, *s, 0.1), Modality::Avia));
+                scan.push(det(t, noisy(&mut rng, *s, 0.1), Sensor::Avia));
             }
         }
         for _ in 0..40 {
@@ -119,7 +119,7 @@ fn clutter_scene(seed: u64) -> (Vec<Detection>, impl Fn(f64) -> Point, Vec<Point
                 rng.random_range(-150.0..150.0),
                 rng.random_range(0.0..100.0),
             );
-            scan.push(det(t, p, Modality::Avia));
+            scan.push(det(t, p, Sensor::Avia));
         }
         // A sensor message carries its returns in arbitrary order.
         let n = scan.len();
@@ -216,9 +216,9 @@ fn target_then_beacon() -> Vec<Detection> {
     for k in 0..150 {
         let t = k * DT;
         if k < 10 {
-            dets.push(det(t, line(t as f64 / 1e6), Modality::Avia));
+            dets.push(det(t, line(t as f64 / 1e6), Sensor::Avia));
         }
-        dets.push(det(t, Point::new(500.0, 500.0, 10.0), Modality::Avia));
+        dets.push(det(t, Point::new(500.0, 500.0, 10.0), Sensor::Avia));
     }
     dets
 }
@@ -289,7 +289,7 @@ fn fusion_detections(seed: u64) -> Vec<Detection> {
             r * el.cos() * az.sin(),
             r * el.sin(),
         );
-        dets.push(det(t, z, Modality::Radar));
+        dets.push(det(t, z, Sensor::Radar));
     }
     // Sparse precise lidar: 2 Hz.
     for k in 0..20 {
@@ -297,7 +297,7 @@ fn fusion_detections(seed: u64) -> Vec<Detection> {
         dets.push(det(
             t,
             noisy(&mut rng, far_truth(t as f64 / 1e6), 0.05),
-            Modality::Avia,
+            Sensor::Avia,
         ));
     }
     dets.sort_by_key(|d| d.t);
@@ -322,7 +322,7 @@ fn radar_plus_sparse_lidar_beats_radar_alone() {
     cfg.sensors.avia = SensorNoise::isotropic(0.05);
     let fused = mmuav_track::track_detections(cfg.clone(), &dets).unwrap();
     let mut radar_cfg = cfg.clone();
-    radar_cfg.use_sensors = vec![Modality::Radar];
+    radar_cfg.use_sensors = vec![Sensor::Radar];
     let radar = mmuav_track::track_detections(radar_cfg, &dets).unwrap();
 
     let f = best_track(&fused, &cfg.selection).unwrap();
@@ -332,8 +332,8 @@ fn radar_plus_sparse_lidar_beats_radar_alone() {
         1,
         "one fused track"
     );
-    assert!(f.sensors().contains(Modality::Radar) && f.sensors().contains(Modality::Avia));
-    assert!(!r.sensors().contains(Modality::Avia));
+    assert!(f.sensors().contains(Sensor::Radar) && f.sensors().contains(Sensor::Avia));
+    assert!(!r.sensors().contains(Sensor::Avia));
     assert!(f.hits() >= 160, "fused track lost detections: {}", f.hits());
     let (ef, er) = (rmse_after(f, 2.0), rmse_after(r, 2.0));
     // Raw radar cross-range error at ~100 m is ~2.6 m.
@@ -345,10 +345,10 @@ fn radar_plus_sparse_lidar_beats_radar_alone() {
 fn scans_per_message_and_per_window() {
     let p = Point::new(10.0, 0.0, 20.0);
     let dets = vec![
-        det(0, p, Modality::Avia),
-        det(0, p, Modality::Radar),
-        det(20_000, p, Modality::Lidar360),
-        det(100_000, p, Modality::Avia),
+        det(0, p, Sensor::Avia),
+        det(0, p, Sensor::Radar),
+        det(20_000, p, Sensor::Lidar360),
+        det(100_000, p, Sensor::Avia),
     ];
     let mut t = Tracker::new(TrackerConfig::default()).unwrap();
     t.process(&dets).unwrap();
@@ -381,7 +381,7 @@ fn original_config_reproduces_documented_settings() {
     let c = TrackerConfig::original();
     assert_eq!(c.motion.q, 0.15);
     let p = Point::new(120.0, -40.0, 35.0);
-    for s in Modality::POINT_SENSORS {
+    for s in Sensor::POINT_CLOUDS {
         assert_eq!(
             c.sensors.for_sensor(s).covariance(&p),
             mmuav_track::MeasMatrix::identity() * 0.001
@@ -397,15 +397,15 @@ fn original_config_reproduces_documented_settings() {
         (1, 1)
     );
     assert!(!c.initiation.suppress_in_gates);
-    assert!(c.use_sensors.contains(&Modality::Avia) && c.use_sensors.contains(&Modality::Lidar360));
-    assert!(!c.use_sensors.contains(&Modality::Radar));
+    assert!(c.use_sensors.contains(&Sensor::Avia) && c.use_sensors.contains(&Sensor::Lidar360));
+    assert!(!c.use_sensors.contains(&Sensor::Radar));
     c.validate().unwrap();
 
     // Behaviour: radar ignored, every unassociated detection is a (confirmed) track.
     let dets = vec![
-        det(0, Point::new(0.0, 0.0, 10.0), Modality::Avia),
-        det(0, Point::new(50.0, 0.0, 10.0), Modality::Avia),
-        det(0, Point::new(0.0, 50.0, 10.0), Modality::Radar),
+        det(0, Point::new(0.0, 0.0, 10.0), Sensor::Avia),
+        det(0, Point::new(50.0, 0.0, 10.0), Sensor::Avia),
+        det(0, Point::new(0.0, 50.0, 10.0), Sensor::Radar),
     ];
     let mut t = Tracker::new(c).unwrap();
     t.process(&dets).unwrap();
@@ -442,16 +442,16 @@ fn fragments_are_stitched_and_decoys_are_not() {
         let t = k * DT;
         let ts = t as f64 / 1e6;
         if !(80..100).contains(&k) {
-            dets.push(det(t, noisy(&mut rng, truth(ts), 0.1), Modality::Avia));
+            dets.push(det(t, noisy(&mut rng, truth(ts), 0.1), Sensor::Avia));
         }
         if k >= 105 {
-            dets.push(det(t, noisy(&mut rng, decoy(ts), 0.1), Modality::Avia));
+            dets.push(det(t, noisy(&mut rng, decoy(ts), 0.1), Sensor::Avia));
         }
         // A static beacon keeps scans coming during the gap.
         dets.push(det(
             t,
             noisy(&mut rng, Point::new(-80.0, -80.0, 3.0), 0.1),
-            Modality::Avia,
+            Sensor::Avia,
         ));
     }
     let cfg = TrackerConfig::default();
@@ -489,7 +489,7 @@ fn score_hysteresis_keeps_confirmed_tracks_only() {
     let mut dets = Vec::new();
     for k in 0..50 {
         let t = k * 100_000;
-        let mut d = det(t, noisy(&mut rng, truth(secs_of(t)), 0.05), Modality::Avia);
+        let mut d = det(t, noisy(&mut rng, truth(secs_of(t)), 0.05), Sensor::Avia);
         d.score = if k < 20 { 0.99 } else { 0.01 };
         dets.push(d);
     }
@@ -503,7 +503,7 @@ fn score_hysteresis_keeps_confirmed_tracks_only() {
                 Point::new(20.0, -10.0 + 0.8 * secs_of(t), 1.0),
                 0.05,
             ),
-            Modality::Lidar360,
+            Sensor::Lidar360,
         );
         d.score = 0.01;
         dets.push(d);
@@ -511,7 +511,7 @@ fn score_hysteresis_keeps_confirmed_tracks_only() {
     // Doubtful radar returns on the target (the radar never vouched for it).
     for k in 0..30 {
         let t = 2_000_000 + k * 100_000 + 50_000;
-        let mut d = det(t, truth(secs_of(t)), Modality::Radar);
+        let mut d = det(t, truth(secs_of(t)), Sensor::Radar);
         d.score = 0.01;
         dets.push(d);
     }
@@ -530,7 +530,7 @@ fn score_hysteresis_keeps_confirmed_tracks_only() {
     );
     let t = confirmed[0];
     assert_eq!(t.hits(), 50, "every Avia detection, none of the radar's");
-    assert!(!t.sensors().contains(Modality::Radar));
+    assert!(!t.sensors().contains(Sensor::Radar));
     assert_eq!(t.trusted(), t.sensors());
 
     // Without hysteresis (the birth threshold for everything) the track ends with the doubt.
@@ -553,7 +553,7 @@ fn deletion_ignores_scans_of_blind_sensors() {
         dets.push(det(
             t,
             noisy(&mut rng, far(secs_of(t)), 1.0),
-            Modality::Radar,
+            Sensor::Radar,
         ));
     }
     for k in 0..100 {
@@ -561,14 +561,14 @@ fn deletion_ignores_scans_of_blind_sensors() {
         dets.push(det(
             t,
             noisy(&mut rng, Point::new(5.0, 5.0 + 0.5 * secs_of(t), 0.5), 0.05),
-            Modality::Lidar360,
+            Sensor::Lidar360,
         ));
     }
     dets.sort_by_key(|d| d.t);
     let tracks = mmuav_track::track_detections(TrackerConfig::default(), &dets).unwrap();
     let radar: Vec<_> = tracks
         .iter()
-        .filter(|t| t.is_confirmed() && t.sensors().contains(Modality::Radar))
+        .filter(|t| t.is_confirmed() && t.sensors().contains(Sensor::Radar))
         .collect();
     assert_eq!(radar.len(), 1, "{radar:?}");
     assert_eq!(radar[0].hits(), 20);

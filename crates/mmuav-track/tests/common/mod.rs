@@ -1,7 +1,7 @@
 //! Shared helpers of the integration tests: seeded Gaussian noise and detection builders.
 #![allow(dead_code)]
 
-use mmuav_core::{Detection, Modality, Point, Timestamp};
+use mmuav_core::{Detection, Sensor, Point, Timestamp};
 use mmuav_track::{Track, Tracker, TrackerConfig, TrajectoryPicker};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -21,14 +21,14 @@ pub fn noisy(rng: &mut ChaCha8Rng, p: Point, sigma: f64) -> Point {
     )
 }
 
-pub fn det(t_us: i64, p: Point, sensor: Modality) -> Detection {
+pub fn det(t_us: i64, p: Point, sensor: Sensor) -> Detection {
     Detection {
         t: Timestamp::from_micros(t_us),
         position: p,
         sensor,
         score: 1.0,
         // A radar detection here is one noisy return (its noise is not a mean's).
-        n_points: if sensor == Modality::Radar { 1 } else { 5 },
+        n_points: if sensor == Sensor::Radar { 1 } else { 5 },
     }
 }
 
@@ -75,8 +75,8 @@ pub fn crossing_detections(seed: u64) -> Vec<Detection> {
         } else {
             (crossing_b(ts), crossing_a(ts))
         };
-        dets.push(det(t, noisy(&mut rng, first, 0.05), Modality::Lidar360));
-        dets.push(det(t, noisy(&mut rng, second, 0.05), Modality::Lidar360));
+        dets.push(det(t, noisy(&mut rng, first, 0.05), Sensor::Lidar360));
+        dets.push(det(t, noisy(&mut rng, second, 0.05), Sensor::Lidar360));
     }
     dets
 }
