@@ -1,4 +1,5 @@
 //! The `mmuav` binary as a user runs it: simulate, run, report, stats, and clear errors.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test and tool code: a panic is the report
 
 use std::path::{Path, PathBuf};
 use std::process::Command;

@@ -1,6 +1,7 @@
 //! `mmuav` as `cargo install` leaves it: the binary alone, in a folder of its own, run from
 //! somewhere else, with no `--models`. The default models are built into it, so it must not need
 //! the source tree, and it must answer exactly as with `--models models/default` from disk.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test and tool code: a panic is the report
 
 use std::path::{Path, PathBuf};
 use std::process::Command;

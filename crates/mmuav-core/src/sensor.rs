@@ -21,7 +21,12 @@ pub enum Sensor {
 }
 
 impl Sensor {
-    pub const ALL: [Sensor; 4] = [Sensor::Lidar360, Sensor::Avia, Sensor::Radar, Sensor::Camera];
+    pub const ALL: [Sensor; 4] = [
+        Sensor::Lidar360,
+        Sensor::Avia,
+        Sensor::Radar,
+        Sensor::Camera,
+    ];
 
     /// The point-cloud sensors.
     pub const POINT_CLOUDS: [Sensor; 3] = [Sensor::Lidar360, Sensor::Avia, Sensor::Radar];

@@ -1,6 +1,7 @@
 //! Time of `detect_candidates` on the real sample, improved (`DetectConfig::default()`) and
 //! original (`DetectConfig::original()`) modes. Targets on one core: improved <= 20 ms,
 //! original <= 40 ms (`RAYON_NUM_THREADS=1 taskset -c 0 cargo bench -p mmuav-detect`).
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test and tool code: a panic is the report
 
 use std::hint::black_box;
 use std::path::PathBuf;

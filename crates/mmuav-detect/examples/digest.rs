@@ -3,6 +3,7 @@
 //! after a change to check that the outputs are identical.
 //!
 //! `cargo run --release -p mmuav-detect --example digest`
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test and tool code: a panic is the report
 
 #[path = "../tests/common/mod.rs"]
 mod common;

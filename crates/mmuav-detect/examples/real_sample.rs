@@ -4,6 +4,7 @@
 //!
 //! Carries its own minimal reader for the sample's float64 `(N,3)` npy files so that it does not
 //! depend on the io crate.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test and tool code: a panic is the report
 
 use std::path::{Path, PathBuf};
 use std::time::Instant;

@@ -6,7 +6,7 @@
 
 use std::time::Instant;
 
-use mmuav_core::{Sensor, Point, Stamped};
+use mmuav_core::{Point, Sensor, Stamped};
 use serde::{Deserialize, Serialize};
 
 use crate::background::GroundMap;

@@ -23,7 +23,7 @@
 //! Each candidate's [`ClusterSeq`] spans `seq_half_frames` distinct clouds either side, holding
 //! the surviving points within `seq_radius_m` of the candidate's centroid in each.
 
-use mmuav_core::{disjoint, Sensor, Point, Stamped, Timestamp};
+use mmuav_core::{disjoint, Point, Sensor, Stamped, Timestamp};
 use serde::{Deserialize, Serialize};
 
 use crate::background::{BackgroundConfig, BackgroundModel, GroundMap};

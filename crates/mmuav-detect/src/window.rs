@@ -19,7 +19,7 @@
 //!   `stride` frames (non-overlapping when `stride == frames`), one candidate per cluster at the
 //!   midpoint of the window's first and last frame times, with the centroid of all its points.
 
-use mmuav_core::{Sensor, Point, Stamped, Timestamp};
+use mmuav_core::{Point, Sensor, Stamped, Timestamp};
 use serde::{Deserialize, Serialize};
 
 use crate::background::{BackgroundConfig, BackgroundModel, GroundMap};

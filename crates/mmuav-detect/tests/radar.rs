@@ -1,6 +1,7 @@
 //! The radar stage: ghosts, static clutter, repeats, merging.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test and tool code: a panic is the report
 
-use mmuav_core::{Sensor, Point, Stamped, Timestamp};
+use mmuav_core::{Point, Sensor, Stamped, Timestamp};
 use mmuav_detect::{radar_candidates, GroundMap, RadarConfig};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;

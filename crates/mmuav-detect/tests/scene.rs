@@ -1,10 +1,11 @@
 //! Background suppression, windowed clustering and the whole stage on synthetic scenes (and on
 //! the real sample where it is present).
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test and tool code: a panic is the report
 
 mod common;
 
 use common::{scene, SceneSpec, Src, GROUND_Z};
-use mmuav_core::{Sensor, Point, Stamped};
+use mmuav_core::{Point, Sensor, Stamped};
 use mmuav_detect::{
     detect_candidates, BackgroundConfig, BackgroundModel, DetectConfig, Emit, WindowClusterer,
     WindowConfig,

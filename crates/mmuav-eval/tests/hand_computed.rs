@@ -1,4 +1,5 @@
 //! The scorer against a case computed by hand, read from CSV text as a user would give it.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test and tool code: a panic is the report
 
 use std::path::Path;
 

@@ -1,4 +1,5 @@
 //! How long loading the whole real sample takes (target: < 0.1 s on one core).
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test and tool code: a panic is the report
 
 use std::path::PathBuf;
 

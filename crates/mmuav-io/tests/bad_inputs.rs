@@ -1,6 +1,7 @@
 //! A corpus of bad inputs: each one gives an error that names the file and the problem, or a
 //! counted skip. Nothing panics. The files are built byte by byte here, independently of the
 //! crate's own writer.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test and tool code: a panic is the report
 
 use std::fs;
 use std::path::{Path, PathBuf};

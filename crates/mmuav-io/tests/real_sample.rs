@@ -1,5 +1,6 @@
 //! What the real validation sample `../shared/data/mmaud-val-seq1/` holds, read through the data
 //! layer. The expected counts were measured independently with numpy.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test and tool code: a panic is the report
 
 use std::path::PathBuf;
 

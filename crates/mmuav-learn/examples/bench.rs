@@ -1,6 +1,7 @@
 //! Timings: hand-written LSTM vs candle-nn's, classifier and centre-regressor training and
 //! inference on synthetic data. Run with
 //! `cargo run -p mmuav-learn --release --example bench` (set RAYON_NUM_THREADS=1 for one core).
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test and tool code: a panic is the report
 
 #[path = "../tests/common/mod.rs"]
 mod common;

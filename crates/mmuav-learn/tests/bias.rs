@@ -1,4 +1,5 @@
 //! The polynomial bias model against known cubic biases.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test and tool code: a panic is the report
 
 use mmuav_core::{Point, Vec3};
 use mmuav_learn::{BiasModel, LearnError};

@@ -1,4 +1,5 @@
 //! The PointNet centre regressor on clusters that show only their sensor-facing hemisphere.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test and tool code: a panic is the report
 
 mod common;
 

@@ -1,4 +1,5 @@
 //! The attention-LSTM classifier on a synthetic separable task, persistence, determinism.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test and tool code: a panic is the report
 
 mod common;
 

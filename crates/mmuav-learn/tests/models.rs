@@ -1,4 +1,5 @@
 //! A models directory with all three models.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test and tool code: a panic is the report
 
 mod common;
 

@@ -1,4 +1,5 @@
 //! The LSTM recurrence and attention pooling against plain-f32 re-implementations.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test and tool code: a panic is the report
 
 use candle_core::{Device, Tensor};
 use mmuav_learn::nn::{attention_pool, lstm_sequence, MASKED};

@@ -1,5 +1,6 @@
 //! The feature schema in the model files: recorded on save, checked on load, with errors that
 //! name the file and the first differing column; loading from memory equals loading from disk.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test and tool code: a panic is the report
 
 mod common;
 

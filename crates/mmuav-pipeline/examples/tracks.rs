@@ -1,6 +1,7 @@
 //! Prints the tracks the `full` method's tracker builds from a `mmuav run --trace` file's
 //! detections (kept as the method keeps them), the best one and the stitched chain.
 //! `cargo run --release -p mmuav-pipeline --example tracks -- TRACE.json [SEQUENCE]`
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test and tool code: a panic is the report
 
 use mmuav_core::Detection;
 use mmuav_pipeline::run::track_stage;

@@ -290,9 +290,7 @@ impl PipelineConfig {
     /// rejected extends nothing, so it always needs `threshold`.
     pub fn keep_threshold(&self, sensor: Sensor) -> f32 {
         match self.continuation_threshold {
-            Some(k) if sensor.is_lidar() => {
-                k.min(self.threshold)
-            }
+            Some(k) if sensor.is_lidar() => k.min(self.threshold),
             _ => self.threshold,
         }
     }

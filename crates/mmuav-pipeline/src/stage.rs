@@ -19,7 +19,6 @@ pub struct Scored {
     pub keep: Vec<bool>,
 }
 
-
 pub fn score(
     cands: &[Candidate],
     cfg: &PipelineConfig,

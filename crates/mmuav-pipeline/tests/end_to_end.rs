@@ -1,5 +1,6 @@
 //! The pose pipeline end to end on simulated data: train on one simulated split, run on another
 //! (a different seed), score against the simulator's truth.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test and tool code: a panic is the report
 
 use std::path::Path;
 

@@ -1,6 +1,7 @@
 //! The full method with the shipped default models on the real validation sample
 //! (`../shared/data/mmaud-val-seq1`): a continuous trajectory that stays within 1 m of the Avia
 //! returns on the UAV wherever those exist.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test and tool code: a panic is the report
 
 use std::path::PathBuf;
 

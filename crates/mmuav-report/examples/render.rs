@@ -1,5 +1,6 @@
 //! Renders a report: `cargo run -p mmuav-report --example render -- INPUT.json OUT_DIR`, or
 //! `-- --demo OUT_DIR` for the synthetic two-sequence input of the tests.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test and tool code: a panic is the report
 
 #[path = "../tests/common/mod.rs"]
 mod common;

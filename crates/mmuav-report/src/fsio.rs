@@ -45,6 +45,9 @@ mod tests {
         fs::write(dir.path().join("file"), b"").unwrap();
         let p = dir.path().join("file/a.txt");
         let err = write_atomic(&p, b"x").unwrap_err();
-        assert!(matches!(&err, ReportError::Io { path, .. } if path == &p), "{err}");
+        assert!(
+            matches!(&err, ReportError::Io { path, .. } if path == &p),
+            "{err}"
+        );
     }
 }

@@ -5,6 +5,7 @@
 //! installed, except under `CI=true`, where it must be.
 //!
 //! Set `MMUAV_REPORT_SHOT_DIR` to keep the report and the screenshot in that folder.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test and tool code: a panic is the report
 
 mod common;
 

@@ -1,5 +1,6 @@
 //! Writes the synthetic report into a temporary folder and checks the page's references and
 //! every plot file.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test and tool code: a panic is the report
 
 mod common;
 

@@ -1,5 +1,6 @@
 //! Mid-360 statistics over many short simulated sequences, for calibration:
 //! `mid_stats [N] [SECONDS]` prints per-sequence median points and pooled percentiles.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test and tool code: a panic is the report
 
 use mmuav_sim::{plan_sequence, sensor_models, FlightProfile, SimConfig, Split};
 

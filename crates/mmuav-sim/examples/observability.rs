@@ -2,6 +2,7 @@
 //! fraction (ground-truth times at which some sensor has UAV returns nearby), the flights
 //! drawn, and the time to plan and to simulate each.
 //! `cargo run -p mmuav-sim --release --example observability -- [N] [min_observed_fraction]`
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test and tool code: a panic is the report
 
 use mmuav_sim::{plan_sequence, simulate_sequence, SimConfig, Split};
 use std::time::Instant;

@@ -1,4 +1,5 @@
 //! Writes a small simulated dataset for inspection: `sim_one OUT [PROFILE] [SEED] [SECONDS]`.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test and tool code: a panic is the report
 
 use mmuav_sim::{write_dataset, FlightProfile, SimConfig};
 use std::path::PathBuf;

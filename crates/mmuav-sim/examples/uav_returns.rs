@@ -2,6 +2,7 @@
 //! many returns each sensor got from it. For finding out why a sequence was hard.
 //! `cargo run -p mmuav-sim --release --example uav_returns -- CONFIG.json test|train INDEX`
 //! (`CONFIG.json` is the `mmuav_sim_config.json` that `mmuav simulate` writes; INDEX is 0-based).
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test and tool code: a panic is the report
 
 use mmuav_sim::{simulate_sequence, SimConfig, Split};
 

@@ -1,6 +1,7 @@
 //! How often the UAV is seen in mixed flights: `visibility [N]`. For every ground-truth time
 //! it looks for a lidar point within 1.5 m or a radar point within 3 m of the truth in the
 //! nearest frame of each sensor.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test and tool code: a panic is the report
 
 use mmuav_core::{Point, Timestamp};
 use mmuav_sim::{simulate_sequence, Frame, SimConfig, Split};

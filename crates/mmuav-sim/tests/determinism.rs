@@ -1,5 +1,6 @@
 //! Same settings and seed give byte-identical datasets (whatever the thread count); another
 //! seed gives a different one.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test and tool code: a panic is the report
 
 mod common;
 

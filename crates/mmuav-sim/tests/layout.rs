@@ -1,6 +1,7 @@
 //! The written tree has the dataset's layout: folders per split, exact stems, array shapes
 //! and dtypes, radar empties as `(0,)`, labels only in train, query/truth CSVs for val and
 //! test with one row per ground-truth time.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test and tool code: a panic is the report
 
 mod common;
 

@@ -2,6 +2,7 @@
 //! sensors' coverage for at least `min_observed_fraction` of its ground-truth times (or is a
 //! reported, rare best-of-N fallback), stretches out of view remain, the cheap check agrees
 //! exactly with the full simulation, and `min_observed_fraction = 0` gives the old sequences.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test and tool code: a panic is the report
 
 use mmuav_sim::sensors::Schedule;
 use mmuav_sim::{plan_sequence, sensor_models, simulate_sequence, SimConfig, Split};

@@ -2,6 +2,7 @@
 //! respect the altitude and speed limits, ground truth ticks at ~10 Hz, the radar never
 //! exceeds 20 points, the lidar bias is small near the rig and large high up, and the
 //! returns on the UAV lie on its sensor-facing side.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test and tool code: a panic is the report
 
 use mmuav_core::{Point, UavType};
 use mmuav_sim::{lidar_bias, plan_sequence, sensor_models, FlightProfile, SimConfig, Split};

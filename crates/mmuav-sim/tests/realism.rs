@@ -2,6 +2,7 @@
 //! have statistics close to the real sample's, both read through `mmuav_io::stats`. Three
 //! sequences are pooled, so one unusual random scene cannot decide the outcome (single
 //! scenes vary by about ±11 % in Mid-360 points).
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test and tool code: a panic is the report
 
 use mmuav_core::{Modality, UavType};
 use mmuav_io::stats::{sequence_stats, SequenceStats, StreamStats};

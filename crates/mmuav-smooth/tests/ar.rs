@@ -1,4 +1,5 @@
 //! AR(3) fitting, stability guard and gap completion.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test and tool code: a panic is the report
 
 use mmuav_smooth::ar::{complete, damped_linear, Ar3, ArConfig};
 use rand::SeedableRng;

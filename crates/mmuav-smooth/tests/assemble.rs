@@ -1,4 +1,5 @@
 //! Trajectory assembly: resample, complete, smooth, extrapolate, evaluate.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test and tool code: a panic is the report
 
 use mmuav_core::{Point, Stamped, Timestamp};
 use mmuav_smooth::assemble::{

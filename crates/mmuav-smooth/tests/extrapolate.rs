@@ -1,4 +1,5 @@
 //! End extrapolation strategies.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test and tool code: a panic is the report
 
 use mmuav_core::Point;
 use mmuav_smooth::extrapolate::{Extrapolation, Extrapolator, Side};

@@ -15,6 +15,7 @@
 //!
 //! splinefit's `smoothing_spline(rms)` runs `curfit` with `s = m rms²`; scipy's `s` is passed
 //! as `rms = sqrt(s / m)`.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test and tool code: a panic is the report
 
 use std::sync::mpsc;
 use std::thread;

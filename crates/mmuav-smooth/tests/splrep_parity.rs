@@ -6,6 +6,7 @@
 //! fit status equal to scipy's `ier`, coefficients and splev values (inside and 5 % beyond the
 //! data, i.e. extrapolated) within 1e-6 relative to the largest |value| (observed worst:
 //! 6e-15), and fp within 1e-6 relative.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test and tool code: a panic is the report
 
 use mmuav_smooth::spline::{splrep, FitStatus};
 use serde::Deserialize;

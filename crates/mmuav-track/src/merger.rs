@@ -282,7 +282,7 @@ mod tests {
     use crate::models::{StateMatrix, StateVector};
     use crate::predictor::KalmanPredictor;
     use crate::track::{StepKind, TrackStep};
-    use mmuav_core::{Sensor, Point};
+    use mmuav_core::{Point, Sensor};
 
     fn step(t_us: i64, x: f64, hit: bool) -> TrackStep {
         let mut mean = StateVector::zeros();

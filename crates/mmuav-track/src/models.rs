@@ -3,7 +3,7 @@
 //! `H = [I 0]`, and the per-sensor measurement noise `R` (constant Cartesian diagonal for the
 //! lidars, range/azimuth/elevation sigmas rotated into Cartesian for the radar).
 
-use mmuav_core::{Detection, Sensor, Point, Timestamp, Vec3};
+use mmuav_core::{Detection, Point, Sensor, Timestamp, Vec3};
 use nalgebra::{SMatrix, SVector};
 use serde::{Deserialize, Serialize};
 

@@ -2,7 +2,7 @@
 //! filtered state, hit or miss, which sensor), counters, confirmation and deletion status, the
 //! track score, and the `TrackPoint` output form.
 
-use mmuav_core::{Sensor, Point, Timestamp, Vec3};
+use mmuav_core::{Point, Sensor, Timestamp, Vec3};
 use serde::{Deserialize, Serialize};
 
 use crate::error::TrackError;

@@ -1,5 +1,7 @@
 //! Track coalescence: a radar-born duplicate that drifts onto a lidar-tracked target is merged
 //! into the target's track; separate targets and crossing targets are not merged.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+// test and tool code: a panic is the report
 
 // Tests tweak one or two fields of a default config at a time.
 #![allow(clippy::field_reassign_with_default)]
@@ -7,7 +9,7 @@
 mod common;
 
 use common::{det, noisy, normal, secs};
-use mmuav_core::{Detection, Sensor, Point, Timestamp, Vec3};
+use mmuav_core::{Detection, Point, Sensor, Timestamp, Vec3};
 use mmuav_track::{
     best_track, track_detections, DeleteReason, Deletion, GaussianState, SensorSet, StateMatrix,
     StateVector, StepKind, Track, TrackId, TrackStep, TrackerConfig,
@@ -164,21 +166,13 @@ fn separate_targets_three_metres_apart_are_not_merged() {
     for k in 0..80 {
         let t = k * 100_000;
         let ts = t as f64 / 1e6;
-        dets.push(det(
-            t,
-            noisy(&mut rng, target(ts), 0.05),
-            Sensor::Lidar360,
-        ));
+        dets.push(det(t, noisy(&mut rng, target(ts), 0.05), Sensor::Lidar360));
         dets.push(det(t, noisy(&mut rng, b(ts), 0.05), Sensor::Lidar360));
         if k % 2 == 0 {
             // Coarse radar returns of both, between the two.
             let tr = t + 30_000;
             let trs = tr as f64 / 1e6;
-            dets.push(det(
-                tr,
-                radar_return(&mut rng, target(trs)),
-                Sensor::Radar,
-            ));
+            dets.push(det(tr, radar_return(&mut rng, target(trs)), Sensor::Radar));
             dets.push(det(tr, radar_return(&mut rng, b(trs)), Sensor::Radar));
         }
     }

@@ -1,6 +1,8 @@
 //! Long constant-velocity target with noisy measurements through the full tracker: the
 //! filtered error is below the measurement error, the covariance converges, and RTS
 //! smoothing lowers the error further.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+// test and tool code: a panic is the report
 
 // Tests tweak one or two fields of a default config at a time.
 #![allow(clippy::field_reassign_with_default)]
@@ -8,7 +10,7 @@
 mod common;
 
 use common::{det, normal, secs};
-use mmuav_core::{Sensor, Point};
+use mmuav_core::{Point, Sensor};
 use mmuav_track::{PointKind, SensorNoise, SensorNoiseConfig, Smoother, Tracker, TrackerConfig};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;

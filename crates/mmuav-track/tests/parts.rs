@@ -1,6 +1,7 @@
 //! The tracker is built from its parts: swapping one for a real alternative changes what the
 //! tracker does and it still tracks.
 #![allow(clippy::field_reassign_with_default)]
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test and tool code: a panic is the report
 
 mod common;
 

@@ -1,5 +1,7 @@
 //! Tracker scenarios: gating, crossing targets, clutter, deletion, multi-sensor fusion, scan
 //! formation, the original configuration, selection and stitching.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+// test and tool code: a panic is the report
 
 // Tests tweak one or two fields of a default config at a time.
 #![allow(clippy::field_reassign_with_default)]
@@ -7,7 +9,7 @@
 mod common;
 
 use common::{det, hit_measurements, noisy, normal, secs};
-use mmuav_core::{Detection, Sensor, Point, Timestamp};
+use mmuav_core::{Detection, Point, Sensor, Timestamp};
 use mmuav_track::{
     best_track, DeleteReason, Gate, SensorNoise, StepKind, TracePart, Track, TrackError,
     TrackStatus, Tracker, TrackerConfig,
@@ -550,11 +552,7 @@ fn deletion_ignores_scans_of_blind_sensors() {
     let mut dets = Vec::new();
     for k in 0..20 {
         let t = k * 500_000;
-        dets.push(det(
-            t,
-            noisy(&mut rng, far(secs_of(t)), 1.0),
-            Sensor::Radar,
-        ));
+        dets.push(det(t, noisy(&mut rng, far(secs_of(t)), 1.0), Sensor::Radar));
     }
     for k in 0..100 {
         let t = k * 100_000 + 1_000;

@@ -1,7 +1,7 @@
 //! Shared helpers of the integration tests: seeded Gaussian noise and detection builders.
 #![allow(dead_code)]
 
-use mmuav_core::{Detection, Sensor, Point, Timestamp};
+use mmuav_core::{Detection, Point, Sensor, Timestamp};
 use mmuav_track::{Track, Tracker, TrackerConfig, TrajectoryPicker};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
