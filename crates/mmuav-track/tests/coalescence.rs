@@ -1,8 +1,7 @@
 //! Track coalescence: a radar-born duplicate that drifts onto a lidar-tracked target is merged
 //! into the target's track; separate targets and crossing targets are not merged.
+// Test and tool code: a panic is the report.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
-// test and tool code: a panic is the report
-
 // Tests tweak one or two fields of a default config at a time.
 #![allow(clippy::field_reassign_with_default)]
 

@@ -1,9 +1,8 @@
 //! Long constant-velocity target with noisy measurements through the full tracker: the
 //! filtered error is below the measurement error, the covariance converges, and RTS
 //! smoothing lowers the error further.
+// Test and tool code: a panic is the report.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
-// test and tool code: a panic is the report
-
 // Tests tweak one or two fields of a default config at a time.
 #![allow(clippy::field_reassign_with_default)]
 

@@ -1,8 +1,7 @@
 //! Tracker scenarios: gating, crossing targets, clutter, deletion, multi-sensor fusion, scan
 //! formation, the original configuration, selection and stitching.
+// Test and tool code: a panic is the report.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
-// test and tool code: a panic is the report
-
 // Tests tweak one or two fields of a default config at a time.
 #![allow(clippy::field_reassign_with_default)]
 
