@@ -259,6 +259,7 @@ fn train_set(
         let mut e_reg = Vec::new();
         for ((p, truth_off), pred_off) in centre.iter().zip(&offsets) {
             let Some(m) = mmuav_detect::features::mean(p.iter()) else {
+                debug_assert!(false, "a centre sample without points");
                 continue;
             };
             let regressed = m + pred_off;

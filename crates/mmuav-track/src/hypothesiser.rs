@@ -193,6 +193,24 @@ pub trait Hypothesiser: Send + Sync {
     fn birth_score(&self, detection_score: f64) -> f64;
 }
 
+/// Keeps, in order, those of the hypotheses appended since `first` that pass `keep`: how a
+/// wrapping hypothesiser filters what its inner one produced.
+pub fn retain_appended(
+    out: &mut Vec<Hypothesis>,
+    first: usize,
+    mut keep: impl FnMut(&Hypothesis) -> bool,
+) {
+    let mut kept = first;
+    for i in first..out.len() {
+        let h = out[i];
+        if keep(&h) {
+            out[kept] = h;
+            kept += 1;
+        }
+    }
+    out.truncate(kept);
+}
+
 /// Gates by [`Gate`]; costs and scores by [`ScoreConfig`].
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct GatingHypothesiser {
@@ -357,21 +375,14 @@ impl<H: Hypothesiser> Hypothesiser for HysteresisHypothesiser<H> {
         let first = out.len();
         self.inner
             .hypothesise(updater, track_index, track, predicted, candidates, out);
-        // Keep, in order, the hypotheses whose detection scores enough (NaN passes here
-        // and counts as doubted in the score).
-        let mut kept = first;
-        for i in first..out.len() {
-            let h = out[i];
-            let pass = candidates
+        // The hypotheses whose detection scores enough (NaN passes here and counts as
+        // doubted in the score).
+        retain_appended(out, first, |h| {
+            candidates
                 .detections
                 .get(h.detection)
-                .is_some_and(|d| d.score.is_nan() || d.score >= self.needs(track, d));
-            if pass {
-                out[kept] = h;
-                kept += 1;
-            }
-        }
-        out.truncate(kept);
+                .is_some_and(|d| d.score.is_nan() || d.score >= self.needs(track, d))
+        });
     }
 
     fn miss_cost(&self) -> f64 {

@@ -45,8 +45,8 @@ pub use deleter::{CompositeDeleter, Deleter, TracePart};
 pub use error::TrackError;
 pub use hungarian::{Hungarian, HungarianError};
 pub use hypothesiser::{
-    Candidates, Gate, GatingHypothesiser, Hypothesis, Hypothesiser, HysteresisHypothesiser,
-    PairScore, ScoreConfig,
+    retain_appended, Candidates, Gate, GatingHypothesiser, Hypothesis, Hypothesiser,
+    HysteresisHypothesiser, PairScore, ScoreConfig,
 };
 pub use initiator::{Confirmation, Initiator, MOfNInitiator};
 pub use merger::{CoalescenceMerger, Merge, MergeConfig, TrackMerger};

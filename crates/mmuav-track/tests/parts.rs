@@ -10,9 +10,9 @@ use std::sync::Arc;
 
 use mmuav_core::{Detection, Sensor};
 use mmuav_track::{
-    Candidates, DataAssociator, GatingHypothesiser, GaussianState, GreedyAssociator, Hypothesis,
-    Hypothesiser, HysteresisHypothesiser, SensorNoise, Track, TrackError, Tracker, TrackerConfig,
-    Updater,
+    retain_appended, Candidates, DataAssociator, GatingHypothesiser, GaussianState,
+    GreedyAssociator, Hypothesis, Hypothesiser, HysteresisHypothesiser, SensorNoise, Track,
+    TrackError, Tracker, TrackerConfig, Updater,
 };
 
 /// Delegates to an associator and counts its calls.
@@ -79,14 +79,9 @@ impl Hypothesiser for IgnoreSensor {
         let first = out.len();
         self.inner
             .hypothesise(updater, track_index, track, predicted, candidates, out);
-        let mut kept = first;
-        for i in first..out.len() {
-            if candidates.detections[out[i].detection].sensor != self.ignored {
-                out[kept] = out[i];
-                kept += 1;
-            }
-        }
-        out.truncate(kept);
+        retain_appended(out, first, |h| {
+            candidates.detections[h.detection].sensor != self.ignored
+        });
     }
     fn miss_cost(&self) -> f64 {
         self.inner.miss_cost()
