@@ -273,3 +273,22 @@ pub fn real_sensor(folder: &str) -> Option<Vec<Stamped<Vec<Point>>>> {
     out.sort_by_key(|s| s.t);
     Some(out)
 }
+
+/// The "identical dense frames" hostile input: `copies` consecutive frames (`DT` apart) that are
+/// one and the same frame of 20,064 points (a padded Mid-360 frame's size) uniform in
+/// `x, y in [-half, half)`, `z in [0, height)`, the way static scenery repeats frame after frame.
+pub fn repeated_uniform_frames(copies: usize, half: f64, height: f64) -> Vec<Stamped<Vec<Point>>> {
+    let mut rng = ChaCha8Rng::seed_from_u64(12);
+    let frame: Vec<Point> = (0..20_064)
+        .map(|_| {
+            Point::new(
+                rng.random_range(-half..half),
+                rng.random_range(-half..half),
+                rng.random_range(0.0..height),
+            )
+        })
+        .collect();
+    (0..copies)
+        .map(|k| Stamped::new(Timestamp::from_micros(T0 + k as i64 * DT), frame.clone()))
+        .collect()
+}
