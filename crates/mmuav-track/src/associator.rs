@@ -9,6 +9,12 @@
 //! * [`GreedyAssociator`] is Stone Soup's `NearestNeighbour`: the cheapest remaining pair
 //!   first, as long as it is cheaper than a miss. Cheaper, not optimal: where two tracks
 //!   compete for a detection, the first one to claim it keeps it.
+//!
+//! The GNN's cost is bounded: a cluster whose dense cost table would exceed
+//! [`GnnAssociator::max_cells`] cells (tracks x (detections + tracks)) is assigned greedily
+//! instead, and counted ([`DataAssociator::fallbacks`]). Real scenes never come near the
+//! bound; a hostile input (thousands of coincident returns repeated frame after frame) made
+//! one cluster of ~9,500 tracks and detections, a 1.4 GB table and seconds of Hungarian.
 
 use mmuav_core::disjoint;
 
@@ -29,11 +35,50 @@ pub trait DataAssociator: Send {
         miss_cost: f64,
         out: &mut Vec<Option<usize>>,
     ) -> Result<(), TrackError>;
+
+    /// Clusters this associator solved by a cheaper fallback than its own rule, so far.
+    fn fallbacks(&self) -> u64 {
+        0
+    }
 }
 
+/// Greedy assignment of the hypotheses `order` indexes (sorted here by cost, then track, then
+/// detection): each taken when its track and detection are both free and it costs less than a
+/// miss. `taken` is indexed by detection and must be all false for the detections concerned.
+fn greedy(
+    hypotheses: &[Hypothesis],
+    order: &mut [usize],
+    miss_cost: f64,
+    taken: &mut [bool],
+    out: &mut [Option<usize>],
+) {
+    order.sort_unstable_by(|&a, &b| {
+        let (x, y) = (&hypotheses[a], &hypotheses[b]);
+        x.cost
+            .total_cmp(&y.cost)
+            .then(x.track.cmp(&y.track))
+            .then(x.detection.cmp(&y.detection))
+    });
+    for &i in order.iter() {
+        let h = &hypotheses[i];
+        if h.cost < miss_cost && out[h.track].is_none() && !taken[h.detection] {
+            out[h.track] = Some(i);
+            taken[h.detection] = true;
+        }
+    }
+}
+
+/// The largest dense cost table (cells) the GNN solves exactly: 2^20 cells, 8 MB of costs,
+/// a few milliseconds of Hungarian.
+pub const DEFAULT_MAX_CELLS: usize = 1 << 20;
+
 /// Global nearest neighbour by Hungarian assignment, cluster by cluster.
-#[derive(Debug, Clone, Default)]
+#[derive(Debug, Clone)]
 pub struct GnnAssociator {
+    /// Clusters whose cost table would have more cells are assigned greedily.
+    pub max_cells: usize,
+    fallbacks: u64,
+    taken: Vec<bool>,
     hungarian: Hungarian,
     parent: Vec<usize>,
     order: Vec<usize>,
@@ -45,6 +90,27 @@ pub struct GnnAssociator {
     solution: Vec<Option<usize>>,
     hyp_of: Vec<Option<usize>>,
     roots: Vec<usize>,
+}
+
+impl Default for GnnAssociator {
+    fn default() -> Self {
+        Self {
+            max_cells: DEFAULT_MAX_CELLS,
+            fallbacks: 0,
+            taken: Vec::new(),
+            hungarian: Hungarian::default(),
+            parent: Vec::new(),
+            order: Vec::new(),
+            track_local: Vec::new(),
+            det_local: Vec::new(),
+            tracks: Vec::new(),
+            dets: Vec::new(),
+            cost: Vec::new(),
+            solution: Vec::new(),
+            hyp_of: Vec::new(),
+            roots: Vec::new(),
+        }
+    }
 }
 
 impl GnnAssociator {
@@ -122,6 +188,21 @@ impl DataAssociator for GnnAssociator {
             let nt = self.tracks.len();
             let nd = self.dets.len();
             let cols = nd + nt;
+            if nt.saturating_mul(cols) > self.max_cells {
+                self.fallbacks += 1;
+                self.taken.clear();
+                self.taken.resize(n_detections, false);
+                let cluster = &mut self.order[start..end];
+                greedy(hypotheses, cluster, miss_cost, &mut self.taken, out);
+                for &t in &self.tracks {
+                    self.track_local[t] = usize::MAX;
+                }
+                for &d in &self.dets {
+                    self.det_local[d] = usize::MAX;
+                }
+                start = end;
+                continue;
+            }
             // Columns: detections, then one private "miss" column per track.
             self.cost.clear();
             self.cost.resize(nt * cols, f64::INFINITY);
@@ -155,6 +236,10 @@ impl DataAssociator for GnnAssociator {
             start = end;
         }
         Ok(())
+    }
+
+    fn fallbacks(&self) -> u64 {
+        self.fallbacks
     }
 }
 
@@ -191,24 +276,10 @@ impl DataAssociator for GreedyAssociator {
             return Err(TrackError::BadHistory("hypothesis index out of range"));
         }
         self.order.clear();
-        self.order
-            .extend((0..hypotheses.len()).filter(|&i| hypotheses[i].cost < miss_cost));
-        self.order.sort_unstable_by(|&a, &b| {
-            let (x, y) = (&hypotheses[a], &hypotheses[b]);
-            x.cost
-                .total_cmp(&y.cost)
-                .then(x.track.cmp(&y.track))
-                .then(x.detection.cmp(&y.detection))
-        });
+        self.order.extend(0..hypotheses.len());
         self.taken.clear();
         self.taken.resize(n_detections, false);
-        for &i in &self.order {
-            let h = &hypotheses[i];
-            if out[h.track].is_none() && !self.taken[h.detection] {
-                out[h.track] = Some(i);
-                self.taken[h.detection] = true;
-            }
-        }
+        greedy(hypotheses, &mut self.order, miss_cost, &mut self.taken, out);
         Ok(())
     }
 }
@@ -341,5 +412,33 @@ mod tests {
         assert_eq!(out, vec![None, None]);
         // Out-of-range indices are an error.
         assert!(g.associate(1, 2, &hyps, 10.0, &mut out).is_err());
+    }
+
+    #[test]
+    fn an_oversized_cluster_is_assigned_greedily_and_counted() {
+        let h = |track, detection, cost| Hypothesis {
+            track,
+            detection,
+            cost,
+            mahalanobis_sq: cost,
+            distance: cost,
+        };
+        // One cluster of 2 tracks and 2 detections: a table of 2 x (2 + 2) = 8 cells.
+        let hyps = [h(0, 0, 1.0), h(0, 1, 2.0), h(1, 0, 1.5)];
+        let mut out = Vec::new();
+        let mut small = GnnAssociator {
+            max_cells: 7,
+            ..GnnAssociator::new()
+        };
+        small.associate(2, 2, &hyps, 10.0, &mut out).unwrap();
+        assert_eq!(out, vec![Some(0), None], "the greedy answer");
+        assert_eq!(small.fallbacks(), 1);
+        let mut fits = GnnAssociator {
+            max_cells: 8,
+            ..GnnAssociator::new()
+        };
+        fits.associate(2, 2, &hyps, 10.0, &mut out).unwrap();
+        assert_eq!(out, vec![Some(1), Some(2)], "the optimal answer");
+        assert_eq!(fits.fallbacks(), 0);
     }
 }

@@ -43,6 +43,10 @@ pub struct TrackerStats {
     pub tracks_started: u64,
     /// Deleted never-confirmed tracks that were not kept.
     pub unconfirmed_dropped: u64,
+    /// Clusters the associator solved by its bounded fallback (see
+    /// [`crate::DataAssociator::fallbacks`]).
+    #[serde(default)]
+    pub association_fallbacks: u64,
 }
 
 /// The detections of a scan that share one time: `start..end` in the scan.
@@ -389,6 +393,7 @@ impl Tracker {
         self.associator
             .associate(n_t, n_d, &s.hyps, miss_cost, &mut s.assignment)?;
         s.mark_detections(n_d);
+        self.stats.association_fallbacks = self.associator.fallbacks();
         for ti in 0..n_t {
             let counts = self.counts(&self.live[ti]);
             self.update(ti, scan, counts);
