@@ -63,12 +63,68 @@ pub fn parse_position(text: &str) -> Result<Option<Point>, String> {
 
 /// Reads a query, truth or submission CSV.
 pub fn read_results(path: &Path) -> Result<Vec<ResultRow>, IoError> {
+    Ok(read_numbered(path)?.into_iter().map(|(_, r)| r).collect())
+}
+
+/// A truth CSV as read by [`read_truth`]: every row, and which of them lack a position.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Truth {
+    pub rows: Vec<ResultRow>,
+    /// The file's line numbers of the rows with an empty Position (they cannot be scored for
+    /// pose; a scorer reports them rather than dropping them silently).
+    pub lines_without_position: Vec<u64>,
+}
+
+impl Truth {
+    /// A one-line note on the rows without a position, `None` where every row has one.
+    pub fn position_note(&self, path: &Path) -> Option<String> {
+        let n = self.lines_without_position.len();
+        let first = self.lines_without_position.first()?;
+        Some(format!(
+            "{}: {n} of {} truth rows have an empty Position (first on line {first}); they are not scored for pose",
+            path.display(),
+            self.rows.len()
+        ))
+    }
+}
+
+/// Reads a truth CSV: like [`read_results`], and the file must hold at least one row with a
+/// position (a header-only or position-less truth file is an error naming the file); the rows
+/// with an empty Position are counted in [`Truth::lines_without_position`].
+pub fn read_truth(path: &Path) -> Result<Truth, IoError> {
+    let numbered = read_numbered(path)?;
+    let err = |reason: String| IoError::Csv {
+        path: path.to_path_buf(),
+        line: 1,
+        reason,
+    };
+    if numbered.is_empty() {
+        return Err(err("a truth file with no rows after the header".into()));
+    }
+    let lines_without_position: Vec<u64> = numbered
+        .iter()
+        .filter(|(_, r)| r.position.is_none())
+        .map(|(line, _)| *line)
+        .collect();
+    if lines_without_position.len() == numbered.len() {
+        return Err(err(format!(
+            "none of the truth file's {} rows has a Position",
+            numbered.len()
+        )));
+    }
+    Ok(Truth {
+        rows: numbered.into_iter().map(|(_, r)| r).collect(),
+        lines_without_position,
+    })
+}
+
+/// The rows of a challenge CSV with their line numbers.
+fn read_numbered(path: &Path) -> Result<Vec<(u64, ResultRow)>, IoError> {
     let mut rdr = ::csv::ReaderBuilder::new()
         .has_headers(true)
         .flexible(true)
         .trim(::csv::Trim::All)
-        .from_path(path)
-        .map_err(|e| csv_err(path, &e, 1))?;
+        .from_reader(crate::file::open_regular(path)?);
     let header = rdr.headers().map_err(|e| csv_err(path, &e, 1))?.clone();
     let got: Vec<&str> = header
         .iter()
@@ -109,12 +165,15 @@ pub fn read_results(path: &Path) -> Result<Vec<ResultRow>, IoError> {
                 Some(UavType::from_index(i).map_err(|e| bad(e.to_string()))?)
             }
         };
-        rows.push(ResultRow {
-            sequence,
-            t,
-            position,
-            class,
-        });
+        rows.push((
+            line,
+            ResultRow {
+                sequence,
+                t,
+                position,
+                class,
+            },
+        ));
     }
     Ok(rows)
 }

@@ -5,6 +5,11 @@
 //! that are not `<timestamp>.<ext>` (hidden files, other extensions, non-numeric stems) and
 //! duplicate times are skipped and counted in [`Stream::skipped`], never silently.
 //!
+//! Entries that are not regular files (FIFOs, sockets, devices, folders, links to those, broken
+//! links) are skipped and counted the same way; a link to a regular file is indexed (see
+//! [`crate::file`]). A modality name that is not a folder (a file called `lidar_360`) is a
+//! counted skip of the sequence ([`Sequence::skipped`]), not a silent absence.
+//!
 //! Folder aliases: `gt/` is read as `ground_truth/` (some tools renamed it locally); the
 //! canonical name wins where both exist.
 
@@ -14,6 +19,7 @@ use std::path::{Path, PathBuf};
 
 use mmuav_core::{Modality, Point, Stamped, Timestamp, UavType};
 
+use crate::file;
 use crate::npy::{self, CloudNotes};
 use crate::IoError;
 
@@ -48,6 +54,8 @@ pub struct Sequence {
     pub split: Option<String>,
     pub path: PathBuf,
     streams: BTreeMap<Modality, Stream>,
+    /// Modality folder names that are not folders (a file named `lidar_360`), skipped.
+    not_folders: Vec<Skip>,
 }
 
 /// Frames of a point-cloud stream, loaded, with the totals of what loading dropped.
@@ -64,9 +72,27 @@ impl Sequence {
             });
         }
         let mut streams = BTreeMap::new();
+        let mut not_folders = Vec::new();
         for m in Modality::ALL {
             let candidates = std::iter::once(m.folder()).chain(m.aliases().iter().copied());
-            if let Some(folder) = candidates.map(|f| path.join(f)).find(|p| p.is_dir()) {
+            let mut folder = None;
+            for p in candidates.map(|f| path.join(f)) {
+                match fs::metadata(&p) {
+                    Ok(meta) if meta.is_dir() => {
+                        folder.get_or_insert(p);
+                    }
+                    Ok(meta) => not_folders.push(Skip {
+                        reason: format!(
+                            "{} where the {} folder belongs",
+                            file::kind_name(&meta.file_type()),
+                            m.folder()
+                        ),
+                        path: p,
+                    }),
+                    Err(_) => {}
+                }
+            }
+            if let Some(folder) = folder {
                 streams.insert(m, index_folder(&folder, m.extension())?);
             }
         }
@@ -86,6 +112,7 @@ impl Sequence {
             split: None,
             path: path.to_path_buf(),
             streams,
+            not_folders,
         })
     }
 
@@ -103,9 +130,12 @@ impl Sequence {
         self.streams.contains_key(&m)
     }
 
-    /// All skipped files over all modalities.
+    /// All skipped files over all modalities, then the modality names that are not folders.
     pub fn skipped(&self) -> impl Iterator<Item = &Skip> {
-        self.streams.values().flat_map(|s| s.skipped.iter())
+        self.streams
+            .values()
+            .flat_map(|s| s.skipped.iter())
+            .chain(&self.not_folders)
     }
 
     /// Loads every frame of a point-cloud modality (empty where the folder is missing).
@@ -175,9 +205,16 @@ fn index_folder(folder: &Path, ext: &str) -> Result<Stream, IoError> {
             skipped.push(skip(format!("not a .{ext} file")));
             continue;
         };
-        match Timestamp::parse(stem) {
-            Ok(t) => frames.push(FrameRef { t, path }),
-            Err(e) => skipped.push(skip(format!("file stem is not a timestamp: {e}"))),
+        let t = match Timestamp::parse(stem) {
+            Ok(t) => t,
+            Err(e) => {
+                skipped.push(skip(format!("file stem is not a timestamp: {e}")));
+                continue;
+            }
+        };
+        match not_regular(&entry) {
+            None => frames.push(FrameRef { t, path }),
+            Some(why) => skipped.push(skip(why)),
         }
     }
     frames.sort_by(|a, b| a.t.cmp(&b.t).then_with(|| a.path.cmp(&b.path)));
@@ -197,6 +234,29 @@ fn index_folder(folder: &Path, ext: &str) -> Result<Stream, IoError> {
         frames: unique,
         skipped,
     })
+}
+
+/// Why a well-named entry is not indexed: it is not a regular file, nor a link to one (see
+/// [`crate::file`]). The entry's own type comes from the folder listing; only links cost a `stat`.
+fn not_regular(entry: &fs::DirEntry) -> Option<String> {
+    let own = match entry.file_type() {
+        Ok(t) => t,
+        Err(e) => return Some(format!("cannot read its type: {e}")),
+    };
+    if own.is_file() {
+        return None;
+    }
+    if !own.is_symlink() {
+        return Some(format!("not a regular file ({})", file::kind_name(&own)));
+    }
+    match fs::metadata(entry.path()) {
+        Ok(m) if m.is_file() => None,
+        Ok(m) => Some(format!(
+            "a link to {}, not to a regular file",
+            file::kind_name(&m.file_type())
+        )),
+        Err(e) => Some(format!("a broken link: {e}")),
+    }
 }
 
 /// What a path given on the command line turned out to be.

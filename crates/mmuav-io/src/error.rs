@@ -28,6 +28,10 @@ pub enum IoError {
     Value { path: PathBuf, reason: String },
     #[error("{path}: not a dataset, split or sequence folder: {reason}")]
     Layout { path: PathBuf, reason: String },
+    #[error("{path}: not a regular file ({kind}); only regular files, or links to them, are read")]
+    NotRegular { path: PathBuf, kind: &'static str },
+    #[error("{path}: {size} bytes, over the limit of {cap} bytes for this kind of file")]
+    TooLarge { path: PathBuf, size: u64, cap: u64 },
     #[error("{path}, line {line}: {reason}")]
     Csv {
         path: PathBuf,

@@ -9,6 +9,7 @@ pub mod atomic;
 pub mod csv;
 pub mod dataset;
 pub mod error;
+pub mod file;
 pub mod npy;
 pub mod stats;
 

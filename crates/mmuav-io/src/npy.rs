@@ -5,11 +5,16 @@
 //! milliseconds. What the readers accept:
 //!
 //! - point clouds: float64 or float32, either byte order, C or Fortran order, shape `(N,3)`;
-//!   `(N,k>3)` keeps the first three columns (x, y, z) and notes it; `(0,)` and `(0,3)` are empty
-//!   frames. Exact `(0,0,0)` rows are the sensor driver's padding and are dropped; rows with a
+//!   `(N,k>3)` keeps the first three columns (x, y, z) and notes it; `(0,)` and `(0,k)` are empty
+//!   frames; at most [`MAX_COLUMNS`] columns. Exact `(0,0,0)` rows are the sensor driver's padding and are dropped; rows with a
 //!   NaN or infinite coordinate are dropped. Both are counted in [`CloudNotes`].
 //! - a position (`ground_truth/`): shape `(3,)` or `(1,3)`, float, finite.
 //! - a class (`class/`): exactly one element of any integer dtype.
+//!
+//! Only regular files (or links to them) are read, at most [`crate::file::MAX_CLOUD_BYTES`] for a
+//! cloud and [`crate::file::MAX_LABEL_BYTES`] for a label (see [`crate::file`]). The header's
+//! length and the shape's size are checked against the bytes actually in the file, with checked
+//! arithmetic, before anything is allocated or decoded.
 //!
 //! Anything else is an [`IoError`] naming the file and what is wrong with it.
 
@@ -18,7 +23,10 @@ use std::path::Path;
 use mmuav_core::{Point, UavType};
 use npyz::{DType, Endianness, NpyHeader, Order, TypeChar};
 
-use crate::{atomic, IoError};
+use crate::{atomic, file, IoError};
+
+/// The most columns a point-cloud array may declare (x, y, z and extra per-point fields).
+pub const MAX_COLUMNS: u64 = 1 << 16;
 
 /// What loading a point cloud dropped or converted.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
@@ -65,7 +73,8 @@ enum Values {
 }
 
 fn read_raw(path: &Path) -> Result<RawArray, IoError> {
-    let bytes = std::fs::read(path).map_err(|e| IoError::io(path, e))?;
+    let mut bytes = Vec::new();
+    file::read_capped(path, file::MAX_LABEL_BYTES, &mut bytes)?;
     let (h, data) = parse_header(path, &bytes)?;
     let ts = &h.ts;
     let big = h.big;
@@ -144,6 +153,7 @@ fn parse_header<'b>(path: &Path, bytes: &'b [u8]) -> Result<(Header, &'b [u8]), 
         path: path.to_path_buf(),
         reason,
     };
+    check_header_len(path, bytes)?;
     let mut rest: &[u8] = bytes;
     let header = NpyHeader::from_reader(&mut rest).map_err(|e| fmt(e.to_string()))?;
     let shape = header.shape().to_vec();
@@ -202,6 +212,48 @@ fn parse_header<'b>(path: &Path, bytes: &'b [u8]) -> Result<(Header, &'b [u8]), 
     ))
 }
 
+/// The header's declared length must fit in the file: npyz allocates that many bytes before
+/// reading them, and a version 2/3 header may declare up to 4 GiB. (A file without the magic
+/// is left to npyz, which names the problem.)
+fn check_header_len(path: &Path, bytes: &[u8]) -> Result<(), IoError> {
+    let (start, declared) = match bytes {
+        [0x93, b'N', b'U', b'M', b'P', b'Y', 1, _, a, b, ..] => {
+            (10, u64::from(u16::from_le_bytes([*a, *b])))
+        }
+        [0x93, b'N', b'U', b'M', b'P', b'Y', 2 | 3, _, a, b, c, d, ..] => {
+            (12, u64::from(u32::from_le_bytes([*a, *b, *c, *d])))
+        }
+        _ => return Ok(()),
+    };
+    let left = bytes.len() as u64 - start;
+    if declared > left {
+        return Err(IoError::NpyFormat {
+            path: path.to_path_buf(),
+            reason: format!("the header declares {declared} bytes but only {left} follow"),
+        });
+    }
+    Ok(())
+}
+
+/// The rows and columns of a point-cloud array. The header has already been checked to promise
+/// exactly the data that follows, so `rows * cols` values fit in the file; the column count is
+/// bounded on its own because a `(0, k)` shape promises nothing whatever `k` is. `(0,)` and
+/// `(0, k)` are empty clouds.
+fn cloud_shape(path: &Path, shape: Vec<u64>) -> Result<(usize, usize), IoError> {
+    let dims = match shape.as_slice() {
+        [0] => Some((0, 3)),
+        [r, c] if (*c >= 3 || *r == 0) && *c <= MAX_COLUMNS => {
+            usize::try_from(*r).ok().zip(usize::try_from(*c).ok())
+        }
+        _ => None,
+    };
+    dims.ok_or(IoError::Shape {
+        path: path.to_path_buf(),
+        shape,
+        expected: "(N,3), (N,k>3) or (0,), with at most 65536 columns",
+    })
+}
+
 fn convert<const W: usize, T>(
     bytes: &[u8],
     big: bool,
@@ -227,10 +279,7 @@ pub fn read_points(path: &Path) -> Result<PointCloud, IoError> {
 /// [`read_points`] reading the file through `buf`, which is reused across calls (loading a
 /// stream this way avoids a fresh large allocation, and its page faults, per frame).
 pub fn read_points_with(path: &Path, buf: &mut Vec<u8>) -> Result<PointCloud, IoError> {
-    buf.clear();
-    std::fs::File::open(path)
-        .and_then(|mut f| std::io::Read::read_to_end(&mut f, buf))
-        .map_err(|e| IoError::io(path, e))?;
+    file::read_capped(path, file::MAX_CLOUD_BYTES, buf)?;
     let (h, data) = parse_header(path, buf)?;
     if !matches!(h.ts.type_char(), TypeChar::Float) {
         return Err(IoError::NpyDtype {
@@ -239,23 +288,19 @@ pub fn read_points_with(path: &Path, buf: &mut Vec<u8>) -> Result<PointCloud, Io
             wanted: "float32 or float64 points",
         });
     }
-    let (rows, cols) = match h.shape.as_slice() {
-        [0] => (0, 3),
-        [r, c] if *c >= 3 || *r == 0 => (*r as usize, *c as usize),
-        _ => {
-            return Err(IoError::Shape {
-                path: path.to_path_buf(),
-                shape: h.shape,
-                expected: "(N,3), (N,k>3) or (0,)",
-            });
-        }
-    };
+    let (rows, cols) = cloud_shape(path, h.shape)?;
     let mut notes = CloudNotes {
         stored_rows: rows,
         float32: h.float32,
         extra_columns: cols.saturating_sub(3),
         ..CloudNotes::default()
     };
+    if rows == 0 {
+        return Ok(PointCloud {
+            points: Vec::new(),
+            notes,
+        });
+    }
     let width = if h.float32 { 4 } else { 8 };
     let value = |i: usize| -> f64 {
         let Some(b) = data.get(i * width..(i + 1) * width) else {
