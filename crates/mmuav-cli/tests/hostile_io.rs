@@ -1,0 +1,117 @@
+//! `mmuav stats` and `mmuav run` on hostile sensor folders (issue 12): a zero-size cloud shape
+//! and a FIFO frame give a prompt exit with a message naming the file, never a panic or a hang.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test and tool code: a panic is the report
+
+use std::path::Path;
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+/// Runs mmuav, killing it after 20 s; (exit success, stdout + stderr, seconds taken).
+fn mmuav(args: &[&str]) -> (bool, String, f64) {
+    let start = Instant::now();
+    let mut child = Command::new(env!("CARGO_BIN_EXE_mmuav"))
+        .args(args)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("run mmuav");
+    while child.try_wait().unwrap().is_none() {
+        if start.elapsed() > Duration::from_secs(20) {
+            child.kill().unwrap();
+            panic!("mmuav {args:?} did not return within 20 s");
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let out = child.wait_with_output().unwrap();
+    (
+        out.status.success(),
+        String::from_utf8_lossy(&out.stdout).into_owned() + &String::from_utf8_lossy(&out.stderr),
+        start.elapsed().as_secs_f64(),
+    )
+}
+
+/// A sequence folder with one good lidar_360 frame and one hostile one written by `hostile`.
+fn sequence_with(root: &Path, hostile: impl FnOnce(&Path)) -> std::path::PathBuf {
+    let seq = root.join("seq0001");
+    let lidar = seq.join("lidar_360");
+    std::fs::create_dir_all(&lidar).unwrap();
+    let data: Vec<u8> = [1.0f64, 2.0, 3.0]
+        .iter()
+        .flat_map(|v| v.to_le_bytes())
+        .collect();
+    std::fs::write(lidar.join("1.000000.npy"), npy("(1, 3)", &data)).unwrap();
+    hostile(&lidar.join("1.100000.npy"));
+    seq
+}
+
+fn npy(shape: &str, data: &[u8]) -> Vec<u8> {
+    let mut dict = format!("{{'descr': '<f8', 'fortran_order': False, 'shape': {shape}, }}");
+    while (10 + dict.len() + 1) % 64 != 0 {
+        dict.push(' ');
+    }
+    dict.push('\n');
+    let mut out = b"\x93NUMPY\x01\x00".to_vec();
+    out.extend_from_slice(&(dict.len() as u16).to_le_bytes());
+    out.extend_from_slice(dict.as_bytes());
+    out.extend_from_slice(data);
+    out
+}
+
+fn assert_clean_failure(args: &[&str], names: &str, says: &str) {
+    let (ok, err, secs) = mmuav(args);
+    assert!(!ok, "mmuav {args:?} succeeded");
+    assert!(!err.contains("panicked"), "mmuav {args:?} panicked: {err}");
+    assert!(err.contains(names), "{err:?} does not name {names}");
+    assert!(err.contains(says), "{err:?} does not say {says:?}");
+    assert!(secs < 10.0, "mmuav {args:?} took {secs:.1} s");
+}
+
+#[test]
+fn an_overflowing_shape_is_a_named_error_in_stats_and_run() {
+    let d = tempfile::tempdir().unwrap();
+    let seq = sequence_with(d.path(), |p| {
+        std::fs::write(p, npy("(0, 2305843009213693952)", &[])).unwrap();
+    });
+    let bad = seq.join("lidar_360/1.100000.npy");
+    let out = d.path().join("out.csv");
+    let s = seq.to_str().unwrap();
+    assert_clean_failure(&["stats", s], bad.to_str().unwrap(), "shape");
+    assert_clean_failure(
+        &["run", "--data", s, "--out", out.to_str().unwrap()],
+        bad.to_str().unwrap(),
+        "shape",
+    );
+}
+
+#[test]
+fn a_zero_by_zero_cloud_is_an_empty_frame() {
+    let d = tempfile::tempdir().unwrap();
+    let seq = sequence_with(d.path(), |p| std::fs::write(p, npy("(0, 0)", &[])).unwrap());
+    let (ok, err, _) = mmuav(&["stats", seq.to_str().unwrap()]);
+    assert!(ok, "{err}");
+}
+
+#[test]
+fn a_fifo_frame_does_not_block_stats() {
+    let d = tempfile::tempdir().unwrap();
+    let mut made = true;
+    let seq = sequence_with(d.path(), |p| {
+        made = Command::new("mkfifo")
+            .arg(p)
+            .status()
+            .is_ok_and(|s| s.success());
+    });
+    if !made {
+        eprintln!("note: mkfifo unavailable; skipping the FIFO check");
+        return;
+    }
+    // The FIFO is a counted skip of the index, so stats completes and counts it.
+    let (ok, err, secs) = mmuav(&["stats", seq.to_str().unwrap()]);
+    assert!(ok, "{err}");
+    assert!(secs < 10.0, "{secs}");
+    let skipped = err
+        .lines()
+        .find(|l| l.starts_with("skipped files"))
+        .unwrap();
+    assert_eq!(skipped.split_whitespace().last(), Some("1"), "{err}");
+}
