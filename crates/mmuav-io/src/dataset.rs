@@ -74,25 +74,7 @@ impl Sequence {
         let mut streams = BTreeMap::new();
         let mut not_folders = Vec::new();
         for m in Modality::ALL {
-            let candidates = std::iter::once(m.folder()).chain(m.aliases().iter().copied());
-            let mut folder = None;
-            for p in candidates.map(|f| path.join(f)) {
-                match fs::metadata(&p) {
-                    Ok(meta) if meta.is_dir() => {
-                        folder.get_or_insert(p);
-                    }
-                    Ok(meta) => not_folders.push(Skip {
-                        reason: format!(
-                            "{} where the {} folder belongs",
-                            file::kind_name(&meta.file_type()),
-                            m.folder()
-                        ),
-                        path: p,
-                    }),
-                    Err(_) => {}
-                }
-            }
-            if let Some(folder) = folder {
+            if let Some(folder) = modality_folder(path, m, &mut not_folders) {
                 streams.insert(m, index_folder(&folder, m.extension())?);
             }
         }
@@ -183,6 +165,30 @@ impl Sequence {
         }
         Ok(found.map(|(c, _)| c))
     }
+}
+
+/// The folder of modality `m` in a sequence: its canonical name, else the first alias that is a
+/// folder. Each of those names that exists but is not a folder is pushed onto `not_folders`.
+fn modality_folder(seq: &Path, m: Modality, not_folders: &mut Vec<Skip>) -> Option<PathBuf> {
+    let candidates = std::iter::once(m.folder()).chain(m.aliases().iter().copied());
+    let mut folder = None;
+    for p in candidates.map(|f| seq.join(f)) {
+        match fs::metadata(&p) {
+            Ok(meta) if meta.is_dir() => {
+                folder.get_or_insert(p);
+            }
+            Ok(meta) => not_folders.push(Skip {
+                reason: format!(
+                    "{} where the {} folder belongs",
+                    file::kind_name(&meta.file_type()),
+                    m.folder()
+                ),
+                path: p,
+            }),
+            Err(_) => {}
+        }
+    }
+    folder
 }
 
 fn index_folder(folder: &Path, ext: &str) -> Result<Stream, IoError> {
