@@ -115,3 +115,40 @@ fn a_fifo_frame_does_not_block_stats() {
         .unwrap();
     assert_eq!(skipped.split_whitespace().last(), Some("1"), "{err}");
 }
+
+#[test]
+fn eval_names_a_header_only_truth_file_and_counts_rows_without_a_position() {
+    let dir = tempfile::tempdir().unwrap();
+    let header = "Sequence,Timestamp,Position,Classification\n";
+    let empty = dir.path().join("empty_truth.csv");
+    std::fs::write(&empty, header).unwrap();
+    let pred = dir.path().join("pred.csv");
+    std::fs::write(
+        &pred,
+        format!("{header}s,1.000000,\"[1.0, 2.0, 3.0]\",0\ns,2.000000,\"[1.0, 2.0, 3.0]\",0\n"),
+    )
+    .unwrap();
+    let (p, e) = (pred.to_str().unwrap(), empty.to_str().unwrap());
+    assert_clean_failure(
+        &["eval", "--pred", p, "--truth", e],
+        "empty_truth.csv",
+        "no rows",
+    );
+    // One truth row without a position: scored on the other, and said.
+    let partial = dir.path().join("partial_truth.csv");
+    std::fs::write(
+        &partial,
+        format!("{header}s,1.000000,\"[1.0, 2.0, 4.0]\",0\ns,2.000000,,0\n"),
+    )
+    .unwrap();
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_mmuav"))
+        .args(["eval", "--pred", p, "--truth", partial.to_str().unwrap()])
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stderr}");
+    assert!(
+        stderr.contains("partial_truth.csv") && stderr.contains("1 of 2 truth rows"),
+        "{stderr}"
+    );
+}

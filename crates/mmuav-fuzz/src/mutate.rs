@@ -139,7 +139,11 @@ pub fn npy(rng: &mut ChaCha8Rng, data: &mut Vec<u8>) {
         0..=2 => set_header_field(data, "shape", SHAPES[rng.random_range(0..SHAPES.len())]),
         3 => set_header_field(data, "descr", DESCRS[rng.random_range(0..DESCRS.len())]),
         4 => {
-            let v = if rng.random_bool(0.5) { "True" } else { "Flase" };
+            let v = if rng.random_bool(0.5) {
+                "True"
+            } else {
+                "Flase"
+            };
             set_header_field(data, "fortran_order", v);
         }
         5 if data.len() > 11 => {
@@ -177,7 +181,10 @@ pub fn csv(rng: &mut ChaCha8Rng, data: &mut Vec<u8>) {
         }
         4 => {
             let cut = rng.random_range(0..=lines[li].len());
-            let cut = (0..=cut).rev().find(|&c| lines[li].is_char_boundary(c)).unwrap_or(0);
+            let cut = (0..=cut)
+                .rev()
+                .find(|&c| lines[li].is_char_boundary(c))
+                .unwrap_or(0);
             lines[li].truncate(cut);
         }
         _ => {

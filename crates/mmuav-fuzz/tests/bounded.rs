@@ -60,6 +60,12 @@ fn every_input_is_counted() {
         inputs: 50,
         ..Config::default()
     };
-    let r = run(Target::Index, &seeds::builtin(Target::Index), &cfg, &mut |_| {}).unwrap();
+    let r = run(
+        Target::Index,
+        &seeds::builtin(Target::Index),
+        &cfg,
+        &mut |_| {},
+    )
+    .unwrap();
     assert_eq!(r.tried, 50);
 }

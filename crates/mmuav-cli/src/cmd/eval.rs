@@ -4,7 +4,7 @@ use std::path::PathBuf;
 
 use anyhow::Result;
 use mmuav_eval::{evaluate, EvalConfig, MissingPolicy};
-use mmuav_io::csv::read_results;
+use mmuav_io::csv::{read_results, read_truth};
 
 #[derive(clap::Args)]
 #[command(
@@ -38,7 +38,11 @@ enum Missing {
 
 pub fn run(a: Args) -> Result<()> {
     let pred = read_results(&a.pred)?;
-    let truth = read_results(&a.truth)?;
+    let truth = read_truth(&a.truth)?;
+    if let Some(note) = truth.position_note(&a.truth) {
+        eprintln!("{note}");
+    }
+    let truth = truth.rows;
     let missing = match a.missing {
         Missing::Origin => MissingPolicy::Origin,
         Missing::Exclude => MissingPolicy::Exclude,

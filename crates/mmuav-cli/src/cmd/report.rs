@@ -97,7 +97,13 @@ pub fn report(
 ) -> Result<PathBuf> {
     let pred_rows = read_results(pred)?;
     let truth_rows: Vec<ResultRow> = match truth {
-        Some(t) => read_results(t)?,
+        Some(t) => {
+            let truth = mmuav_io::csv::read_truth(t)?;
+            if let Some(note) = truth.position_note(t) {
+                eprintln!("{note}");
+            }
+            truth.rows
+        }
         None => {
             let ds = mmuav_io::Dataset::open(data)?;
             let mut rows = Vec::new();
