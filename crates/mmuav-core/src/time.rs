@@ -22,7 +22,8 @@ pub enum TimestampError {
     NotDecimal(String),
     #[error("timestamp {0:?} has more than 6 decimals")]
     TooPrecise(String),
-    #[error("timestamp {0:?} is out of range")]
+    /// The value does not fit in `i64` microseconds (about ±292 000 years around 1970).
+    #[error("timestamp {0:?} is out of range (it does not fit in i64 microseconds)")]
     OutOfRange(String),
 }
 
@@ -43,18 +44,44 @@ impl Timestamp {
         self.0 as f64 / Self::PER_SEC as f64
     }
 
-    /// Signed difference `self - earlier` in microseconds.
-    pub fn since(self, earlier: Timestamp) -> i64 {
-        self.0 - earlier.0
+    /// Signed difference `self - earlier` in microseconds, saturated at `i64::MIN`/`i64::MAX`
+    /// where it does not fit (timestamps more than ~292 000 years apart): such a gap compares
+    /// beyond every tolerance, it never wraps round to a small one. See
+    /// [`Timestamp::checked_since`] where the exact value matters.
+    pub const fn since(self, earlier: Timestamp) -> i64 {
+        self.0.saturating_sub(earlier.0)
     }
 
-    /// Signed difference `self - earlier` in seconds (a float, for kinematics).
+    /// Signed difference `self - earlier` in microseconds; `None` where it does not fit in
+    /// `i64`.
+    pub const fn checked_since(self, earlier: Timestamp) -> Option<i64> {
+        self.0.checked_sub(earlier.0)
+    }
+
+    /// Distance between two timestamps in microseconds; always exact (`u64` holds every
+    /// difference of two `i64`).
+    pub const fn abs_diff(self, other: Timestamp) -> u64 {
+        self.0.abs_diff(other.0)
+    }
+
+    /// Signed difference `self - earlier` in seconds (a float, for kinematics). Exact in
+    /// integers before the one rounding to `f64`, so also right where [`Timestamp::since`]
+    /// saturates.
     pub fn secs_since(self, earlier: Timestamp) -> f64 {
-        self.since(earlier) as f64 / Self::PER_SEC as f64
+        (i128::from(self.0) - i128::from(earlier.0)) as f64 / Self::PER_SEC as f64
     }
 
+    /// `self` moved by `us` microseconds, saturated at the ends of the range.
     pub const fn offset(self, us: i64) -> Self {
-        Self(self.0 + us)
+        Self(self.0.saturating_add(us))
+    }
+
+    /// `self` moved by `us` microseconds; `None` where the result does not fit.
+    pub const fn checked_offset(self, us: i64) -> Option<Self> {
+        match self.0.checked_add(us) {
+            Some(v) => Some(Self(v)),
+            None => None,
+        }
     }
 
     /// Parses `SECONDS[.FRACTION]` with at most 6 decimals exactly. A shorter fraction is
@@ -88,11 +115,10 @@ impl Timestamp {
         for _ in frac_part.len()..6 {
             frac *= 10;
         }
-        let us = secs
-            .checked_mul(Self::PER_SEC)
-            .and_then(|v| v.checked_add(frac))
-            .ok_or_else(range)?;
-        Ok(Self(if neg { -us } else { us }))
+        // In i128, so that `i64::MIN` µs (whose magnitude exceeds `i64::MAX`) parses too.
+        let us = i128::from(secs) * i128::from(Self::PER_SEC) + i128::from(frac);
+        let us = if neg { -us } else { us };
+        i64::try_from(us).map(Self).map_err(|_| range())
     }
 
     /// Number of decimals the text carried (for tolerant matching of third-party stems).
@@ -166,5 +192,62 @@ mod tests {
         let b = Timestamp::from_micros(500_000);
         assert_eq!(b.since(a), 2_000_000);
         assert!((b.secs_since(a) - 2.0).abs() < 1e-12);
+        assert_eq!(b.checked_since(a), Some(2_000_000));
+        assert_eq!(a.abs_diff(b), 2_000_000);
+        assert_eq!(a.offset(2_000_000), b);
+    }
+
+    #[test]
+    fn far_apart_times_never_wrap() {
+        let lo = Timestamp::parse("-9223372036854.775807").unwrap();
+        let hi = Timestamp::parse("9223372036854.775807").unwrap();
+        assert_eq!(hi.micros(), i64::MAX);
+        assert_eq!(lo.micros(), -i64::MAX);
+        // The true difference is 2^64 - 2 µs: no i64 holds it.
+        assert_eq!(hi.checked_since(lo), None);
+        assert_eq!(lo.checked_since(hi), None);
+        assert_eq!(hi.since(lo), i64::MAX);
+        assert_eq!(lo.since(hi), i64::MIN);
+        assert_eq!(lo.abs_diff(hi), u64::MAX - 1);
+        // 18 446 744 073 709.551614 s, to f64 precision.
+        let secs = hi.secs_since(lo);
+        assert!((secs - 18_446_744_073_709.55).abs() < 0.01, "{secs}");
+        assert!((lo.secs_since(hi) + secs).abs() < 1e-9);
+        assert_eq!(hi.offset(1).micros(), i64::MAX);
+        assert_eq!(lo.offset(i64::MIN).micros(), i64::MIN);
+        assert_eq!(hi.checked_offset(1), None);
+        assert_eq!(
+            hi.checked_offset(-1).map(|t| t.micros()),
+            Some(i64::MAX - 1)
+        );
+    }
+
+    #[test]
+    fn range_ends_parse_and_overflow_is_named() {
+        let min = Timestamp::parse("-9223372036854.775808").unwrap();
+        assert_eq!(min.micros(), i64::MIN);
+        assert_eq!(min.to_string(), "-9223372036854.775808");
+        assert_eq!(
+            Timestamp::from_micros(i64::MAX).to_string(),
+            "9223372036854.775807"
+        );
+        for over in [
+            "9223372036854.775808",
+            "-9223372036854.775809",
+            "9223372036855",
+            "9223372036854775807",
+            "-99999999999999999999.5",
+        ] {
+            assert_eq!(
+                Timestamp::parse(over),
+                Err(TimestampError::OutOfRange(over.to_string())),
+                "{over}"
+            );
+        }
+        let msg = Timestamp::parse("9223372036855").unwrap_err().to_string();
+        assert!(
+            msg.contains("9223372036855") && msg.contains("out of range"),
+            "{msg}"
+        );
     }
 }

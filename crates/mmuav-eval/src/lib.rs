@@ -6,6 +6,10 @@
 //! the same or within `tolerance_us` (default 1 ms; third-party files lose trailing zeros or a
 //! microsecond on the way through floats). The nearest one wins; exact matches first.
 //!
+//! Time differences are computed exactly ([`Timestamp::abs_diff`]), so rows however far apart
+//! never wrap round into the tolerance. Positions must be finite: a non-finite one (which
+//! `mmuav_io::csv::read_results` already refuses) is an [`EvalError::NonFinite`] naming the row.
+//!
 //! Missing predictions (no row, or a row with an empty Position/Classification) are never
 //! skipped silently: they are listed, counted, and scored by the [`MissingPolicy`]: by default a
 //! missing position counts as the rig's origin `[0, 0, 0]` and a missing class as wrong, the
@@ -89,6 +93,30 @@ pub struct EvalReport {
 pub enum EvalError {
     #[error("the truth has no row with a position")]
     EmptyTruth,
+    /// A row whose position has a NaN or infinite coordinate (it could score nothing).
+    #[error("{file} row {sequence} {t} has a non-finite position")]
+    NonFinite {
+        /// `"truth"` or `"prediction"`.
+        file: &'static str,
+        sequence: String,
+        t: String,
+    },
+}
+
+/// The first row of `rows` with a non-finite position, as an error.
+fn check_finite(rows: &[ResultRow], file: &'static str) -> Result<(), EvalError> {
+    let bad = rows.iter().find(|r| {
+        r.position
+            .is_some_and(|p| !(p.x.is_finite() && p.y.is_finite() && p.z.is_finite()))
+    });
+    match bad {
+        Some(r) => Err(EvalError::NonFinite {
+            file,
+            sequence: r.sequence.clone(),
+            t: r.t.to_string(),
+        }),
+        None => Ok(()),
+    }
 }
 
 #[derive(Default)]
@@ -126,6 +154,8 @@ pub fn evaluate(
     truth: &[ResultRow],
     cfg: EvalConfig,
 ) -> Result<EvalReport, EvalError> {
+    check_finite(truth, "truth")?;
+    check_finite(pred, "prediction")?;
     // Predictions per sequence, sorted by time, first row of a time kept.
     let mut by_seq: BTreeMap<&str, Vec<(Timestamp, &ResultRow)>> = BTreeMap::new();
     for r in pred {
@@ -134,12 +164,12 @@ pub fn evaluate(
             .or_default()
             .push((r.t, r));
     }
-    let mut duplicate_rows = 0;
+    let mut duplicate_rows: usize = 0;
     for v in by_seq.values_mut() {
         v.sort_by_key(|(t, _)| *t);
         let before = v.len();
         v.dedup_by_key(|(t, _)| *t);
-        duplicate_rows += before - v.len();
+        duplicate_rows = duplicate_rows.saturating_add(before.saturating_sub(v.len()));
     }
     let mut used: BTreeMap<&str, Vec<bool>> = by_seq
         .iter()
@@ -149,7 +179,7 @@ pub fn evaluate(
     let mut total = Acc::default();
     let mut per: BTreeMap<&str, Acc> = BTreeMap::new();
     let mut missing = Vec::new();
-    let mut inexact = 0;
+    let mut inexact: usize = 0;
     for tr in truth {
         let cands = by_seq
             .get(tr.sequence.as_str())
@@ -158,7 +188,7 @@ pub fn evaluate(
         let m = found.and_then(|i| cands.get(i).map(|(t, r)| (i, *t, *r)));
         if let Some((i, t, _)) = m {
             if t != tr.t {
-                inexact += 1;
+                inexact = inexact.saturating_add(1);
             }
             if let Some(u) = used
                 .get_mut(tr.sequence.as_str())
@@ -179,12 +209,12 @@ pub fn evaluate(
                 position: lacks_pos,
                 class: lacks_class,
             });
-            seq.missing += 1;
-            total.missing += 1;
+            seq.missing = seq.missing.saturating_add(1);
+            total.missing = total.missing.saturating_add(1);
         }
         for acc in [&mut total, &mut *seq] {
             if let Some(tp) = tr.position {
-                acc.rows += 1;
+                acc.rows = acc.rows.saturating_add(1);
                 let p = match (pred_pos, cfg.missing) {
                     (Some(p), _) => Some(p),
                     (None, MissingPolicy::Origin) => Some(Point::origin()),
@@ -193,16 +223,16 @@ pub fn evaluate(
                 if let Some(p) = p {
                     let e2 = (p - tp).norm_squared();
                     acc.sq += e2;
-                    acc.scored += 1;
+                    acc.scored = acc.scored.saturating_add(1);
                     acc.max = acc.max.max(e2.sqrt());
                 }
             }
             if let Some(tc) = tr.class {
-                acc.class_rows += 1;
+                acc.class_rows = acc.class_rows.saturating_add(1);
                 if pred_class.is_some() || cfg.missing == MissingPolicy::Origin {
-                    acc.class_scored += 1;
+                    acc.class_scored = acc.class_scored.saturating_add(1);
                     if pred_class == Some(tc) {
-                        acc.correct += 1;
+                        acc.correct = acc.correct.saturating_add(1);
                     }
                 }
             }
@@ -241,12 +271,15 @@ pub fn evaluate(
 }
 
 /// Index of the prediction nearest to `t` within the tolerance (exact first, then the earlier).
+/// The distance is exact in `u64`, so no gap wraps into the tolerance; a negative tolerance
+/// matches nothing.
 fn nearest(cands: &[(Timestamp, &ResultRow)], t: Timestamp, tol_us: i64) -> Option<usize> {
+    let tol_us = u64::try_from(tol_us).ok()?;
     let i = cands.partition_point(|(ct, _)| *ct < t);
-    let mut best: Option<(i64, usize)> = None;
+    let mut best: Option<(u64, usize)> = None;
     for j in [i.checked_sub(1), Some(i)].into_iter().flatten() {
         if let Some((ct, _)) = cands.get(j) {
-            let d = (ct.since(t)).abs();
+            let d = ct.abs_diff(t);
             if d <= tol_us && best.is_none_or(|(bd, _)| d < bd) {
                 best = Some((d, j));
             }
@@ -303,7 +336,7 @@ impl EvalReport {
                 let _ = writeln!(s, "  {} {} ({what})", m.sequence, m.t);
             }
             if self.missing.len() > 50 {
-                let _ = writeln!(s, "  … and {} more", self.missing.len() - 50);
+                let _ = writeln!(s, "  … and {} more", self.missing.len().saturating_sub(50));
             }
         }
         s

@@ -103,3 +103,124 @@ fn perfect_prediction_scores_zero_and_duplicates_are_counted() {
     );
     assert!(r.to_table().contains("seq0002"));
 }
+
+/// A prediction at the far negative end of the time range and a truth row at the far positive
+/// end are 2^64 - 2 µs apart: no tolerance may match them (a wrapping difference once made this
+/// an inexact match within 1 ms scoring MSE 0).
+#[test]
+fn rows_at_opposite_ends_of_time_never_match() {
+    let d = tempfile::tempdir().unwrap();
+    let truth = read_results(&write(
+        d.path(),
+        "t.csv",
+        "Sequence,Timestamp,Position,Classification\n\
+         seq0001,9223372036854.775807,\"[1.0, 2.0, 3.0]\",2\n",
+    ))
+    .unwrap();
+    let pred = read_results(&write(
+        d.path(),
+        "p.csv",
+        "Sequence,Timestamp,Position,Classification\n\
+         seq0001,-9223372036854.775807,\"[1.0, 2.0, 3.0]\",2\n",
+    ))
+    .unwrap();
+    for tolerance_us in [1_000, i64::MAX] {
+        let r = evaluate(
+            &pred,
+            &truth,
+            EvalConfig {
+                tolerance_us,
+                ..EvalConfig::default()
+            },
+        )
+        .unwrap();
+        assert_eq!(r.inexact_matches, 0, "tolerance {tolerance_us}");
+        assert_eq!(r.missing.len(), 1);
+        assert_eq!(r.missing[0].t, "9223372036854.775807");
+        assert!(r.missing[0].position && r.missing[0].class);
+        assert_eq!(r.extra_rows, 1);
+        // Scored at the origin: 1 + 4 + 9.
+        assert_eq!(r.mse, 14.0);
+        assert_eq!(r.accuracy, 0.0);
+        let table = r.to_table();
+        assert!(table.contains("missing    1 rows"), "{table}");
+        assert!(table.contains("0 inexact"), "{table}");
+    }
+    // The other way round, and at i64::MIN µs itself.
+    let min = "-9223372036854.775808";
+    let truth_lo = read_results(&write(
+        d.path(),
+        "t2.csv",
+        &format!(
+            "Sequence,Timestamp,Position,Classification\nseq0001,{min},\"[1.0, 2.0, 3.0]\",2\n"
+        ),
+    ))
+    .unwrap();
+    let pred_hi = read_results(&write(
+        d.path(),
+        "p2.csv",
+        "Sequence,Timestamp,Position,Classification\n\
+         seq0001,9223372036854.775807,\"[1.0, 2.0, 3.0]\",2\n",
+    ))
+    .unwrap();
+    let cfg = EvalConfig {
+        tolerance_us: i64::MAX,
+        ..EvalConfig::default()
+    };
+    let r = evaluate(&pred_hi, &truth_lo, cfg).unwrap();
+    assert_eq!((r.missing.len(), r.extra_rows, r.mse), (1, 1, 14.0));
+    // Equal extreme times still match exactly.
+    let r = evaluate(&truth_lo, &truth_lo, EvalConfig::default()).unwrap();
+    assert_eq!((r.missing.len(), r.inexact_matches, r.mse), (0, 0, 0.0));
+}
+
+#[test]
+fn a_time_beyond_i64_microseconds_is_a_named_error() {
+    let d = tempfile::tempdir().unwrap();
+    let p = write(
+        d.path(),
+        "t.csv",
+        "Sequence,Timestamp,Position,Classification\n\
+         seq0001,9223372036854.775808,\"[1.0, 2.0, 3.0]\",2\n",
+    );
+    let msg = read_results(&p).unwrap_err().to_string();
+    assert!(msg.contains("out of range"), "{msg}");
+    assert!(msg.contains("9223372036854.775808"), "{msg}");
+}
+
+#[test]
+fn a_non_finite_position_is_a_named_error() {
+    use mmuav_core::{Point, Timestamp};
+    use mmuav_eval::EvalError;
+    use mmuav_io::csv::ResultRow;
+    let row = |x: f64| ResultRow {
+        sequence: "seq0001".into(),
+        t: Timestamp::from_micros(5),
+        position: Some(Point::new(x, 0.0, 0.0)),
+        class: None,
+    };
+    let good = [row(1.0)];
+    let err = evaluate(&[row(f64::NAN)], &good, EvalConfig::default()).unwrap_err();
+    assert_eq!(
+        err,
+        EvalError::NonFinite {
+            file: "prediction",
+            sequence: "seq0001".into(),
+            t: "0.000005".into(),
+        }
+    );
+    let err = evaluate(&good, &[row(f64::INFINITY)], EvalConfig::default()).unwrap_err();
+    assert!(
+        err.to_string().contains("truth row seq0001 0.000005"),
+        "{err}"
+    );
+    // The CSV reader refuses such a row before it gets here, naming the line.
+    let d = tempfile::tempdir().unwrap();
+    let p = write(
+        d.path(),
+        "p.csv",
+        "Sequence,Timestamp,Position,Classification\nseq0001,1.0,\"[NaN, 0, 0]\",2\n",
+    );
+    let msg = read_results(&p).unwrap_err().to_string();
+    assert!(msg.contains("not finite"), "{msg}");
+}
