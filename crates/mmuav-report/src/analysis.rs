@@ -1,6 +1,7 @@
 //! The numbers behind the plots: the 3-D error of an estimate against a linearly interpolated
 //! truth, its summary statistics, and the worst stretches (runs where the error stays high).
-//! Non-finite points are skipped everywhere.
+//! Non-finite points, and points beyond the plausibility bound [`crate::PLAUSIBLE_M`], are
+//! skipped everywhere.
 
 use crate::model::TimedPoint;
 
@@ -62,9 +63,14 @@ impl Stretch {
     }
 }
 
-/// The finite points, sorted by time (stable, so equal times keep their order).
+/// The plausible points (finite, within ±[`crate::PLAUSIBLE_M`]), sorted by time (stable, so
+/// equal times keep their order).
 pub fn clean_points(points: &[TimedPoint]) -> Vec<TimedPoint> {
-    let mut out: Vec<TimedPoint> = points.iter().copied().filter(|p| p.is_finite()).collect();
+    let mut out: Vec<TimedPoint> = points
+        .iter()
+        .copied()
+        .filter(TimedPoint::is_plausible)
+        .collect();
     out.sort_by_key(|p| p.t_us);
     out
 }
@@ -96,7 +102,7 @@ pub fn interpolate_at(sorted: &[TimedPoint], t_us: i64) -> Option<[f64; 3]> {
     ])
 }
 
-/// The 3-D error of every finite estimate point against the truth interpolated at its time,
+/// The 3-D error of every plausible estimate point against the truth interpolated at its time,
 /// sorted by time. Estimate points outside the truth's time span are not scored.
 pub fn error_series(estimate: &[TimedPoint], truth: &[TimedPoint]) -> Vec<ErrorSample> {
     let truth = clean_points(truth);

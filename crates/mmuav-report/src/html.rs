@@ -419,7 +419,19 @@ fn meta_line(v: &SeqView) -> String {
     if v.skipped > 0 {
         let _ = write!(meta, "; {} non-finite points skipped", v.skipped);
     }
+    if v.implausible > 0 {
+        let _ = write!(meta, "; {}", implausible_note(v.implausible));
+    }
     meta
+}
+
+/// How many points and detections lie beyond the plausibility bound (left out everywhere).
+pub fn implausible_note(n: usize) -> String {
+    let what = if n == 1 { "point" } else { "points" };
+    format!(
+        "{n} {what} beyond ±{} m left out",
+        crate::model::PLAUSIBLE_M
+    )
 }
 
 /// The worst-stretches heading, its rule and its table.

@@ -17,6 +17,7 @@ pub use analysis::{ErrorSample, ErrorStats, Stretch};
 pub use fsio::write_atomic;
 pub use model::{
     AblationRow, ReportInput, Scores, SensorDetection, SequenceReport, SequenceScores, TimedPoint,
+    PLAUSIBLE_M,
 };
 
 use html::SeqPlots;
@@ -120,6 +121,13 @@ pub fn write_report(input: &ReportInput, out_dir: &Path) -> Result<ReportSummary
             warnings.push(format!(
                 "sequence {:?}: {} non-finite points skipped",
                 v.seq.name, v.skipped
+            ));
+        }
+        if v.implausible > 0 {
+            warnings.push(format!(
+                "sequence {:?}: {}",
+                v.seq.name,
+                html::implausible_note(v.implausible)
             ));
         }
         if v.n_drawn < v.n_detections {
@@ -334,7 +342,15 @@ mod tests {
         };
         let dir = tempfile::tempdir().unwrap();
         let s = write_report(&input, dir.path()).unwrap();
-        assert_eq!(s.plots.len(), 4);
+        // Every point lies beyond the plausibility bound: no truth is left, so no error plot.
+        assert_eq!(s.plots.len(), 3);
+        assert!(
+            s.warnings
+                .iter()
+                .any(|w| w.contains("5 points beyond ±1000000 m left out")),
+            "{:?}",
+            s.warnings
+        );
     }
 
     #[test]

@@ -4,6 +4,17 @@
 
 use serde::{Deserialize, Serialize};
 
+/// The plausibility bound of a drawn coordinate, metres: a point or detection with a coordinate
+/// beyond ±this (a million metres, far past any sensor's reach) is left out of the plots and
+/// the report's error statistics, and counted on the page, like a non-finite one. Plotting
+/// libraries misbehave on huge finite ranges (the axis of a range near `f64::MAX` never
+/// finishes), so nothing beyond this reaches them. Not tuned.
+pub const PLAUSIBLE_M: f64 = 1e6;
+
+fn plausible(x: f64, y: f64, z: f64) -> bool {
+    x.abs() <= PLAUSIBLE_M && y.abs() <= PLAUSIBLE_M && z.abs() <= PLAUSIBLE_M
+}
+
 /// Everything one report shows.
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 pub struct ReportInput {
@@ -62,6 +73,12 @@ impl TimedPoint {
     pub fn is_finite(&self) -> bool {
         self.x.is_finite() && self.y.is_finite() && self.z.is_finite()
     }
+
+    /// Whether all three coordinates are finite and within ±[`PLAUSIBLE_M`] (only such points
+    /// are drawn and scored in the report).
+    pub fn is_plausible(&self) -> bool {
+        plausible(self.x, self.y, self.z)
+    }
 }
 
 fn default_score() -> f64 {
@@ -106,6 +123,12 @@ impl SensorDetection {
     /// Whether the position is finite.
     pub fn is_finite(&self) -> bool {
         self.x.is_finite() && self.y.is_finite() && self.z.is_finite()
+    }
+
+    /// Whether the position is finite and within ±[`PLAUSIBLE_M`] (only such detections are
+    /// drawn).
+    pub fn is_plausible(&self) -> bool {
+        plausible(self.x, self.y, self.z)
     }
 
     /// Distance from the rig, metres.

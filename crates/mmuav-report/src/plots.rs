@@ -69,6 +69,49 @@ fn render(
     Ok(buf)
 }
 
+/// The largest axis end passed to plotters: far beyond any plausible coordinate
+/// ([`crate::PLAUSIBLE_M`]) or time span (about 2e13 s), far below where its key-point search
+/// stops terminating (ranges near `f64::MAX`). Not tuned.
+const AXIS_LIMIT: f64 = 1e15;
+
+/// An axis range plotters can draw: `r` when both ends are finite, within ±[`AXIS_LIMIT`] and
+/// apart; else `(-1, 1)` (only reachable by hostile input, which the views already filter).
+fn axis(r: (f64, f64)) -> (f64, f64) {
+    let ok = |v: f64| v.is_finite() && v.abs() <= AXIS_LIMIT;
+    if ok(r.0) && ok(r.1) && r.1 > r.0 {
+        r
+    } else {
+        (-1.0, 1.0)
+    }
+}
+
+/// A chart over the ranges `x` and `y`, each made safe by [`axis`].
+fn chart_on<'a, 'b>(
+    root: &'a Area<'b>,
+    caption: &str,
+    x: (f64, f64),
+    y: (f64, f64),
+) -> Result<Chart<'a, 'b>, DrawingAreaErrorKind<std::io::Error>> {
+    let (x, y) = (axis(x), axis(y));
+    builder(root, caption).build_cartesian_2d(x.0..x.1, y.0..y.1)
+}
+
+/// `base` with what the plot leaves out in parentheses: `extra` (if any), then the points
+/// beyond the plausibility bound.
+fn caption_with(base: &str, extra: Option<String>, view: &SeqView) -> String {
+    let mut notes: Vec<String> = extra.into_iter().collect();
+    match view.implausible {
+        0 => {}
+        1 => notes.push("1 implausible point left out".to_string()),
+        n => notes.push(format!("{n} implausible points left out")),
+    }
+    if notes.is_empty() {
+        base.to_string()
+    } else {
+        format!("{base} ({})", notes.join(", "))
+    }
+}
+
 fn builder<'a, 'b>(root: &'a Area<'b>, caption: &str) -> ChartBuilder<'a, 'b, SVGBackend<'b>> {
     let mut b = ChartBuilder::on(root);
     b.caption(caption, (FONT, CAPTION).into_font().style(FontStyle::Bold))
@@ -336,7 +379,7 @@ pub const TOP_MIN_MARGIN_M: f64 = 5.0;
 pub struct TopFrame {
     pub x: (f64, f64),
     pub y: (f64, f64),
-    /// Finite detections (before thinning) outside the frame: not drawn.
+    /// Plausible detections (before thinning) outside the frame: not drawn.
     pub clipped: usize,
     /// Whether the rig (the origin) lies inside the frame (else its marker is left out).
     pub rig_inside: bool,
@@ -408,7 +451,7 @@ pub fn top_frame(view: &SeqView) -> TopFrame {
         .seq
         .detections
         .iter()
-        .filter(|d| d.is_finite() && !frame.contains(d.x, d.y))
+        .filter(|d| d.is_plausible() && !frame.contains(d.x, d.y))
         .count();
     frame.rig_inside = frame.contains(0.0, 0.0);
     frame
@@ -421,13 +464,14 @@ pub fn top_view(view: &SeqView, frame: &TopFrame) -> Result<String, ReportError>
     let mut pts = all_points(view, |d| (d.x, d.y), |p| (p.x, p.y));
     pts.retain(|&(px, py)| frame.contains(px, py));
     let corner = legend_corner(&pts, x, y);
-    let caption = match frame.clipped {
-        0 => "Top view".to_string(),
-        1 => "Top view (1 far detection not drawn)".to_string(),
-        n => format!("Top view ({n} far detections not drawn)"),
+    let far = match frame.clipped {
+        0 => None,
+        1 => Some("1 far detection not drawn".to_string()),
+        n => Some(format!("{n} far detections not drawn")),
     };
+    let caption = caption_with("Top view", far, view);
     render("top view", |root| {
-        let mut chart = builder(root, &caption).build_cartesian_2d(x.0..x.1, y.0..y.1)?;
+        let mut chart = chart_on(root, &caption, x, y)?;
         mesh!(chart, "x [m]", "y [m]");
         draw_markers(
             &mut chart,
@@ -461,9 +505,9 @@ pub fn altitude(view: &SeqView) -> Result<String, ReportError> {
     let pts = all_points(view, det, pt);
     let (t, z) = ranges(&pts);
     let corner = legend_corner(&pts, t, z);
+    let caption = caption_with("Altitude over time", None, view);
     render("altitude", |root| {
-        let mut chart =
-            builder(root, "Altitude over time").build_cartesian_2d(t.0..t.1, z.0..z.1)?;
+        let mut chart = chart_on(root, &caption, t, z)?;
         mesh!(chart, "time since start [s]", "z [m]");
         draw_markers(&mut chart, view, det, |_| true)?;
         draw_track(&mut chart, view, pt)?;
@@ -493,9 +537,9 @@ pub fn error_over_time(view: &SeqView) -> Result<String, ReportError> {
         1.0
     };
     let corner = legend_corner(&pts, t, (0.0, top));
+    let caption = caption_with("3-D error over time", None, view);
     render("error", |root| {
-        let mut chart =
-            builder(root, "3-D error over time").build_cartesian_2d(t.0..t.1, 0.0..top)?;
+        let mut chart = chart_on(root, &caption, t, (0.0, top))?;
         mesh!(chart, "time since start [s]", "error [m]");
         let half_step = 0.5 * (t.1 - t.0) / view.errors.len().max(1) as f64;
         if !view.stretches.is_empty() {
@@ -551,17 +595,16 @@ pub fn detections_over_time(view: &SeqView) -> Result<String, ReportError> {
     let r = padded_range(pts.iter().map(|p| p.1).chain([0.0]));
     let r = (r.0.max(0.0), r.1);
     let corner = legend_corner(&pts, t, r);
-    let caption = if view.n_drawn < view.n_detections {
+    let thinned = (view.n_drawn < view.n_detections).then(|| {
         format!(
-            "Detections by sensor (1 in {} of {})",
+            "1 in {} of {}",
             view.n_detections.div_ceil(view.n_drawn.max(1)),
             view.n_detections
         )
-    } else {
-        "Detections by sensor".to_string()
-    };
+    });
+    let caption = caption_with("Detections by sensor", thinned, view);
     render("detections", |root| {
-        let mut chart = builder(root, &caption).build_cartesian_2d(t.0..t.1, r.0..r.1)?;
+        let mut chart = chart_on(root, &caption, t, r)?;
         mesh!(chart, "time since start [s]", "range from rig [m]");
         draw_markers(&mut chart, view, det, |_| true)?;
         draw_track(&mut chart, view, pt)?;

@@ -20,14 +20,14 @@ pub struct SeqView<'a> {
     pub seq: &'a SequenceReport,
     /// Time origin, µs: the first finite time of the estimate, truth or detections.
     pub t0: Option<i64>,
-    /// The estimate sorted by time, split into runs of finite points (a line breaks at a
-    /// non-finite point).
+    /// The estimate sorted by time, split into runs of plausible points (a line breaks at a
+    /// non-finite or implausible point).
     pub estimate_runs: Vec<Vec<TimedPoint>>,
-    /// The finite truth, sorted by time.
+    /// The plausible truth, sorted by time.
     pub truth: Vec<TimedPoint>,
-    /// Finite detections by sensor, sorted by time, thinned to [`MAX_MARKERS`] in all.
+    /// Plausible detections by sensor, sorted by time, thinned to [`MAX_MARKERS`] in all.
     pub detections: Vec<(String, Vec<&'a SensorDetection>)>,
-    /// Finite detections before thinning.
+    /// Plausible detections before thinning.
     pub n_detections: usize,
     /// Detections drawn (after thinning).
     pub n_drawn: usize,
@@ -37,6 +37,9 @@ pub struct SeqView<'a> {
     pub stretches: Vec<Stretch>,
     /// Points and detections skipped for non-finite coordinates.
     pub skipped: usize,
+    /// Points and detections left out because a finite coordinate lies beyond
+    /// ±[`crate::PLAUSIBLE_M`].
+    pub implausible: usize,
 }
 
 impl<'a> SeqView<'a> {
@@ -46,7 +49,7 @@ impl<'a> SeqView<'a> {
         let mut estimate_runs: Vec<Vec<TimedPoint>> = Vec::new();
         let mut run: Vec<TimedPoint> = Vec::new();
         for p in estimate_all {
-            if p.is_finite() {
+            if p.is_plausible() {
                 run.push(p);
             } else if !run.is_empty() {
                 estimate_runs.push(std::mem::take(&mut run));
@@ -60,7 +63,7 @@ impl<'a> SeqView<'a> {
         let truth = analysis::clean_points(&seq.truth);
 
         let mut finite: Vec<&SensorDetection> =
-            seq.detections.iter().filter(|d| d.is_finite()).collect();
+            seq.detections.iter().filter(|d| d.is_plausible()).collect();
         finite.sort_by(|a, b| a.t_us.cmp(&b.t_us).then(a.sensor.cmp(&b.sensor)));
         let n_detections = finite.len();
         let stride = n_detections.div_ceil(MAX_MARKERS).max(1);
@@ -76,9 +79,13 @@ impl<'a> SeqView<'a> {
         }
         let detections = groups.into_iter().map(|((_, s), v)| (s, v)).collect();
 
-        let skipped = (seq.estimate.len() - n_estimate)
+        let left_out = (seq.estimate.len() - n_estimate)
             + (seq.truth.len() - truth.len())
             + (seq.detections.len() - n_detections);
+        let non_finite = seq.estimate.iter().filter(|p| !p.is_finite()).count()
+            + seq.truth.iter().filter(|p| !p.is_finite()).count()
+            + seq.detections.iter().filter(|d| !d.is_finite()).count();
+        let (skipped, implausible) = (non_finite, left_out - non_finite);
 
         let t0 = estimate_runs
             .iter()
@@ -106,12 +113,13 @@ impl<'a> SeqView<'a> {
             threshold,
             stretches,
             skipped,
+            implausible,
         }
     }
 
-    /// Seconds since [`SeqView::t0`].
+    /// Seconds since [`SeqView::t0`] (the difference taken exactly, whatever the times).
     pub fn secs(&self, t_us: i64) -> f64 {
-        t_us.saturating_sub(self.t0.unwrap_or(0)) as f64 / 1e6
+        (i128::from(t_us) - i128::from(self.t0.unwrap_or(0))) as f64 / 1e6
     }
 
     /// Finite estimate points, in time order.
