@@ -83,6 +83,31 @@ fn slug(name: &str) -> String {
 ///
 /// Plots are written first and the page last, so a page never refers to a missing plot. Plot
 /// files are named `NNN-<sequence>-<kind>.svg` by the sequence's position; files of an earlier
+/// What the reader should know about one sequence: skipped, left-out and thinned points.
+fn view_warnings(v: &SeqView) -> Vec<String> {
+    let name = &v.seq.name;
+    let mut w = Vec::new();
+    if v.skipped > 0 {
+        w.push(format!(
+            "sequence {name:?}: {} non-finite points skipped",
+            v.skipped
+        ));
+    }
+    if v.implausible > 0 {
+        w.push(format!(
+            "sequence {name:?}: {}",
+            html::implausible_note(v.implausible)
+        ));
+    }
+    if v.n_drawn < v.n_detections {
+        w.push(format!(
+            "sequence {name:?}: {} of {} detections drawn",
+            v.n_drawn, v.n_detections
+        ));
+    }
+    w
+}
+
 /// report in the same folder that this one does not name are left in place.
 pub fn write_report(input: &ReportInput, out_dir: &Path) -> Result<ReportSummary, ReportError> {
     let plots_dir = out_dir.join(PLOTS_DIR);
@@ -117,25 +142,7 @@ pub fn write_report(input: &ReportInput, out_dir: &Path) -> Result<ReportSummary
             error,
             detections,
         });
-        if v.skipped > 0 {
-            warnings.push(format!(
-                "sequence {:?}: {} non-finite points skipped",
-                v.seq.name, v.skipped
-            ));
-        }
-        if v.implausible > 0 {
-            warnings.push(format!(
-                "sequence {:?}: {}",
-                v.seq.name,
-                html::implausible_note(v.implausible)
-            ));
-        }
-        if v.n_drawn < v.n_detections {
-            warnings.push(format!(
-                "sequence {:?}: {} of {} detections drawn",
-                v.seq.name, v.n_drawn, v.n_detections
-            ));
-        }
+        warnings.extend(view_warnings(v));
     }
 
     let page = html::page(input, &views, &seq_plots);

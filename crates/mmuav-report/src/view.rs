@@ -42,6 +42,13 @@ pub struct SeqView<'a> {
     pub implausible: usize,
 }
 
+/// Points and detections of `seq` with a non-finite coordinate.
+fn non_finite(seq: &SequenceReport) -> usize {
+    seq.estimate.iter().filter(|p| !p.is_finite()).count()
+        + seq.truth.iter().filter(|p| !p.is_finite()).count()
+        + seq.detections.iter().filter(|d| !d.is_finite()).count()
+}
+
 impl<'a> SeqView<'a> {
     pub fn new(seq: &'a SequenceReport) -> Self {
         let mut estimate_all: Vec<TimedPoint> = seq.estimate.clone();
@@ -82,10 +89,8 @@ impl<'a> SeqView<'a> {
         let left_out = (seq.estimate.len() - n_estimate)
             + (seq.truth.len() - truth.len())
             + (seq.detections.len() - n_detections);
-        let non_finite = seq.estimate.iter().filter(|p| !p.is_finite()).count()
-            + seq.truth.iter().filter(|p| !p.is_finite()).count()
-            + seq.detections.iter().filter(|d| !d.is_finite()).count();
-        let (skipped, implausible) = (non_finite, left_out - non_finite);
+        let skipped = non_finite(seq);
+        let implausible = left_out - skipped;
 
         let t0 = estimate_runs
             .iter()
