@@ -17,6 +17,7 @@ pub use analysis::{ErrorSample, ErrorStats, Stretch};
 pub use fsio::write_atomic;
 pub use model::{
     AblationRow, ReportInput, Scores, SensorDetection, SequenceReport, SequenceScores, TimedPoint,
+    PLAUSIBLE_M,
 };
 
 use html::SeqPlots;
@@ -82,6 +83,31 @@ fn slug(name: &str) -> String {
 ///
 /// Plots are written first and the page last, so a page never refers to a missing plot. Plot
 /// files are named `NNN-<sequence>-<kind>.svg` by the sequence's position; files of an earlier
+/// What the reader should know about one sequence: skipped, left-out and thinned points.
+fn view_warnings(v: &SeqView) -> Vec<String> {
+    let name = &v.seq.name;
+    let mut w = Vec::new();
+    if v.skipped > 0 {
+        w.push(format!(
+            "sequence {name:?}: {} non-finite points skipped",
+            v.skipped
+        ));
+    }
+    if v.implausible > 0 {
+        w.push(format!(
+            "sequence {name:?}: {}",
+            html::implausible_note(v.implausible)
+        ));
+    }
+    if v.n_drawn < v.n_detections {
+        w.push(format!(
+            "sequence {name:?}: {} of {} detections drawn",
+            v.n_drawn, v.n_detections
+        ));
+    }
+    w
+}
+
 /// report in the same folder that this one does not name are left in place.
 pub fn write_report(input: &ReportInput, out_dir: &Path) -> Result<ReportSummary, ReportError> {
     let plots_dir = out_dir.join(PLOTS_DIR);
@@ -116,18 +142,7 @@ pub fn write_report(input: &ReportInput, out_dir: &Path) -> Result<ReportSummary
             error,
             detections,
         });
-        if v.skipped > 0 {
-            warnings.push(format!(
-                "sequence {:?}: {} non-finite points skipped",
-                v.seq.name, v.skipped
-            ));
-        }
-        if v.n_drawn < v.n_detections {
-            warnings.push(format!(
-                "sequence {:?}: {} of {} detections drawn",
-                v.seq.name, v.n_drawn, v.n_detections
-            ));
-        }
+        warnings.extend(view_warnings(v));
     }
 
     let page = html::page(input, &views, &seq_plots);
@@ -334,7 +349,15 @@ mod tests {
         };
         let dir = tempfile::tempdir().unwrap();
         let s = write_report(&input, dir.path()).unwrap();
-        assert_eq!(s.plots.len(), 4);
+        // Every point lies beyond the plausibility bound: no truth is left, so no error plot.
+        assert_eq!(s.plots.len(), 3);
+        assert!(
+            s.warnings
+                .iter()
+                .any(|w| w.contains("5 points beyond ±1000000 m left out")),
+            "{:?}",
+            s.warnings
+        );
     }
 
     #[test]
