@@ -39,9 +39,10 @@ fn main() {
         .unwrap();
         eprintln!();
         println!(
-            "{:14} {:>8} inputs {:>4} panics {:>4} hangs  slowest {:>10.3?}  ({:.1} s)",
+            "{:14} {:>8} inputs ({} refused by the file system) {:>4} panics {:>4} hangs  slowest {:>10.3?}  ({:.1} s)",
             target.name(),
             r.tried,
+            r.unplaceable,
             r.panics(),
             r.hangs(),
             r.slowest.as_ref().map_or(Duration::ZERO, |s| s.0),

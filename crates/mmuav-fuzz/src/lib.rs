@@ -101,17 +101,24 @@ impl Target {
                 let seq = dir.join(format!("seq{n}"));
                 let folder = seq.join(mmuav_core::Modality::Lidar360.folder());
                 std::fs::create_dir_all(&folder).map_err(io_err(&folder))?;
-                let name: String = String::from_utf8_lossy(input)
-                    .chars()
-                    .filter(|c| *c != '/' && *c != '\0')
-                    .take(200)
-                    .collect();
+                // A file name the file system takes: no '/', no NUL, at most 200 bytes.
+                let mut name = String::new();
+                for c in String::from_utf8_lossy(input).chars() {
+                    if c == '/' || c == '\0' {
+                        continue;
+                    }
+                    if name.len() + c.len_utf8() > 200 {
+                        break;
+                    }
+                    name.push(c);
+                }
                 let name = if name.is_empty() || name == "." || name == ".." {
                     "x".to_string()
                 } else {
                     name
                 };
                 let p = folder.join(name);
+                // A name the file system still refuses is no input for the reader.
                 std::fs::write(&p, seeds::tiny_cloud()).map_err(io_err(&p))?;
                 Ok(seq)
             }
@@ -209,6 +216,8 @@ pub struct Failure {
 pub struct TargetReport {
     pub target: Target,
     pub tried: usize,
+    /// Inputs the file system refused to hold (file names), so never read.
+    pub unplaceable: usize,
     pub failures: Vec<Failure>,
     /// The slowest input that finished, and its time.
     pub slowest: Option<(Duration, Vec<u8>)>,
@@ -274,6 +283,7 @@ pub fn run(
     let mut report = TargetReport {
         target,
         tried: 0,
+        unplaceable: 0,
         failures: Vec::new(),
         slowest: None,
         elapsed: Duration::ZERO,
@@ -284,7 +294,17 @@ pub fn run(
             for _ in 0..rng.random_range(1..=4) {
                 target.mutate(&mut rng, &mut input);
             }
-            let path = target.place(dir.path(), index as u64, &input)?;
+            let path = match target.place(dir.path(), index as u64, &input) {
+                Ok(p) => p,
+                // The file system refused the input (an index target's file name): it never
+                // reached the reader; counted, not a failure.
+                Err(FuzzError::Io { .. }) if target == Target::Index => {
+                    report.unplaceable += 1;
+                    progress(index + 1);
+                    continue;
+                }
+                Err(e) => return Err(e),
+            };
             let t0 = Instant::now();
             let outcome = run_one(target, path.clone(), cfg.timeout);
             let took = t0.elapsed();

@@ -31,7 +31,7 @@ fn readers_survive_mutated_inputs() {
             s.extend(seeds::from_sequence(&sample, 2).unwrap());
         }
         let r = run(target, &s, &cfg, &mut |_| {}).unwrap();
-        assert_eq!(r.tried, cfg.inputs);
+        assert_eq!(r.tried + r.unplaceable, cfg.inputs);
         lines.push(format!(
             "{}: {} inputs, {} panics, {} hangs, slowest {:?}; first failure: {:?}",
             target.name(),
@@ -67,5 +67,6 @@ fn every_input_is_counted() {
         &mut |_| {},
     )
     .unwrap();
-    assert_eq!(r.tried, 50);
+    assert_eq!(r.tried + r.unplaceable, 50);
+    assert!(r.tried > 0);
 }
