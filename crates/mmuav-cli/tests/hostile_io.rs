@@ -45,16 +45,7 @@ fn sequence_with(root: &Path, hostile: impl FnOnce(&Path)) -> std::path::PathBuf
 }
 
 fn npy(shape: &str, data: &[u8]) -> Vec<u8> {
-    let mut dict = format!("{{'descr': '<f8', 'fortran_order': False, 'shape': {shape}, }}");
-    while (10 + dict.len() + 1) % 64 != 0 {
-        dict.push(' ');
-    }
-    dict.push('\n');
-    let mut out = b"\x93NUMPY\x01\x00".to_vec();
-    out.extend_from_slice(&(dict.len() as u16).to_le_bytes());
-    out.extend_from_slice(dict.as_bytes());
-    out.extend_from_slice(data);
-    out
+    mmuav_io::npy::raw_v1("<f8", false, shape, data)
 }
 
 fn assert_clean_failure(args: &[&str], names: &str, says: &str) {

@@ -450,6 +450,24 @@ fn check_len(path: &Path, len: usize, shape: &[usize]) -> Result<(), IoError> {
     }
 }
 
+/// A version-1 `.npy` file built from header fields given as text, whatever they say: for tests
+/// and tools that need files numpy would not write (a zero-width shape, a foreign `descr`). The
+/// header is padded as numpy pads it; a header longer than 65535 bytes gets a wrong length field.
+pub fn raw_v1(descr: &str, fortran_order: bool, shape: &str, data: &[u8]) -> Vec<u8> {
+    let fortran = if fortran_order { "True" } else { "False" };
+    let mut dict =
+        format!("{{'descr': '{descr}', 'fortran_order': {fortran}, 'shape': {shape}, }}");
+    while (10 + dict.len() + 1) % 64 != 0 {
+        dict.push(' ');
+    }
+    dict.push('\n');
+    let mut out = b"\x93NUMPY\x01\x00".to_vec();
+    out.extend_from_slice(&u16::try_from(dict.len()).unwrap_or(u16::MAX).to_le_bytes());
+    out.extend_from_slice(dict.as_bytes());
+    out.extend_from_slice(data);
+    out
+}
+
 /// Writes little-endian float64, C order, atomically (numpy's own header layout, version 1.0).
 pub fn write_f64(path: &Path, data: &[f64], shape: &[usize]) -> Result<(), IoError> {
     check_len(path, data.len(), shape)?;

@@ -13,16 +13,7 @@ use mmuav_core::Modality;
 use mmuav_io::{csv, file, npy, IoError, Sequence};
 
 fn npy_bytes(descr: &str, shape: &str, data: &[u8]) -> Vec<u8> {
-    let mut dict = format!("{{'descr': '{descr}', 'fortran_order': False, 'shape': {shape}, }}");
-    while (10 + dict.len() + 1) % 64 != 0 {
-        dict.push(' ');
-    }
-    dict.push('\n');
-    let mut out = b"\x93NUMPY\x01\x00".to_vec();
-    out.extend_from_slice(&(dict.len() as u16).to_le_bytes());
-    out.extend_from_slice(dict.as_bytes());
-    out.extend_from_slice(data);
-    out
+    npy::raw_v1(descr, false, shape, data)
 }
 
 fn write(dir: &Path, name: &str, bytes: &[u8]) -> PathBuf {
