@@ -4,10 +4,12 @@
 #![allow(clippy::unwrap_used, clippy::expect_used)] // test and tool code: a panic is the report
 
 use std::fs;
-use std::path::{Path, PathBuf};
 
+mod common;
+
+use common::{assert_names, write};
 use mmuav_core::Modality;
-use mmuav_io::{npy, Dataset, IoError, Sequence};
+use mmuav_io::{npy, Dataset, Sequence};
 
 fn npy_bytes(descr: &str, fortran: bool, shape: &str, data: &[u8]) -> Vec<u8> {
     mmuav_io::npy::raw_v1(descr, fortran, shape, data)
@@ -17,35 +19,16 @@ fn le(v: &[f64]) -> Vec<u8> {
     v.iter().flat_map(|x| x.to_le_bytes()).collect()
 }
 
-fn write(dir: &Path, name: &str, bytes: &[u8]) -> PathBuf {
-    let p = dir.join(name);
-    fs::write(&p, bytes).unwrap();
-    p
-}
-
-fn assert_names_file(err: IoError, path: &Path, needle: &str) {
-    let msg = err.to_string();
-    assert!(
-        msg.contains(&path.display().to_string()),
-        "{msg:?} does not name {}",
-        path.display()
-    );
-    assert!(
-        msg.to_lowercase().contains(needle),
-        "{msg:?} does not say {needle:?}"
-    );
-}
-
 #[test]
 fn truncated_file() {
     let d = tempfile::tempdir().unwrap();
     let mut b = npy_bytes("<f8", false, "(4, 3)", &le(&[1.0; 12]));
     b.truncate(b.len() - 20);
     let p = write(d.path(), "1.0.npy", &b);
-    assert_names_file(npy::read_points(&p).unwrap_err(), &p, "truncated");
+    assert_names(&npy::read_points(&p).unwrap_err(), &p, "truncated");
     // Cut inside the header too.
     let p = write(d.path(), "2.0.npy", &b[..30]);
-    assert_names_file(npy::read_points(&p).unwrap_err(), &p, "not a valid .npy");
+    assert_names(&npy::read_points(&p).unwrap_err(), &p, "not a valid .npy");
 }
 
 #[test]
@@ -54,9 +37,9 @@ fn wrong_magic() {
     let mut b = npy_bytes("<f8", false, "(1, 3)", &le(&[1.0, 2.0, 3.0]));
     b[1] = b'X';
     let p = write(d.path(), "1.0.npy", &b);
-    assert_names_file(npy::read_points(&p).unwrap_err(), &p, "not a valid .npy");
+    assert_names(&npy::read_points(&p).unwrap_err(), &p, "not a valid .npy");
     let p = write(d.path(), "3.0.npy", b"hello, not numpy at all");
-    assert_names_file(npy::read_points(&p).unwrap_err(), &p, "not a valid .npy");
+    assert_names(&npy::read_points(&p).unwrap_err(), &p, "not a valid .npy");
 }
 
 #[test]
@@ -111,43 +94,43 @@ fn wrong_shapes() {
         "1.0.npy",
         &npy_bytes("<f8", false, "(3, 2)", &le(&[1.0; 6])),
     );
-    assert_names_file(npy::read_points(&p).unwrap_err(), &p, "shape");
+    assert_names(&npy::read_points(&p).unwrap_err(), &p, "shape");
     let p = write(
         d.path(),
         "2.0.npy",
         &npy_bytes("<f8", false, "(6,)", &le(&[1.0; 6])),
     );
-    assert_names_file(npy::read_points(&p).unwrap_err(), &p, "shape");
+    assert_names(&npy::read_points(&p).unwrap_err(), &p, "shape");
     let p = write(
         d.path(),
         "3.0.npy",
         &npy_bytes("<f8", false, "(2, 3)", &le(&[1.0; 6])),
     );
-    assert_names_file(npy::read_position(&p).unwrap_err(), &p, "shape");
+    assert_names(&npy::read_position(&p).unwrap_err(), &p, "shape");
     let p = write(
         d.path(),
         "4.0.npy",
         &npy_bytes("<i8", false, "(2,)", &[0u8; 16]),
     );
-    assert_names_file(npy::read_class(&p).unwrap_err(), &p, "one element");
+    assert_names(&npy::read_class(&p).unwrap_err(), &p, "one element");
     let p = write(
         d.path(),
         "5.0.npy",
         &npy_bytes("<f8", false, "(1,)", &le(&[2.0])),
     );
-    assert_names_file(npy::read_class(&p).unwrap_err(), &p, "integer");
+    assert_names(&npy::read_class(&p).unwrap_err(), &p, "integer");
     let p = write(
         d.path(),
         "6.0.npy",
         &npy_bytes("<i8", false, "(1,)", &7i64.to_le_bytes()),
     );
-    assert_names_file(npy::read_class(&p).unwrap_err(), &p, "not one of");
+    assert_names(&npy::read_class(&p).unwrap_err(), &p, "not one of");
     let p = write(
         d.path(),
         "7.0.npy",
         &npy_bytes("<U3", false, "(1, 3)", &[0u8; 36]),
     );
-    assert_names_file(npy::read_points(&p).unwrap_err(), &p, "dtype");
+    assert_names(&npy::read_points(&p).unwrap_err(), &p, "dtype");
 }
 
 #[test]
@@ -198,7 +181,7 @@ fn nan_rows_are_dropped_and_counted() {
         "2.0.npy",
         &npy_bytes("<f8", false, "(3,)", &le(&[1.0, f64::NAN, 2.0])),
     );
-    assert_names_file(npy::read_position(&p).unwrap_err(), &p, "non-finite");
+    assert_names(&npy::read_position(&p).unwrap_err(), &p, "non-finite");
 }
 
 #[test]
@@ -231,13 +214,13 @@ fn empty_and_missing_modality_folders() {
     let d = tempfile::tempdir().unwrap();
     // No modality folder at all: a clear layout error.
     let err = Sequence::open(d.path()).unwrap_err();
-    assert_names_file(err, d.path(), "no modality folder");
+    assert_names(&err, d.path(), "no modality folder");
     let err = Dataset::open(d.path()).unwrap_err();
-    assert_names_file(err, d.path(), "no sequence folders");
+    assert_names(&err, d.path(), "no sequence folders");
     // A missing path.
     let missing = d.path().join("nope");
-    assert_names_file(
-        Dataset::open(&missing).unwrap_err(),
+    assert_names(
+        &Dataset::open(&missing).unwrap_err(),
         &missing,
         "no such file",
     );
@@ -266,8 +249,8 @@ fn corrupt_frame_inside_a_sequence_names_it() {
     );
     let bad = write(&lidar, "2.000000.npy", b"\x93NUMPY garbage");
     let seq = Sequence::open(d.path()).unwrap();
-    assert_names_file(
-        seq.load_points(Modality::Lidar360).unwrap_err(),
+    assert_names(
+        &seq.load_points(Modality::Lidar360).unwrap_err(),
         &bad,
         "not a valid .npy",
     );

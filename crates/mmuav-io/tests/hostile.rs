@@ -6,33 +6,17 @@
 #![allow(clippy::unwrap_used, clippy::expect_used)] // test and tool code: a panic is the report
 
 use std::fs;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::Command;
 
+mod common;
+
+use common::{assert_names, write};
 use mmuav_core::Modality;
-use mmuav_io::{csv, file, npy, IoError, Sequence};
+use mmuav_io::{csv, file, npy, Sequence};
 
 fn npy_bytes(descr: &str, shape: &str, data: &[u8]) -> Vec<u8> {
     npy::raw_v1(descr, false, shape, data)
-}
-
-fn write(dir: &Path, name: &str, bytes: &[u8]) -> PathBuf {
-    let p = dir.join(name);
-    fs::write(&p, bytes).unwrap();
-    p
-}
-
-fn assert_names(err: &IoError, path: &Path, needle: &str) {
-    let msg = err.to_string();
-    assert!(
-        msg.contains(&path.display().to_string()),
-        "{msg:?} does not name {}",
-        path.display()
-    );
-    assert!(
-        msg.to_lowercase().contains(needle),
-        "{msg:?} does not say {needle:?}"
-    );
 }
 
 /// A `mkfifo` FIFO at `path`, or `None` (with a note) where the tool is missing.

@@ -290,6 +290,17 @@ mod tests {
     use rand::{Rng, SeedableRng};
     use rand_chacha::ChaCha8Rng;
 
+    /// A hypothesis whose cost, distance and Mahalanobis distance are all `cost`.
+    fn h(track: usize, detection: usize, cost: f64) -> Hypothesis {
+        Hypothesis {
+            track,
+            detection,
+            cost,
+            mahalanobis_sq: cost,
+            distance: cost,
+        }
+    }
+
     /// Minimum over all partial matchings of sum(costs) + miss_cost * unassigned tracks.
     fn oracle(nt: usize, nd: usize, hyps: &[Hypothesis], miss: f64) -> f64 {
         fn rec(
@@ -333,13 +344,7 @@ mod tests {
                 for d in 0..nd {
                     if rng.random_bool(0.45) {
                         let cost = rng.random_range(0.0..miss);
-                        hyps.push(Hypothesis {
-                            track: t,
-                            detection: d,
-                            cost,
-                            mahalanobis_sq: cost,
-                            distance: cost,
-                        });
+                        hyps.push(h(t, d, cost));
                     }
                 }
             }
@@ -374,13 +379,6 @@ mod tests {
     #[test]
     fn prefers_global_over_greedy() {
         // Greedy would give track 0 detection 0 (cost 1) and leave track 1 with a miss.
-        let h = |track, detection, cost| Hypothesis {
-            track,
-            detection,
-            cost,
-            mahalanobis_sq: cost,
-            distance: cost,
-        };
         let hyps = [h(0, 0, 1.0), h(0, 1, 2.0), h(1, 0, 1.5)];
         let mut out = Vec::new();
         GnnAssociator::new()
@@ -391,13 +389,6 @@ mod tests {
 
     #[test]
     fn greedy_takes_the_cheapest_pair_first() {
-        let h = |track, detection, cost| Hypothesis {
-            track,
-            detection,
-            cost,
-            mahalanobis_sq: cost,
-            distance: cost,
-        };
         // The GNN answer of `prefers_global_over_greedy` is not the greedy one: track 0 takes
         // detection 0 (cost 1), track 1 is left with a miss.
         let hyps = [h(0, 0, 1.0), h(0, 1, 2.0), h(1, 0, 1.5)];
@@ -416,13 +407,6 @@ mod tests {
 
     #[test]
     fn an_oversized_cluster_is_assigned_greedily_and_counted() {
-        let h = |track, detection, cost| Hypothesis {
-            track,
-            detection,
-            cost,
-            mahalanobis_sq: cost,
-            distance: cost,
-        };
         // One cluster of 2 tracks and 2 detections: a table of 2 x (2 + 2) = 8 cells.
         let hyps = [h(0, 0, 1.0), h(0, 1, 2.0), h(1, 0, 1.5)];
         let mut out = Vec::new();
