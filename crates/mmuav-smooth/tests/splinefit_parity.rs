@@ -22,32 +22,14 @@ use std::thread;
 use std::time::Duration;
 
 use mmuav_smooth::spline::{splrep, FitStatus};
+mod common;
+
+use common::Case;
 use serde::Deserialize;
 use splinefit::{evaluate::evaluate, SplineCurveFit};
 
-#[derive(Deserialize)]
-struct Case {
-    name: String,
-    k: usize,
-    s: f64,
-    x: Vec<f64>,
-    y: Vec<f64>,
-    w: Option<Vec<f64>>,
-    t: Vec<f64>,
-    c: Vec<f64>,
-    fp: f64,
-    xe: Vec<f64>,
-    ye: Vec<f64>,
-}
-
-#[derive(Deserialize)]
-struct Fixture {
-    cases: Vec<Case>,
-}
-
 fn cases() -> Vec<Case> {
-    let fx: Fixture =
-        serde_json::from_str(include_str!("fixtures/splrep_cases.json")).expect("fixture parses");
+    let fx = common::fixture();
     assert_eq!(fx.cases.len(), 24);
     fx.cases
 }

@@ -9,34 +9,9 @@
 #![allow(clippy::unwrap_used, clippy::expect_used)] // test and tool code: a panic is the report
 
 use mmuav_smooth::spline::{splrep, FitStatus};
-use serde::Deserialize;
+mod common;
 
-#[derive(Deserialize)]
-struct Case {
-    name: String,
-    k: usize,
-    s: f64,
-    x: Vec<f64>,
-    y: Vec<f64>,
-    w: Option<Vec<f64>>,
-    t: Vec<f64>,
-    c: Vec<f64>,
-    fp: f64,
-    ier: i32,
-    xe: Vec<f64>,
-    ye: Vec<f64>,
-}
-
-#[derive(Deserialize)]
-struct Fixture {
-    scipy: String,
-    cases: Vec<Case>,
-}
-
-fn load() -> Fixture {
-    let text = include_str!("fixtures/splrep_cases.json");
-    serde_json::from_str(text).expect("fixture parses")
-}
+use common::fixture as load;
 
 fn status_of(ier: i32) -> FitStatus {
     match ier {
