@@ -29,7 +29,7 @@ fn main() {
         let t1 = Instant::now();
         let seq = simulate_sequence(&cfg, Split::Train, i);
         let ts = t1.elapsed().as_secs_f64();
-        let exact = plan.observability(&cfg);
+        let exact = plan.observability();
         if exact != seq.observed_fraction {
             mismatches += 1;
         }

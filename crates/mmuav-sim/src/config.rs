@@ -40,6 +40,20 @@ pub struct ClutterConfig {
     pub radar_false_per_frame: f64,
     /// Probability that a radar detection of the UAV comes with a ground multipath ghost.
     pub radar_ghost_prob: f64,
+    /// Farthest range of the false radar points, metres (they lie uniformly from 3 m to the
+    /// nearer of this and the radar's range; the default reaches the radar's range).
+    pub radar_false_max_m: f64,
+    /// Mean number of far ghost points per radar frame (Poisson), uniform in the view beyond
+    /// 150 m (range-folded returns of distant reflectors).
+    pub radar_far_ghosts_per_frame: f64,
+    /// Mean number of fixed radar reflectors in the radar's view per sequence (Poisson): masts,
+    /// fences, roof edges 8–80 m out that return in most frames, at the same place.
+    pub radar_reflectors: f64,
+    /// Mean number of static objects inside the Avia's cone per sequence (Poisson): tree
+    /// tops, masts and roof edges that the real Avia sees in some places.
+    pub avia_statics: f64,
+    /// Nearest and farthest range of those objects, metres.
+    pub avia_static_range_m: [f64; 2],
 }
 
 impl Default for ClutterConfig {
@@ -52,6 +66,11 @@ impl Default for ClutterConfig {
             avia_spurious_points: 2.5,
             radar_false_per_frame: 0.3,
             radar_ghost_prob: 0.15,
+            radar_false_max_m: 350.0,
+            radar_far_ghosts_per_frame: 0.0,
+            radar_reflectors: 0.0,
+            avia_statics: 0.0,
+            avia_static_range_m: [18.0, 26.0],
         }
     }
 }
@@ -79,6 +98,11 @@ pub struct RadarConfig {
     /// Probability that a message repeats the previous one exactly (the real driver
     /// republishes stale clouds; the sample shows long runs of identical messages).
     pub repeat_prob: f64,
+    /// Scale of the UAV's detection probability (1 = the radar equation's; the result is kept
+    /// at most 0.98).
+    pub pd_scale: f64,
+    /// Probability that a message is empty whatever is in view (driver drops, interference).
+    pub empty_prob: f64,
 }
 
 impl Default for RadarConfig {
@@ -93,6 +117,51 @@ impl Default for RadarConfig {
             angle_sigma_deg: 1.5,
             max_points: 20,
             repeat_prob: 0.45,
+            pd_scale: 1.0,
+            empty_prob: 0.0,
+        }
+    }
+}
+
+/// How flights may depart from their kind's plain shape.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct FlightOptions {
+    /// Probability that a roaming flight takes off from the ground 1.5–4 m from the rig.
+    pub takeoff_near_rig_prob: f64,
+    /// Probability that the sequence starts 3–30 s into the flight (the UAV already in the
+    /// air, wherever the flight took it) instead of at its start.
+    pub mid_flight_prob: f64,
+    /// Probability that the flight is an agile one ([`crate::FlightKind::Agile`]: stop-and-go,
+    /// sharp turns, climbs and drops) instead of the drawn kind.
+    pub agile_prob: f64,
+}
+
+impl Default for FlightOptions {
+    fn default() -> Self {
+        Self {
+            takeoff_near_rig_prob: 0.0,
+            mid_flight_prob: 0.0,
+            agile_prob: 0.0,
+        }
+    }
+}
+
+/// Sensor dropouts: stretches in which a sensor writes no frames at all.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct DropoutConfig {
+    /// Probability, per sensor and sequence, of one dropout.
+    pub prob: f64,
+    /// Shortest and longest dropout, seconds.
+    pub seconds: [f64; 2],
+}
+
+impl Default for DropoutConfig {
+    fn default() -> Self {
+        Self {
+            prob: 0.0,
+            seconds: [0.5, 2.5],
         }
     }
 }
@@ -136,6 +205,19 @@ pub struct SimConfig {
     pub min_observed_fraction: f64,
     /// Most flights drawn per sequence when `min_observed_fraction` > 0 (the first included).
     pub flight_attempts: usize,
+    /// Probability that a lidar ray hitting the UAV gives a return (its dark, small parts
+    /// absorb; 0.6 by default).
+    pub lidar_uav_reflect: f64,
+    /// Scale of the number of buildings, low objects and trees around the rig (1 = the real
+    /// sample's surroundings).
+    pub scene_density: f64,
+    /// Take-off near the rig, sequences that start mid-flight, agile flights.
+    pub flights: FlightOptions,
+    /// Sensor dropouts.
+    pub dropouts: DropoutConfig,
+    /// The world this configuration was made from, and the ranges each sequence draws its
+    /// world from (see [`crate::worlds`]).
+    pub world: crate::worlds::WorldSpec,
 }
 
 impl Default for SimConfig {
@@ -155,6 +237,11 @@ impl Default for SimConfig {
             start_time_s: 1_706_255_621,
             min_observed_fraction: DEFAULT_MIN_OBSERVED_FRACTION,
             flight_attempts: DEFAULT_FLIGHT_ATTEMPTS,
+            lidar_uav_reflect: crate::world::UAV_LIDAR_REFLECT,
+            scene_density: 1.0,
+            flights: FlightOptions::default(),
+            dropouts: DropoutConfig::default(),
+            world: crate::worlds::WorldSpec::default(),
         }
     }
 }
@@ -230,6 +317,46 @@ impl SimConfig {
                 self.lidar_bias_scale
             ));
         }
+        finite_nonneg("clutter.radar_false_max_m", c.radar_false_max_m)?;
+        finite_nonneg(
+            "clutter.radar_far_ghosts_per_frame",
+            c.radar_far_ghosts_per_frame,
+        )?;
+        finite_nonneg("clutter.radar_reflectors", c.radar_reflectors)?;
+        finite_nonneg("clutter.avia_statics", c.avia_statics)?;
+        if c.radar_far_ghosts_per_frame > 100.0 || c.radar_reflectors > 100.0 {
+            return Err("radar ghosts or reflectors above 100 are not supported".into());
+        }
+        if c.avia_statics > 100.0 {
+            return Err("clutter.avia_statics above 100 is not supported".into());
+        }
+        let [near, far] = c.avia_static_range_m;
+        if !(near.is_finite() && far.is_finite() && 1.0 <= near && near <= far && far <= 450.0) {
+            return Err(format!(
+                "clutter.avia_static_range_m must be [near, far] with 1 <= near <= far <= 450, got [{near}, {far}]"
+            ));
+        }
+        finite_nonneg("radar.pd_scale", r.pd_scale)?;
+        prob("radar.empty_prob", r.empty_prob)?;
+        prob("lidar_uav_reflect", self.lidar_uav_reflect)?;
+        if !(self.scene_density.is_finite() && (0.0..=5.0).contains(&self.scene_density)) {
+            return Err(format!(
+                "scene_density must be in [0, 5], got {}",
+                self.scene_density
+            ));
+        }
+        let f = &self.flights;
+        prob("flights.takeoff_near_rig_prob", f.takeoff_near_rig_prob)?;
+        prob("flights.mid_flight_prob", f.mid_flight_prob)?;
+        prob("flights.agile_prob", f.agile_prob)?;
+        prob("dropouts.prob", self.dropouts.prob)?;
+        let [lo, hi] = self.dropouts.seconds;
+        if !(lo.is_finite() && hi.is_finite() && 0.0 < lo && lo <= hi && hi <= MAX_SECONDS) {
+            return Err(format!(
+                "dropouts.seconds must be [shortest, longest] with 0 < shortest <= longest, got [{lo}, {hi}]"
+            ));
+        }
+        self.world.validate()?;
         prob("min_observed_fraction", self.min_observed_fraction)?;
         if !(1..=MAX_FLIGHT_ATTEMPTS).contains(&self.flight_attempts) {
             return Err(format!(

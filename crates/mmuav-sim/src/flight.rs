@@ -22,6 +22,9 @@ pub enum FlightKind {
     Local,
     Far,
     Overhead,
+    /// Stop-and-go legs within ~35 m, sharp turns, climbs and drops at up to 9 m/s (only from
+    /// [`crate::config::FlightOptions::agile_prob`]; no profile draws it).
+    Agile,
 }
 
 impl FlightKind {
@@ -118,6 +121,19 @@ impl Trajectory {
         ground: &Ground,
         rng: &mut R,
     ) -> Self {
+        Self::generate_from(kind, start, duration_s, ground, None, rng)
+    }
+
+    /// [`Trajectory::generate`], with a roaming flight's take-off forced onto the ground
+    /// `takeoff_h` metres (horizontally) from the rig when given.
+    pub fn generate_from<R: Rng>(
+        kind: FlightKind,
+        start: Timestamp,
+        duration_s: f64,
+        ground: &Ground,
+        takeoff_h: Option<f64>,
+        rng: &mut R,
+    ) -> Self {
         let mut b = Builder {
             segments: Vec::new(),
             t: 0.0,
@@ -125,8 +141,12 @@ impl Trajectory {
         let d = duration_s.max(0.1);
         let end = match kind {
             FlightKind::Easy => b.easy(d, rng),
-            FlightKind::Local | FlightKind::Far | FlightKind::Overhead => {
-                let roam = Roam { kind, ground };
+            FlightKind::Local | FlightKind::Far | FlightKind::Overhead | FlightKind::Agile => {
+                let roam = Roam {
+                    kind,
+                    ground,
+                    takeoff_h,
+                };
                 let pos = roam.take_off(&mut b, rng);
                 roam.fly(&mut b, pos, d, rng)
             }
@@ -155,10 +175,12 @@ fn cone(z: f64, u: f64) -> f64 {
     u * 0.6 * z * 35f64.to_radians().tan()
 }
 
-/// The flights that roam between random waypoints: Local, Far and Overhead.
+/// The flights that roam between random waypoints: Local, Far, Overhead and Agile.
 struct Roam<'g> {
     kind: FlightKind,
     ground: &'g Ground,
+    /// A take-off on the ground this far from the rig (horizontally), whatever the kind.
+    takeoff_h: Option<f64>,
 }
 
 impl Roam<'_> {
@@ -166,8 +188,24 @@ impl Roam<'_> {
     /// the air; returns where it is then.
     fn take_off<R: Rng>(&self, b: &mut Builder, rng: &mut R) -> Point {
         let kind = self.kind;
+        if let Some(h) = self.takeoff_h {
+            // On the ground itself (the Mid-360 sees it only once it rises into its view).
+            let g0 = above(
+                self.ground,
+                polar(h, rng.random_range(0.0..TAU), f64::NEG_INFINITY),
+                0.15,
+            );
+            b.hover(g0, rng.random_range(0.5..3.0), rng);
+            let top = above(
+                self.ground,
+                Point::new(g0.x, g0.y, rng.random_range(3.0..12.0)),
+                1.5,
+            );
+            b.go(g0, top, rng.random_range(1.0..3.5), 0.0);
+            return top;
+        }
         let (on_ground_p, gh, air) = match kind {
-            FlightKind::Local => (0.7, (3.0, 10.0), ((3.0, 40.0), (3.0, 40.0))),
+            FlightKind::Local | FlightKind::Agile => (0.7, (3.0, 10.0), ((3.0, 40.0), (3.0, 40.0))),
             FlightKind::Far => (0.4, (4.0, 20.0), ((40.0, 150.0), (10.0, MAX_ALTITUDE_M))),
             _ => (0.5, (0.8, 2.0), ((0.0, 1.0), (10.0, 60.0))),
         };
@@ -204,12 +242,12 @@ impl Roam<'_> {
         let mut guard = 0;
         while b.t < d && guard < 1000 {
             guard += 1;
-            let (next, speed, hover) = self.next_leg(rng);
+            let (next, speed, hover) = self.next_leg(pos, rng);
             let next = above(self.ground, next, 1.5);
-            let bow = if self.kind == FlightKind::Overhead {
-                0.0
-            } else {
-                rng.random_range(-0.15..0.15)
+            let bow = match self.kind {
+                FlightKind::Overhead => 0.0,
+                FlightKind::Agile => rng.random_range(-0.45..0.45),
+                _ => rng.random_range(-0.15..0.15),
             };
             b.go(pos, next, speed, bow);
             pos = next;
@@ -218,9 +256,9 @@ impl Roam<'_> {
         pos
     }
 
-    /// The next waypoint (before it is kept above the ground), the cruise speed to it and the
-    /// hover time there.
-    fn next_leg<R: Rng>(&self, rng: &mut R) -> (Point, f64, f64) {
+    /// The next waypoint after `from` (before it is kept above the ground), the cruise speed
+    /// to it and the hover time there.
+    fn next_leg<R: Rng>(&self, from: Point, rng: &mut R) -> (Point, f64, f64) {
         match self.kind {
             FlightKind::Local => (
                 polar(
@@ -240,6 +278,17 @@ impl Roam<'_> {
                 rng.random_range(4.0..MAX_SPEED_MPS),
                 rng.random_range(0.0..1.5),
             ),
+            FlightKind::Agile => {
+                let here = rng.random_range(0.0..1.0);
+                let z = rng.random_range(2.0..30.0);
+                let wp = if here < 0.25 {
+                    // A climb or a drop: the next waypoint straight above or below the last.
+                    Point::new(from.x, from.y, z)
+                } else {
+                    polar(rng.random_range(4.0..35.0), rng.random_range(0.0..TAU), z)
+                };
+                (wp, rng.random_range(3.0..9.0), rng.random_range(0.0..1.2))
+            }
             _ => {
                 let z = rng.random_range(3.0..MAX_ALTITUDE_M);
                 (
@@ -398,6 +447,7 @@ mod tests {
                 FlightKind::Local,
                 FlightKind::Far,
                 FlightKind::Overhead,
+                FlightKind::Agile,
             ] {
                 let tr = Trajectory::generate(kind, t0, 20.0, &ground, &mut r);
                 let mut prev = tr.position_at(t0);

@@ -18,11 +18,12 @@
 //! [`scene`] (static world and ray casting), [`flight`] (UAV trajectories), [`actors`]
 //! (walkers, cars, birds), [`world`] (one sequence's world, lidar bias), [`sensors`] (one
 //! module per sensor), [`observe`] (how well the UAV is observed), [`sequence`] (in-memory
-//! sequences), [`writer`] (the dataset on disk).
+//! sequences), [`worlds`] (named worlds and world ranges), [`writer`] (the dataset on disk).
 
 pub mod actors;
 pub mod clock;
 pub mod config;
+pub mod fixtures;
 pub mod flight;
 pub mod observe;
 pub mod scene;
@@ -30,6 +31,7 @@ pub mod seed;
 pub mod sensors;
 pub mod sequence;
 pub mod world;
+pub mod worlds;
 pub mod writer;
 
 pub use config::{ClutterConfig, FlightProfile, RadarConfig, SimConfig};
@@ -41,6 +43,7 @@ pub use sequence::{
     plan_sequence, sensor_models, sequence_name, simulate_sequence, SequencePlan, SimSequence,
 };
 pub use world::{lidar_bias, World};
+pub use worlds::{Preset, WorldRanges, WorldSpec};
 pub use writer::{write_dataset, write_sequence, DatasetSummary, SequenceSummary};
 
 use std::path::PathBuf;

@@ -467,11 +467,22 @@ impl Scene {
 
     /// A random scene around the rig with the real sample's profile (see the crate docs).
     pub fn generate<R: Rng>(rng: &mut R) -> Self {
+        Self::generate_dense(1.0, rng)
+    }
+
+    /// [`Scene::generate`] with `density` times as many buildings, low objects and trees
+    /// (rounded; the draws of the first ones are those of the default scene).
+    pub fn generate_dense<R: Rng>(density: f64, rng: &mut R) -> Self {
         let ground = random_ground(rng);
         let mut objects = Vec::new();
         let place = Placer {
             ground: &ground,
             max_el: 48f64.to_radians().tan(),
+            density: if density.is_finite() {
+                density.clamp(0.0, 5.0)
+            } else {
+                1.0
+            },
         };
         objects.push(place.rig_structure(rng));
         place.buildings(&mut objects, rng);
@@ -506,9 +517,16 @@ struct Placer<'g> {
     ground: &'g Ground,
     /// Tangent of the highest elevation an object reaches as seen from the rig.
     max_el: f64,
+    /// Scale of the object counts.
+    density: f64,
 }
 
 impl Placer<'_> {
+    /// `n` objects scaled by the density.
+    fn scaled(&self, n: usize) -> usize {
+        (n as f64 * self.density).round() as usize
+    }
+
     /// The rig's own structure: a post a couple of metres away.
     fn rig_structure<R: Rng>(&self, rng: &mut R) -> StaticObject {
         let az = rng.random_range(0.0..TAU);
@@ -552,7 +570,7 @@ impl Placer<'_> {
 
     /// Buildings: a few boxes 25-65 m away, mostly low, the first one tall.
     fn buildings<R: Rng>(&self, objects: &mut Vec<StaticObject>, rng: &mut R) {
-        let n_build = rng.random_range(4..=5);
+        let n_build = self.scaled(rng.random_range(4..=5));
         for k in 0..n_build {
             let h = rng.random_range(25.0..65.0);
             let az = rng.random_range(0.0..TAU);
@@ -569,7 +587,7 @@ impl Placer<'_> {
 
     /// Low objects: hedges, walls, parked cars, 9.5-31.5 m away.
     fn low_objects<R: Rng>(&self, objects: &mut Vec<StaticObject>, rng: &mut R) {
-        let n_low = rng.random_range(10..=12);
+        let n_low = self.scaled(rng.random_range(10..=12));
         for _ in 0..n_low {
             let h = 9.5 + 22.0 * rng.random::<f64>().powf(1.5);
             let az = rng.random_range(0.0..TAU);
@@ -587,7 +605,7 @@ impl Placer<'_> {
 
     /// Trees, 11-50 m away: a solid trunk and a porous ellipsoid crown on it.
     fn trees<R: Rng>(&self, objects: &mut Vec<StaticObject>, rng: &mut R) {
-        let n_tree = rng.random_range(13..=16);
+        let n_tree = self.scaled(rng.random_range(13..=16));
         for _ in 0..n_tree {
             let h: f64 = 11.0 + 39.0 * rng.random::<f64>().powf(1.2);
             let az = rng.random_range(0.0..TAU);

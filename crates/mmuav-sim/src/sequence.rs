@@ -51,6 +51,11 @@ pub struct SimSequence {
     /// Whether no drawn flight reached [`SimConfig::min_observed_fraction`] (the best was
     /// kept).
     pub observability_fallback: bool,
+    /// The sequence's world: every knob's value ([`crate::worlds::values_of`] of
+    /// [`sequence_config`]).
+    pub world_values: std::collections::BTreeMap<String, f64>,
+    /// Sensor frames removed by dropouts, per modality (Mid-360, Avia, radar).
+    pub dropped_frames: [usize; 3],
 }
 
 impl SimSequence {
@@ -115,14 +120,17 @@ pub struct SequencePlan {
     pub flight_attempts: usize,
     /// Whether no drawn flight reached `min_observed_fraction` (the best was kept).
     pub observability_fallback: bool,
+    /// The sequence's own configuration: the dataset's, with its world's ranges drawn
+    /// ([`sequence_config`]).
+    pub config: SimConfig,
 }
 
 impl SequencePlan {
-    /// The observed fraction the sequence will have with the sensors of `cfg`, computed
+    /// The observed fraction the sequence will have with its sensors, computed
     /// cheaply and exactly without simulating it ([`crate::observe::check_world`]): equal to
     /// [`SimSequence::observed_fraction`] of the simulated sequence.
-    pub fn observability(&self, cfg: &SimConfig) -> f64 {
-        let (mid, avia, radar) = sensor_models(cfg);
+    pub fn observability(&self) -> f64 {
+        let (mid, avia, radar) = sensor_models(&self.config);
         let times: Vec<Timestamp> = self.truth.iter().map(|s| s.t).collect();
         crate::observe::check_world(
             &self.world,
@@ -176,7 +184,11 @@ pub fn sensor_models(cfg: &SimConfig) -> (Mid360, Avia, Radar) {
             angle_sigma_deg: sane(r.angle_sigma_deg, 0.0, 90.0),
             max_points: r.max_points,
             repeat_prob: sane(r.repeat_prob, 0.0, 1.0),
+            pd_scale: sane(r.pd_scale, 0.0, 100.0),
+            empty_prob: sane(r.empty_prob, 0.0, 1.0),
         },
+        false_max_m: sane(c.radar_false_max_m, 0.0, 10_000.0),
+        far_ghosts_per_frame: sane(c.radar_far_ghosts_per_frame, 0.0, 100.0),
         false_per_frame: sane(c.radar_false_per_frame, 0.0, 100.0),
         ghost_prob: sane(c.radar_ghost_prob, 0.0, 1.0),
     };
@@ -194,11 +206,12 @@ pub fn plan_sequence(cfg: &SimConfig, split: Split, index: usize) -> SequencePla
 /// [`plan_sequence`] and, where the observability check kept the first flight that
 /// qualified, what the check found (its frames are the sequence's own, for reuse).
 fn plan_and_check(
-    cfg: &SimConfig,
+    dataset: &SimConfig,
     split: Split,
     index: usize,
 ) -> (SequencePlan, Option<observe::Check>) {
-    let sseed = seed::sequence_seed(cfg.seed, split, index);
+    let sseed = seed::sequence_seed(dataset.seed, split, index);
+    let cfg = &sequence_config(dataset, split, index);
     let mut meta = seed::rng(seed::stream_seed(sseed, "meta"));
     let seconds = if cfg.seconds.is_finite() {
         cfg.seconds.clamp(0.1, crate::config::MAX_SECONDS)
@@ -209,16 +222,25 @@ fn plan_and_check(
     let start = start_time(cfg, split, index, meta.random_range(0..1_000_000));
     let drawn = UavType::ALL[meta.random_range(0..UavType::ALL.len())];
     let uav = cfg.uav.unwrap_or(drawn);
-    let flight = FlightKind::draw(cfg.flight, &mut meta);
+    let departures = Departures::draw(cfg, sseed);
+    let flight = if departures.agile {
+        FlightKind::Agile
+    } else {
+        FlightKind::draw(cfg.flight, &mut meta)
+    };
 
-    let scene = Scene::generate(&mut seed::rng(seed::stream_seed(sseed, "scene")));
+    let scene = Scene::generate_dense(
+        cfg.scene_density,
+        &mut seed::rng(seed::stream_seed(sseed, "scene")),
+    );
     let flight_stream = seed::stream_seed(sseed, "flight");
     let draw_flight = |attempt: usize, ground: &crate::scene::Ground| {
-        Trajectory::generate(
+        Trajectory::generate_from(
             flight,
-            start,
-            seconds,
+            start.offset(-departures.lead_us),
+            seconds + departures.lead_us as f64 * 1e-6,
             ground,
+            departures.takeoff_h,
             &mut seed::rng(seed::sub_seed(flight_stream, attempt as u64)),
         )
     };
@@ -238,7 +260,11 @@ fn plan_and_check(
         actors,
         start,
         lidar_bias_scale: sane(cfg.lidar_bias_scale, -10.0, 10.0),
+        uav_reflect: sane(cfg.lidar_uav_reflect, 0.0, 1.0),
+        avia_statics: Vec::new(),
+        radar_reflectors: Vec::new(),
     };
+    crate::fixtures::place(&mut world, cfg, sseed);
     let mut clock_rng = seed::rng(seed::stream_seed(sseed, "truth-clock"));
     let times = clock::ticks(start, duration_us, &TRUTH_CLOCK, &mut clock_rng);
 
@@ -279,6 +305,7 @@ fn plan_and_check(
         world,
         flight_attempts,
         observability_fallback,
+        config: cfg.clone(),
     };
     (plan, reusable)
 }
@@ -324,7 +351,7 @@ fn choose_flight(
 /// [`crate::write_dataset`] rejects them instead.
 pub fn simulate_sequence(cfg: &SimConfig, split: Split, index: usize) -> SimSequence {
     let (plan, checked) = plan_and_check(cfg, split, index);
-    let (mid, avia, radar) = sensor_models(cfg);
+    let (mid, avia, radar) = sensor_models(&plan.config);
     // The frames the observability check already ran are reused (they are the same frames).
     let (lidar_360, avia, radar) = match checked {
         Some(c) => (
@@ -338,6 +365,14 @@ pub fn simulate_sequence(cfg: &SimConfig, split: Split, index: usize) -> SimSequ
             plan.observe(&radar),
         ),
     };
+    let (mut lidar_360, mut avia, mut radar) = (lidar_360, avia, radar);
+    let dropped_frames = crate::fixtures::drop_out(
+        &plan.config,
+        plan.seed,
+        plan.start,
+        plan.duration_us,
+        [&mut lidar_360, &mut avia, &mut radar],
+    );
     let times: Vec<Timestamp> = plan.truth.iter().map(|s| s.t).collect();
     let observed_fraction = observe::observed_fraction(&times, &lidar_360, &avia, &radar);
     SimSequence {
@@ -356,5 +391,53 @@ pub fn simulate_sequence(cfg: &SimConfig, split: Split, index: usize) -> SimSequ
         observed_fraction,
         flight_attempts: plan.flight_attempts,
         observability_fallback: plan.observability_fallback,
+        world_values: crate::worlds::values_of(&plan.config),
+        dropped_frames,
+    }
+}
+
+/// The configuration sequence `index` of `split` is simulated with: `cfg` itself, or, where
+/// its world has ranges ([`crate::worlds::WorldSpec::ranges`]), `cfg` with every ranged knob
+/// drawn from the sequence's own `world` stream.
+pub fn sequence_config(cfg: &SimConfig, split: Split, index: usize) -> SimConfig {
+    match &cfg.world.ranges {
+        None => cfg.clone(),
+        Some(r) => {
+            let sseed = seed::sequence_seed(cfg.seed, split, index);
+            r.draw(cfg, &mut seed::rng(seed::stream_seed(sseed, "world")))
+        }
+    }
+}
+
+/// How a sequence's flight departs from its kind's plain shape
+/// ([`crate::config::FlightOptions`]), drawn from the sequence's `departures` stream (which
+/// nothing else uses, so a world without departures draws exactly what it did before they
+/// existed).
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Departures {
+    agile: bool,
+    /// The flight started this long before the sequence, µs (0: with it).
+    lead_us: i64,
+    /// A take-off on the ground this far from the rig, m.
+    takeoff_h: Option<f64>,
+}
+
+impl Departures {
+    fn draw(cfg: &SimConfig, sseed: u64) -> Self {
+        let f = &cfg.flights;
+        let mut rng = seed::rng(seed::stream_seed(sseed, "departures"));
+        let mut coin = |p: f64| -> bool { p > 0.0 && rng.random::<f64>() < p };
+        let agile = coin(f.agile_prob);
+        let mid = coin(f.mid_flight_prob);
+        let near = coin(f.takeoff_near_rig_prob);
+        Self {
+            agile,
+            lead_us: if mid {
+                rng.random_range(3_000_000..30_000_000)
+            } else {
+                0
+            },
+            takeoff_h: near.then(|| rng.random_range(1.5..4.0)),
+        }
     }
 }

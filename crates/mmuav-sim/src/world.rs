@@ -1,12 +1,14 @@
 //! One sequence's world: the static scene, the UAV (type and trajectory), the moving clutter
-//! and the systematic lidar bias. The sensors observe it; nothing here is random any more.
+//! and the systematic lidar bias, the static returns above the rig and the fixed radar
+//! reflectors. The sensors observe it; nothing here is random any more.
 
 use crate::actors::Actor;
 use crate::flight::{FlightKind, Trajectory};
 use crate::scene::{DynObject, HitKind, Scene, Shape};
 use mmuav_core::{Point, Timestamp, UavType, Vec3};
 
-/// Probability that a lidar ray hitting the UAV gives a return (dark, small parts).
+/// Default probability that a lidar ray hitting the UAV gives a return (dark, small parts);
+/// a world sets its own ([`crate::SimConfig::lidar_uav_reflect`]).
 pub const UAV_LIDAR_REFLECT: f64 = 0.6;
 
 /// Everything the sensors observe in one sequence.
@@ -21,6 +23,13 @@ pub struct World {
     pub start: Timestamp,
     /// Scale of [`lidar_bias`].
     pub lidar_bias_scale: f64,
+    /// Probability that a lidar ray hitting the UAV gives a return.
+    pub uav_reflect: f64,
+    /// Static objects inside the Avia's cone (tree tops, masts, roof edges); the Mid-360 does
+    /// not reach that high.
+    pub avia_statics: Vec<DynObject>,
+    /// Fixed radar reflectors (where they are; the radar decides what it sees of them).
+    pub radar_reflectors: Vec<Point>,
 }
 
 /// Semi-axes of the UAV's body ellipsoid: the horizontal extent follows the diagonal, the
@@ -64,7 +73,7 @@ impl World {
                 r: uav_semi_axes(self.uav),
             },
             HitKind::Uav,
-            UAV_LIDAR_REFLECT,
+            self.uav_reflect,
         )
     }
 

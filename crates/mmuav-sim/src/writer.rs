@@ -2,7 +2,8 @@
 //! `DIR/{train,val,test}/seqNNNN/{lidar_360,livox_avia,radar_enhance_pcl}/<stem>.npy`, for
 //! train also `ground_truth/<stem>.npy` (float64 (3,)) and `class/<stem>.npy` (int64 (1,)),
 //! for val and test `DIR/{split}_timestamps.csv` (query rows) and `DIR/{split}_truth.csv`
-//! (filled in). The settings are recorded in `DIR/mmuav_sim_config.json`. Every file is
+//! (filled in). The settings are recorded in `DIR/mmuav_sim_config.json`, and the world each
+//! split was drawn from in `DIR/<split>/world.json` ([`WorldRecord`]). Every file is
 //! written atomically; sequences are simulated and written in parallel.
 
 use crate::config::SimConfig;
@@ -40,6 +41,12 @@ pub struct SequenceSummary {
     /// Whether no drawn flight reached `min_observed_fraction` (the best was kept).
     #[serde(default)]
     pub observability_fallback: bool,
+    /// Frames removed by dropouts (Mid-360, Avia, radar).
+    #[serde(default)]
+    pub dropped_frames: [usize; 3],
+    /// The sequence's world: every knob's value ([`crate::worlds::KNOBS`]).
+    #[serde(default)]
+    pub world: std::collections::BTreeMap<String, f64>,
 }
 
 fn one() -> usize {
@@ -130,6 +137,45 @@ fn csv_rows(seq: &SimSequence) -> (Vec<ResultRow>, Vec<ResultRow>) {
         .unzip()
 }
 
+/// Name of the file in each split's folder that records the world it was drawn from.
+pub const WORLD_FILE: &str = "world.json";
+
+/// What `<split>/world.json` holds.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct WorldRecord {
+    /// The world's name and the ranges its sequences drew from (if any).
+    pub world: crate::worlds::WorldSpec,
+    /// Every knob's value in the dataset's configuration (before any ranges were drawn).
+    pub values: std::collections::BTreeMap<String, f64>,
+    /// Per sequence, every knob's value (differs from `values` only where ranges were drawn).
+    pub sequences: std::collections::BTreeMap<String, std::collections::BTreeMap<String, f64>>,
+}
+
+/// Writes `<out>/<split>/world.json`; returns the files written (1).
+fn write_world_file(
+    cfg: &SimConfig,
+    split: Split,
+    done: &[(SequenceSummary, Vec<ResultRow>, Vec<ResultRow>)],
+    out: &Path,
+) -> Result<usize, SimError> {
+    let record = WorldRecord {
+        world: cfg.world.clone(),
+        values: crate::worlds::values_of(cfg),
+        sequences: done
+            .iter()
+            .filter(|d| d.0.split == split)
+            .map(|d| (d.0.name.clone(), d.0.world.clone()))
+            .collect(),
+    };
+    let path = out.join(split.name()).join(WORLD_FILE);
+    let json = serde_json::to_vec_pretty(&record).map_err(|e| SimError::Json {
+        path: path.clone(),
+        source: e,
+    })?;
+    mmuav_io::atomic::write_bytes(&path, &json)?;
+    Ok(1)
+}
+
 /// Simulates and writes the whole dataset under `out`. `on_sequence_done` is called with
 /// `split/seqNNNN` after each sequence is on disk (from worker threads, in any order).
 /// Byte-identical output for the same settings, whatever the thread count.
@@ -176,6 +222,8 @@ pub fn write_dataset(
                     observed_fraction: seq.observed_fraction,
                     flight_attempts: seq.flight_attempts,
                     observability_fallback: seq.observability_fallback,
+                    dropped_frames: seq.dropped_frames,
+                    world: seq.world_values.clone(),
                 },
                 q,
                 t,
@@ -201,6 +249,11 @@ pub fn write_dataset(
         let tp = out.join(format!("{}_truth.csv", split.name()));
         mmuav_io::csv::write_results(&tp, &truth)?;
         files += 2;
+    }
+    for &(split, n) in &counts {
+        if n > 0 {
+            files += write_world_file(cfg, split, &done, out)?;
+        }
     }
     let cp = out.join(CONFIG_FILE);
     let json = serde_json::to_vec_pretty(cfg).map_err(|e| SimError::Json {

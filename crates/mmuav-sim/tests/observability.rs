@@ -16,7 +16,7 @@ fn fractions(cfg: &SimConfig) -> Vec<(f64, usize, bool)> {
         .map(|i| {
             let plan = plan_sequence(cfg, Split::Train, i);
             (
-                plan.observability(cfg),
+                plan.observability(),
                 plan.flight_attempts,
                 plan.observability_fallback,
             )
@@ -73,7 +73,12 @@ fn disabled_check_gives_the_first_flights_back() {
         let a = plan_sequence(&on, Split::Train, i);
         let b = plan_sequence(&off, Split::Train, i);
         if a.flight_attempts == 1 {
-            // The first flight qualified: nothing changes.
+            // The first flight qualified: nothing changes but the setting itself.
+            assert_eq!(a.config.min_observed_fraction, on.min_observed_fraction);
+            let b = mmuav_sim::SequencePlan {
+                config: a.config.clone(),
+                ..b
+            };
             assert_eq!(a, b, "seq {i}");
         } else {
             // Only the flight is redrawn: same kind, UAV, scene, clutter and truth clock.
@@ -104,7 +109,7 @@ fn the_check_agrees_with_the_full_simulation() {
     for i in [2, 6, 7, 18] {
         let plan = plan_sequence(&on, Split::Train, i);
         let seq = simulate_sequence(&on, Split::Train, i);
-        assert_eq!(seq.observed_fraction, plan.observability(&on), "seq {i}");
+        assert_eq!(seq.observed_fraction, plan.observability(), "seq {i}");
         assert_eq!(seq.flight_attempts, plan.flight_attempts, "seq {i}");
         assert_eq!(seq.world, plan.world, "seq {i}");
         // The frames reused from the check are the ones a plain run makes.

@@ -34,6 +34,11 @@ pub struct Args {
     /// Start from the settings in this JSON file (a SimConfig; flags given here override it).
     #[arg(long)]
     pub config: Option<PathBuf>,
+    /// The world to draw from: a preset (default, dense-radar, urban, degraded, agile,
+    /// unseen) or `random` (each sequence draws its own world from the training ranges).
+    /// Applied on top of --config; recorded in each split's world.json.
+    #[arg(long)]
+    pub world: Option<String>,
 }
 
 #[derive(Clone, Copy, clap::ValueEnum)]
@@ -67,6 +72,9 @@ pub fn config_of(a: &Args) -> Result<SimConfig> {
         }
         None => SimConfig::default(),
     };
+    if let Some(w) = &a.world {
+        cfg = mmuav_sim::worlds::named(&cfg, w).map_err(anyhow::Error::msg)?;
+    }
     cfg.train = a.train;
     cfg.val = a.val;
     cfg.test = a.test;
@@ -85,6 +93,7 @@ pub fn run(a: Args) -> Result<()> {
 
 /// Simulates with a progress bar and prints what was written.
 pub fn simulate(cfg: &SimConfig, out: &std::path::Path) -> Result<mmuav_sim::DatasetSummary> {
+    eprintln!("{}", describe_world(cfg));
     let total = (cfg.train + cfg.val + cfg.test) as u64;
     let bar = ProgressBar::new(total).with_style(
         ProgressStyle::with_template("simulate {bar:30} {pos}/{len} sequences {elapsed} {msg}")
@@ -123,4 +132,38 @@ pub fn simulate(cfg: &SimConfig, out: &std::path::Path) -> Result<mmuav_sim::Dat
         eprintln!("UAV in some sensor's view at {:.0} % of the truth times on average (lowest sequence {:.0} %, {fallbacks} below the minimum)", 100.0 * mean, 100.0 * min);
     }
     Ok(summary)
+}
+
+/// One paragraph on the world `cfg` draws from: its name, the knobs that differ from the
+/// default world, and its ranges.
+pub fn describe_world(cfg: &SimConfig) -> String {
+    use mmuav_sim::worlds::KNOBS;
+    let base = SimConfig::default();
+    let changed: Vec<String> = KNOBS
+        .iter()
+        .filter(|k| k.get(cfg) != k.get(&base))
+        .map(|k| format!("{} {}", k.name, k.get(cfg)))
+        .collect();
+    let mut s = format!("world {:?}", cfg.world.name);
+    if changed.is_empty() {
+        s.push_str(": the default world");
+    } else {
+        s.push_str(&format!(": {}", changed.join(", ")));
+    }
+    if let Some(r) = &cfg.world.ranges {
+        let ranges: Vec<String> =
+            r.0.iter()
+                .map(|(n, [lo, hi])| format!("{n} {lo}..{hi}"))
+                .collect();
+        s.push_str(&format!(
+            "; each sequence draws {} from {}",
+            if ranges.len() == 1 {
+                "its value"
+            } else {
+                "its values"
+            },
+            ranges.join(", ")
+        ));
+    }
+    s
 }

@@ -66,7 +66,8 @@ impl PointSensor for Avia {
     fn frame(&self, world: &World, t: Timestamp, rng: &mut ChaCha8Rng) -> Frame {
         let (o1, o2): (f64, f64) = (rng.random(), rng.random());
         let period = self.clock().period_us;
-        // Only moving things reach into the cone (the scene is kept below it).
+        // Only moving things and the world's static objects above the rig reach into the cone
+        // (the scene is kept below it).
         let dynamic: Vec<Vec<_>> = (0..SUBSTEPS)
             .map(|j| {
                 let dt = (j as i64 * 2 + 1) * period / (2 * SUBSTEPS as i64);
@@ -80,6 +81,7 @@ impl PointSensor for Avia {
                         .filter(|a| a.kind() == HitKind::Bird)
                         .map(|a| a.object(sj, &world.scene.ground)),
                 );
+                v.extend(world.avia_statics.iter().cloned());
                 v
             })
             .collect();

@@ -24,7 +24,16 @@ pub struct Radar {
     pub cfg: RadarConfig,
     pub false_per_frame: f64,
     pub ghost_prob: f64,
+    /// Farthest false point, metres (capped at the radar's range).
+    pub false_max_m: f64,
+    /// Mean far ghosts (beyond [`FAR_GHOST_MIN_M`]) per frame.
+    pub far_ghosts_per_frame: f64,
 }
+
+/// Nearest far ghost, metres.
+pub const FAR_GHOST_MIN_M: f64 = 150.0;
+/// Probability that a fixed reflector returns in a frame.
+pub const REFLECTOR_PD: f64 = 0.75;
 
 fn poisson<R: Rng>(mean: f64, rng: &mut R) -> usize {
     if mean <= 0.0 {
@@ -112,7 +121,8 @@ impl PointSensor for Radar {
         let size = world.uav.diagonal_m();
         if self.in_view(&c, 0.0) {
             let r = c.coords.norm();
-            if rng.random::<f64>() < Self::detection_prob(size, r) {
+            let pd = (Self::detection_prob(size, r) * self.cfg.pd_scale).min(0.98);
+            if rng.random::<f64>() < pd {
                 let n = 1 + poisson((30.0 * size * 3.0 / r.max(1.0)).min(14.0), rng);
                 let ax = uav_semi_axes(world.uav);
                 for _ in 0..n {
@@ -164,7 +174,7 @@ impl PointSensor for Radar {
             let az =
                 self.cfg.boresight_az_deg.to_radians() + rng.random_range(-1.0..=1.0) * half_az;
             let el = self.cfg.tilt_deg.to_radians() + rng.random_range(-1.0..=1.0) * half_el;
-            let r = rng.random_range(3.0..=self.cfg.max_range_m.max(3.5));
+            let r = rng.random_range(3.0..=self.cfg.max_range_m.min(self.false_max_m).max(3.5));
             pts.push((
                 Point::new(
                     r * el.cos() * az.cos(),
@@ -174,9 +184,36 @@ impl PointSensor for Radar {
                 false,
             ));
         }
+        // Far ghosts, and the fixed reflectors (drawn only where the world has them).
+        if self.cfg.max_range_m > FAR_GHOST_MIN_M {
+            for _ in 0..poisson(self.far_ghosts_per_frame, rng) {
+                let az =
+                    self.cfg.boresight_az_deg.to_radians() + rng.random_range(-1.0..=1.0) * half_az;
+                let el = self.cfg.tilt_deg.to_radians() + rng.random_range(-1.0..=1.0) * half_el;
+                let r = rng.random_range(FAR_GHOST_MIN_M..=self.cfg.max_range_m);
+                pts.push((
+                    Point::new(
+                        r * el.cos() * az.cos(),
+                        r * el.cos() * az.sin(),
+                        r * el.sin(),
+                    ),
+                    false,
+                ));
+            }
+        }
+        for p in &world.radar_reflectors {
+            if rng.random::<f64>() < REFLECTOR_PD {
+                if let Some(q) = self.noisy(p, rng) {
+                    pts.push((q, false));
+                }
+            }
+        }
         // The shuffle draws depend on the length only, so tagging does not change the stream.
         pts.shuffle(rng);
         pts.truncate(self.cfg.max_points);
+        if self.cfg.empty_prob > 0.0 && rng.random::<f64>() < self.cfg.empty_prob {
+            pts.clear();
+        }
         let n = pts.len();
         let uav_points = pts.iter().filter(|p| p.1).count();
         Frame {
