@@ -8,7 +8,7 @@
 use std::time::Instant;
 
 use mmuav_core::{Detection, Point, Stamped, Timestamp, UavType};
-use mmuav_detect::detect_candidates;
+use mmuav_detect::{detect_candidates, GroundMap};
 use mmuav_io::Sequence;
 use mmuav_smooth::SmoothedTrajectory;
 use mmuav_track::{Stitched, Track, Tracker};
@@ -62,13 +62,25 @@ pub fn run_sequence(
     cfg: &PipelineConfig,
     models: &PipelineModels,
 ) -> Result<SequenceResult, PipelineError> {
+    run_sequence_with_ground(seq, queries, cfg, models).map(|(r, _)| r)
+}
+
+/// [`run_sequence`], also handing back the ground its detection stage estimated: with the
+/// result's detections, what [`finish_scored`] needs to finish the same sequence again (the
+/// ablation's oracle, [`crate::oracle`]).
+pub fn run_sequence_with_ground(
+    seq: &Sequence,
+    queries: &[Timestamp],
+    cfg: &PipelineConfig,
+    models: &PipelineModels,
+) -> Result<(SequenceResult, Option<GroundMap>), PipelineError> {
     let clock = Instant::now();
     let data = SensorData::load(seq).map_err(|e| e.in_sequence(&seq.name))?;
     let load_us = us(clock);
-    let mut r =
-        run_loaded(&seq.name, &data, queries, cfg, models).map_err(|e| e.in_sequence(&seq.name))?;
+    let (mut r, ground) = run_loaded_with_ground(&seq.name, &data, queries, cfg, models)
+        .map_err(|e| e.in_sequence(&seq.name))?;
     r.timings.load_us = load_us;
-    Ok(r)
+    Ok((r, ground))
 }
 
 /// Runs one sequence already in memory.
@@ -79,6 +91,40 @@ pub fn run_loaded(
     cfg: &PipelineConfig,
     models: &PipelineModels,
 ) -> Result<SequenceResult, PipelineError> {
+    run_loaded_with_ground(name, data, queries, cfg, models).map(|(r, _)| r)
+}
+
+fn run_loaded_with_ground(
+    name: &str,
+    data: &SensorData,
+    queries: &[Timestamp],
+    cfg: &PipelineConfig,
+    models: &PipelineModels,
+) -> Result<(SequenceResult, Option<GroundMap>), PipelineError> {
+    let s = detect_and_score(data, cfg, models)?;
+    let mut r = finish_scored(name, s.scored, s.ground.as_ref(), queries, cfg, models)?;
+    r.timings.detect_us = s.timings.detect_us;
+    r.timings.score_us = s.timings.score_us;
+    Ok((r, s.ground))
+}
+
+/// A sequence detected and scored: the part of a run before tracking.
+#[derive(Debug, Clone)]
+pub struct ScoredSequence {
+    /// Every candidate's detection, scored and corrected, with the classifier's verdict.
+    pub scored: stage::Scored,
+    /// The ground the Mid-360's background model estimated, if any.
+    pub ground: Option<GroundMap>,
+    /// `detect_us` and `score_us` filled, the rest zero.
+    pub timings: Timings,
+}
+
+/// The first half of a run: detect → score and correct.
+pub fn detect_and_score(
+    data: &SensorData,
+    cfg: &PipelineConfig,
+    models: &PipelineModels,
+) -> Result<ScoredSequence, PipelineError> {
     let mut timings = Timings::default();
     let clock = Instant::now();
     let detected = detect_candidates(&data.mid360, &data.avia, &data.radar, &cfg.detect)?;
@@ -88,6 +134,27 @@ pub fn run_loaded(
     let clock = Instant::now();
     let scored = stage::score(&cands, cfg, models)?;
     drop(cands);
+    timings.score_us = us(clock);
+    Ok(ScoredSequence {
+        scored,
+        ground,
+        timings,
+    })
+}
+
+/// The second half of a run: track the detections `scored.keep` marks → complete, smooth and
+/// extrapolate → evaluate at `queries` → the type. `ground` bounds the extrapolation (see
+/// [`detect_and_score`]). The result's timings have `track_us` and `finish_us` filled.
+pub fn finish_scored(
+    name: &str,
+    scored: stage::Scored,
+    ground: Option<&GroundMap>,
+    queries: &[Timestamp],
+    cfg: &PipelineConfig,
+    models: &PipelineModels,
+) -> Result<SequenceResult, PipelineError> {
+    let mut timings = Timings::default();
+    let clock = Instant::now();
     let kept: Vec<Detection> = scored
         .detections
         .iter()
@@ -95,59 +162,12 @@ pub fn run_loaded(
         .filter(|(_, k)| **k)
         .map(|(d, _)| d.clone())
         .collect();
-    timings.score_us = us(clock);
-
-    let clock = Instant::now();
-    let (_, stitched) = track_stage(&kept, cfg)?;
-    let track: Vec<Stamped<Point>> = stitched
-        .map(|s| {
-            s.points
-                .into_iter()
-                .map(|p| Stamped::new(p.t, p.position))
-                .collect()
-        })
-        .unwrap_or_default();
+    let track = chosen_track(&kept, cfg)?;
+    drop(kept);
     timings.track_us = us(clock);
 
     let clock = Instant::now();
-    let mut fallback = None;
-    // The UAV cannot be extrapolated into the ground: where the Mid-360 found it, the lower of
-    // its heights under the track's two ends (plus a landed UAV's clearance) bounds the ends.
-    let mut smooth = cfg.smooth;
-    if let (Some(g), Some(first), Some(last)) = (&ground, track.first(), track.last()) {
-        let floor = g
-            .height_at(first.value.x, first.value.y)
-            .min(g.height_at(last.value.x, last.value.y))
-            + cfg.ground_clearance_m;
-        smooth.extrapolation = smooth.extrapolation.with_ground(floor);
-    }
-    let fitted = if track.len() >= 2 {
-        match SmoothedTrajectory::fit(&track, &smooth) {
-            Ok(f) => Some(f),
-            Err(e) => {
-                fallback = Some(format!(
-                    "smoothing failed ({e}); holding the track's median"
-                ));
-                None
-            }
-        }
-    } else {
-        None
-    };
-    let hold = if fitted.is_some() {
-        Point::origin()
-    } else {
-        // Without a track, the scattered kept detections are no better a guess than the rig.
-        let src: Vec<Point> = track.iter().map(|s| s.value).collect();
-        let p = median(&src);
-        if fallback.is_none() {
-            fallback = Some(match (&p, track.is_empty()) {
-                (Some(_), _) => "track too short: its median".to_string(),
-                (None, _) => "no track: the rig's origin".to_string(),
-            });
-        }
-        p.unwrap_or_else(Point::origin)
-    };
+    let (fitted, hold, fallback) = fit(&track, ground, cfg);
     let answer = |t: Timestamp| fitted.as_ref().map_or(hold, |f| f.position(t));
     let positions: Vec<Point> = queries.iter().map(|&q| answer(q)).collect();
     let on_answer = |d: &Detection| (answer(d.t) - d.position).norm() < cfg.used_radius_m;
@@ -177,6 +197,71 @@ pub fn run_loaded(
         fallback,
         timings,
     })
+}
+
+/// The UAV's stitched trajectory from the kept detections ([`track_stage`]), as points; empty
+/// without one.
+fn chosen_track(
+    kept: &[Detection],
+    cfg: &PipelineConfig,
+) -> Result<Vec<Stamped<Point>>, PipelineError> {
+    let (_, stitched) = track_stage(kept, cfg)?;
+    Ok(stitched
+        .map(|s| {
+            s.points
+                .into_iter()
+                .map(|p| Stamped::new(p.t, p.position))
+                .collect()
+        })
+        .unwrap_or_default())
+}
+
+/// The track completed and smoothed: the fitted trajectory, or (without one) the point to hold
+/// at every time, and why the answer fell back, if it did.
+fn fit(
+    track: &[Stamped<Point>],
+    ground: Option<&GroundMap>,
+    cfg: &PipelineConfig,
+) -> (Option<SmoothedTrajectory>, Point, Option<String>) {
+    let mut fallback = None;
+    // The UAV cannot be extrapolated into the ground: where the Mid-360 found it, the lower of
+    // its heights under the track's two ends (plus a landed UAV's clearance) bounds the ends.
+    let mut smooth = cfg.smooth;
+    if let (Some(g), Some(first), Some(last)) = (ground, track.first(), track.last()) {
+        let floor = g
+            .height_at(first.value.x, first.value.y)
+            .min(g.height_at(last.value.x, last.value.y))
+            + cfg.ground_clearance_m;
+        smooth.extrapolation = smooth.extrapolation.with_ground(floor);
+    }
+    let fitted = if track.len() >= 2 {
+        match SmoothedTrajectory::fit(track, &smooth) {
+            Ok(f) => Some(f),
+            Err(e) => {
+                fallback = Some(format!(
+                    "smoothing failed ({e}); holding the track's median"
+                ));
+                None
+            }
+        }
+    } else {
+        None
+    };
+    let hold = if fitted.is_some() {
+        Point::origin()
+    } else {
+        // Without a track, the scattered kept detections are no better a guess than the rig.
+        let src: Vec<Point> = track.iter().map(|s| s.value).collect();
+        let p = median(&src);
+        if fallback.is_none() {
+            fallback = Some(match (&p, track.is_empty()) {
+                (Some(_), _) => "track too short: its median".to_string(),
+                (None, _) => "no track: the rig's origin".to_string(),
+            });
+        }
+        p.unwrap_or_else(Point::origin)
+    };
+    (fitted, hold, fallback)
 }
 
 /// The tracking stage: every track the configured tracker builds from `kept` (less those whose
@@ -221,15 +306,42 @@ pub fn run_dataset(
     models: &PipelineModels,
     on_done: &(dyn Fn(&str) + Sync),
 ) -> Result<Vec<SequenceResult>, PipelineError> {
+    each_sequence(seqs, queries, on_done, &|s, q| {
+        run_sequence(s, q, cfg, models)
+    })
+}
+
+/// [`run_dataset`] with each sequence's ground ([`run_sequence_with_ground`]).
+pub fn run_dataset_with_ground(
+    seqs: &[Sequence],
+    queries: Option<&std::collections::BTreeMap<String, Vec<Timestamp>>>,
+    cfg: &PipelineConfig,
+    models: &PipelineModels,
+    on_done: &(dyn Fn(&str) + Sync),
+) -> Result<Vec<(SequenceResult, Option<GroundMap>)>, PipelineError> {
+    each_sequence(seqs, queries, on_done, &|s, q| {
+        run_sequence_with_ground(s, q, cfg, models)
+    })
+}
+
+type RunOne<'a, T> = dyn Fn(&Sequence, &[Timestamp]) -> Result<T, PipelineError> + Sync + 'a;
+
+/// `run` on every sequence with query times, in parallel, in the sequences' order.
+fn each_sequence<T: Send>(
+    seqs: &[Sequence],
+    queries: Option<&std::collections::BTreeMap<String, Vec<Timestamp>>>,
+    on_done: &(dyn Fn(&str) + Sync),
+    run: &RunOne<'_, T>,
+) -> Result<Vec<T>, PipelineError> {
     use rayon::prelude::*;
-    let out: Vec<Option<SequenceResult>> = seqs
+    let out: Vec<Option<T>> = seqs
         .par_iter()
         .map(|s| {
             let (q, _) = crate::query::query_times(s, queries);
             let r = if q.is_empty() {
                 Ok(None)
             } else {
-                run_sequence(s, &q, cfg, models).map(Some)
+                run(s, &q).map(Some)
             };
             on_done(&s.name);
             r
