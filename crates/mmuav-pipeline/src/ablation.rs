@@ -3,6 +3,11 @@
 //! (pose MSE, RMSE, type accuracy), with the detections' precision and recall against the truth
 //! ([`crate::metrics`]) and the time per sequence.
 //!
+//! To see where a step loses, each row also has the step's oracle MSE (the same step with the
+//! true association instead of the classifier's verdict, [`crate::oracle`]) and two association
+//! figures ([`crate::metrics::near_truth_used`], [`crate::metrics::covered`]), overall and per
+//! sequence ([`SequenceFigures`]). The detections are made and scored once for both answers.
+//!
 //! Each step runs [`PipelineConfig::from_stages`] of its [`Stages`]; what the scoring itself
 //! needs is in [`AblationConfig`]. Nothing here prints: a [`Progress`] hears of each step.
 
@@ -11,16 +16,17 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use mmuav_core::{Point, Stamped, Timestamp};
-use mmuav_eval::{evaluate, EvalConfig, EvalError};
+use mmuav_detect::GroundMap;
+use mmuav_eval::{evaluate, EvalConfig, EvalError, EvalReport};
 use mmuav_io::csv::{read_results, ResultRow};
 use mmuav_io::{IoError, Sequence};
 use serde::{Deserialize, Serialize};
 
 use crate::config::Stages;
 use crate::label::Truth;
-use crate::metrics::{detection_counts, DetectionCounts};
-use crate::run::{run_dataset, submission_rows};
-use crate::{Finish, PipelineConfig, PipelineError, PipelineModels};
+use crate::metrics::{detection_counts, mean_of, DetectionCounts, SequenceFigures};
+use crate::run::{run_dataset_with_ground, submission_rows};
+use crate::{oracle, Finish, PipelineConfig, PipelineError, PipelineModels, SequenceResult};
 
 /// What one step of the ladder switches on, relative to the step before it.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -143,15 +149,21 @@ pub struct AblationConfig {
     /// A truth sample counts as detected when a true positive lies within this time of it,
     /// microseconds. Not tuned: 100 ms, one Mid-360 frame (commit 344daa9).
     pub recall_window_us: i64,
+    /// The oracle keeps a detection within this distance of the truth at its time, metres
+    /// ([`crate::oracle`]). Not tuned: the label distance, so the oracle keeps what the
+    /// classifier was taught to accept.
+    pub oracle_radius_m: f64,
 }
 
 impl Default for AblationConfig {
     fn default() -> Self {
+        let label_m = 1.5;
         Self {
             eval: EvalConfig::default(),
             truth_max_gap_us: 500_000,
-            label_m: 1.5,
+            label_m,
             recall_window_us: 100_000,
+            oracle_radius_m: label_m,
         }
     }
 }
@@ -172,8 +184,24 @@ pub struct Row {
     /// Truth samples with a true positive near them in time, 0..=1 (a floor: the UAV is not
     /// always in view).
     pub recall: f64,
-    /// Wall time of the run (not of the scoring) per sequence, milliseconds.
+    /// Wall time of the run (not of the oracle's, not of the scoring) per sequence,
+    /// milliseconds.
     pub ms_per_seq: f64,
+    /// Pose MSE of the same step with the true association ([`crate::oracle`]), m². `None`
+    /// only in rows written before the oracle existed.
+    #[serde(default)]
+    pub oracle_mse: Option<f64>,
+    /// Mean over the sequences with detections near the truth of the share of those the
+    /// answer used ([`crate::metrics::near_truth_used`]), 0..=1; `None` if no sequence has any.
+    #[serde(default)]
+    pub near_truth_used: Option<f64>,
+    /// Mean over the sequences of the share of the truth's times the chosen track covers
+    /// ([`crate::metrics::covered`]), 0..=1; `None` without truth.
+    #[serde(default)]
+    pub covered: Option<f64>,
+    /// The figures of each sequence with truth, in the split's order.
+    #[serde(default)]
+    pub per_sequence: Vec<SequenceFigures>,
 }
 
 /// Why the ablation could not run.
@@ -266,7 +294,7 @@ impl Ablation {
             .collect()
     }
 
-    /// Runs and scores one step.
+    /// Runs and scores one step, and its oracle.
     pub fn run_step(
         &self,
         step: &Step,
@@ -274,25 +302,25 @@ impl Ablation {
         progress: &dyn Progress,
     ) -> Result<Row, AblationError> {
         let cfg = PipelineConfig::from_stages(step.stages);
-        progress.step_started(step, self.sequences.len());
-        let clock = Instant::now();
-        let results = run_dataset(&self.sequences, Some(&self.queries), &cfg, models, &|s| {
-            progress.sequence_done(s)
-        })
-        .map_err(|source| AblationError::Run {
+        let run_err = |source| AblationError::Run {
             step: step.name.to_string(),
             source,
-        })?;
+        };
+        progress.step_started(step, self.sequences.len());
+        let clock = Instant::now();
+        let answered =
+            run_dataset_with_ground(&self.sequences, Some(&self.queries), &cfg, models, &|s| {
+                progress.sequence_done(s)
+            })
+            .map_err(run_err)?;
         let secs = clock.elapsed().as_secs_f64();
         progress.step_run(step);
-        let rep =
-            evaluate(&submission_rows(&results), &self.truth, self.cfg.eval).map_err(|source| {
-                AblationError::Score {
-                    step: step.name.to_string(),
-                    source,
-                }
-            })?;
+        let oracle = self.oracle(&answered, &cfg, models).map_err(run_err)?;
+        let results: Vec<SequenceResult> = answered.into_iter().map(|(r, _)| r).collect();
+        let rep = self.score(step, &results)?;
+        let oracle_rep = self.score(step, &oracle)?;
         let mut c = DetectionCounts::default();
+        let mut per_sequence = Vec::new();
         for r in &results {
             if let Some(t) = self.truths.get(&r.name) {
                 c.add(&detection_counts(
@@ -301,6 +329,13 @@ impl Ablation {
                     f64::from(cfg.threshold),
                     self.cfg.label_m,
                     self.cfg.recall_window_us,
+                ));
+                per_sequence.extend(SequenceFigures::of(
+                    r,
+                    t,
+                    self.cfg.label_m,
+                    &rep,
+                    &oracle_rep,
                 ));
             }
         }
@@ -312,9 +347,48 @@ impl Ablation {
             precision: c.precision(),
             recall: c.recall(),
             ms_per_seq: 1e3 * secs / results.len().max(1) as f64,
+            oracle_mse: Some(oracle_rep.mse),
+            near_truth_used: mean_of(per_sequence.iter().map(|f| f.near_truth_used)),
+            covered: mean_of(per_sequence.iter().map(|f| f.covered)),
+            per_sequence,
         };
         progress.step_done(&row);
         Ok(row)
+    }
+
+    /// The oracle's answer for each of the step's answers (in parallel, in their order).
+    fn oracle(
+        &self,
+        answered: &[(SequenceResult, Option<GroundMap>)],
+        cfg: &PipelineConfig,
+        models: &PipelineModels,
+    ) -> Result<Vec<SequenceResult>, PipelineError> {
+        use rayon::prelude::*;
+        let none = Truth::default();
+        answered
+            .par_iter()
+            .map(|(r, ground)| {
+                let truth = self.truths.get(&r.name).unwrap_or(&none);
+                oracle::answer(
+                    r,
+                    ground.as_ref(),
+                    truth,
+                    self.cfg.oracle_radius_m,
+                    cfg,
+                    models,
+                )
+            })
+            .collect()
+    }
+
+    /// The challenge's scoring of a step's answers.
+    fn score(&self, step: &Step, results: &[SequenceResult]) -> Result<EvalReport, AblationError> {
+        evaluate(&submission_rows(results), &self.truth, self.cfg.eval).map_err(|source| {
+            AblationError::Score {
+                step: step.name.to_string(),
+                source,
+            }
+        })
     }
 }
 

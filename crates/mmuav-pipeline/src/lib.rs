@@ -8,8 +8,11 @@
 //! - [`sensors`]: one sequence's point clouds, loaded;
 //! - [`stage`]: candidates → scored, centre-corrected [`mmuav_core::Detection`]s;
 //! - [`train`]: training data from ground truth, and training;
-//! - [`run`]: one sequence from sensors to positions at the query times;
+//! - [`run`]: one sequence from sensors to positions at the query times (detect and score, then
+//!   track and finish);
 //! - [`models`]: the models directory, and the default models shipped in the repository;
+//! - [`oracle`]: a step's answer with the true association instead of the classifier's;
+//! - [`metrics`]: detection precision and recall, and the association's per-sequence figures;
 //! - [`label`], [`query`]: truth at any time, and the times to answer.
 
 pub mod ablation;
@@ -18,6 +21,7 @@ pub mod error;
 pub mod label;
 pub mod metrics;
 pub mod models;
+pub mod oracle;
 pub mod query;
 pub mod run;
 pub mod sensors;
