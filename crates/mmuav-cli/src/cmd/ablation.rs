@@ -1,6 +1,7 @@
 //! `mmuav ablation`: on a simulated split with truth, the pose MSE of the original method and
-//! of each improvement added in turn, with detection precision/recall and timings. The ladder,
-//! its scoring and its constants are `mmuav_pipeline::ablation`; this prints and writes them.
+//! of each improvement added in turn, with detection precision/recall, the oracle's MSE and the
+//! association figures, and timings. The ladder, its scoring and its constants are
+//! `mmuav_pipeline::ablation`; this prints and writes them.
 
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
@@ -24,6 +25,9 @@ pub struct Args {
     /// Also write the rows as JSON.
     #[arg(long)]
     pub json: Option<PathBuf>,
+    /// Also print the last step's (the full method's) figures sequence by sequence.
+    #[arg(long)]
+    pub per_sequence: bool,
 }
 
 /// The report's form of a row.
@@ -41,6 +45,9 @@ pub fn report_row(r: Row) -> mmuav_report::AblationRow {
 pub fn run(a: Args) -> Result<()> {
     let rows = ablation(&a.data, &a.split, a.models.as_deref())?;
     print!("{}", table(&rows));
+    if let (true, Some(last)) = (a.per_sequence, rows.last()) {
+        print!("\n{}", per_sequence_table(last));
+    }
     if let Some(p) = &a.json {
         mmuav_io::atomic::write_bytes(p, serde_json::to_string_pretty(&rows)?.as_bytes())?;
     }
@@ -98,14 +105,146 @@ pub fn ablation(root: &Path, split: &str, models: Option<&Path>) -> Result<Vec<R
 /// The rows as a fixed-width table.
 pub fn table(rows: &[Row]) -> String {
     let mut s = format!(
-        "{:<56} {:>10} {:>8} {:>6} {:>9} {:>7} {:>9}\n",
-        "stage", "MSE m²", "RMSE m", "acc", "det prec", "recall", "ms/seq"
+        "{:<56} {:>10} {:>8} {:>6} {:>9} {:>7} {:>10} {:>10} {:>8} {:>9}\n",
+        "stage",
+        "MSE m²",
+        "RMSE m",
+        "acc",
+        "det prec",
+        "recall",
+        "oracle m²",
+        "near used",
+        "covered",
+        "ms/seq"
     );
     for r in rows {
         s += &format!(
-            "{:<56} {:>10.3} {:>8.3} {:>6.3} {:>9.3} {:>7.3} {:>9.1}\n",
-            r.name, r.mse, r.rmse, r.accuracy, r.precision, r.recall, r.ms_per_seq
+            "{:<56} {:>10.3} {:>8.3} {:>6.3} {:>9.3} {:>7.3} {:>10} {:>10} {:>8} {:>9.1}\n",
+            r.name,
+            r.mse,
+            r.rmse,
+            r.accuracy,
+            r.precision,
+            r.recall,
+            fixed(r.oracle_mse),
+            fixed(r.near_truth_used),
+            fixed(r.covered),
+            r.ms_per_seq
         );
     }
     s
+}
+
+/// A row's figures sequence by sequence, as a fixed-width table (shares in per cent).
+pub fn per_sequence_table(row: &Row) -> String {
+    let mut s = format!("{}, per sequence:\n", row.name);
+    s += &format!(
+        "{:<24} {:>10} {:>10} {:>11} {:>9}\n",
+        "sequence", "MSE m²", "oracle m²", "near used %", "covered %"
+    );
+    for f in &row.per_sequence {
+        s += &format!(
+            "{:<24} {:>10.3} {:>10.3} {:>11} {:>9}\n",
+            f.name,
+            f.mse,
+            f.oracle_mse,
+            percent(f.near_truth_used),
+            percent(f.covered)
+        );
+    }
+    s
+}
+
+/// `v` with three decimals, or `-` without a value.
+fn fixed(v: Option<f64>) -> String {
+    v.map_or_else(|| "-".to_string(), |v| format!("{v:.3}"))
+}
+
+/// A share in per cent with one decimal, or `-` without a value.
+fn percent(v: Option<f64>) -> String {
+    v.map_or_else(|| "-".to_string(), |v| format!("{:.1}", v * 100.0))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use mmuav_pipeline::metrics::SequenceFigures;
+
+    fn row(name: &str, oracle: Option<f64>) -> Row {
+        Row {
+            name: name.to_string(),
+            mse: 2.25,
+            rmse: 1.5,
+            accuracy: 1.0,
+            precision: 0.5,
+            recall: 0.25,
+            ms_per_seq: 12.34,
+            oracle_mse: oracle,
+            near_truth_used: oracle.map(|_| 0.75),
+            covered: Some(0.5),
+            per_sequence: vec![
+                SequenceFigures {
+                    name: "seq0001".to_string(),
+                    mse: 4.0,
+                    oracle_mse: 1.0,
+                    near_truth_used: Some(0.125),
+                    covered: Some(1.0),
+                },
+                SequenceFigures {
+                    name: "seq0002".to_string(),
+                    mse: 0.5,
+                    oracle_mse: 0.25,
+                    near_truth_used: None,
+                    covered: Some(0.0),
+                },
+            ],
+        }
+    }
+
+    #[test]
+    fn the_table_has_the_oracle_and_association_columns() {
+        let t = table(&[row("original", Some(0.5)), row("old", None)]);
+        let lines: Vec<Vec<&str>> = t.lines().map(|l| l.split_whitespace().collect()).collect();
+        assert_eq!(lines.len(), 3, "{t}");
+        assert!(
+            t.lines().next().unwrap().contains("oracle m²")
+                && t.contains("near used")
+                && t.contains("covered"),
+            "{t}"
+        );
+        assert_eq!(
+            lines[1],
+            [
+                "original", "2.250", "1.500", "1.000", "0.500", "0.250", "0.500", "0.750", "0.500",
+                "12.3"
+            ]
+        );
+        // A row read from a JSON written before the oracle has no oracle figures.
+        assert_eq!(lines[2][6..], ["-", "-", "0.500", "12.3"]);
+    }
+
+    #[test]
+    fn the_per_sequence_table_has_one_line_per_sequence_in_per_cent() {
+        let t = per_sequence_table(&row("full", Some(0.5)));
+        let lines: Vec<Vec<&str>> = t.lines().map(|l| l.split_whitespace().collect()).collect();
+        assert_eq!(lines.len(), 4, "{t}");
+        assert!(t.starts_with("full, per sequence:"), "{t}");
+        assert_eq!(lines[2], ["seq0001", "4.000", "1.000", "12.5", "100.0"]);
+        assert_eq!(lines[3], ["seq0002", "0.500", "0.250", "-", "0.0"]);
+    }
+
+    #[test]
+    fn rows_written_before_the_oracle_still_read() {
+        let old = r#"[{"name": "original", "mse": 1.0, "rmse": 1.0, "accuracy": 0.5,
+            "precision": 0.5, "recall": 0.5, "ms_per_seq": 3.0}]"#;
+        let rows: Vec<Row> = serde_json::from_str(old).unwrap();
+        assert_eq!(rows[0].oracle_mse, None);
+        assert!(rows[0].per_sequence.is_empty());
+        assert_eq!(report_row(rows[0].clone()).mse, 1.0);
+        // And the new rows survive their own JSON.
+        let new = row("full", Some(0.5));
+        let back: Vec<Row> =
+            serde_json::from_str(&serde_json::to_string(&[&new]).unwrap()).unwrap();
+        assert_eq!(back, [new]);
+    }
 }
