@@ -319,26 +319,7 @@ impl Ablation {
         let results: Vec<SequenceResult> = answered.into_iter().map(|(r, _)| r).collect();
         let rep = self.score(step, &results)?;
         let oracle_rep = self.score(step, &oracle)?;
-        let mut c = DetectionCounts::default();
-        let mut per_sequence = Vec::new();
-        for r in &results {
-            if let Some(t) = self.truths.get(&r.name) {
-                c.add(&detection_counts(
-                    r,
-                    t,
-                    f64::from(cfg.threshold),
-                    self.cfg.label_m,
-                    self.cfg.recall_window_us,
-                ));
-                per_sequence.extend(SequenceFigures::of(
-                    r,
-                    t,
-                    self.cfg.label_m,
-                    &rep,
-                    &oracle_rep,
-                ));
-            }
-        }
+        let (c, per_sequence) = self.figures(&results, &cfg, &rep, &oracle_rep);
         let row = Row {
             name: step.name.to_string(),
             mse: rep.mse,
@@ -354,6 +335,31 @@ impl Ablation {
         };
         progress.step_done(&row);
         Ok(row)
+    }
+
+    /// The detection counts over the sequences with truth, and each one's figures.
+    fn figures(
+        &self,
+        results: &[SequenceResult],
+        cfg: &PipelineConfig,
+        rep: &EvalReport,
+        oracle_rep: &EvalReport,
+    ) -> (DetectionCounts, Vec<SequenceFigures>) {
+        let mut c = DetectionCounts::default();
+        let mut per_sequence = Vec::new();
+        for r in results {
+            if let Some(t) = self.truths.get(&r.name) {
+                c.add(&detection_counts(
+                    r,
+                    t,
+                    f64::from(cfg.threshold),
+                    self.cfg.label_m,
+                    self.cfg.recall_window_us,
+                ));
+                per_sequence.extend(SequenceFigures::of(r, t, self.cfg.label_m, rep, oracle_rep));
+            }
+        }
+        (c, per_sequence)
     }
 
     /// The oracle's answer for each of the step's answers (in parallel, in their order).

@@ -4,6 +4,10 @@
 //! best track by score, stitched with its compatible fragments; RTS-smoothed for
 //! [`Finish::Rts`]) → complete, smooth and extrapolate → evaluate at the queries. When no track
 //! is found, the answer falls back to the rig's origin; [`SequenceResult::fallback`] says so.
+//!
+//! The run is two halves, [`detect_and_score`] and [`finish_scored`], so that the same scored
+//! detections can be finished again with another keep mask (the ablation's oracle,
+//! [`crate::oracle`]); [`run_loaded`] is the one after the other.
 
 use std::time::Instant;
 
