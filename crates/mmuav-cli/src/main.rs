@@ -33,6 +33,8 @@ enum Command {
     Run(cmd::run::Args),
     /// The ablation: MSE of the original, then each improvement added, on a simulated split.
     Ablation(cmd::ablation::Args),
+    /// The cross-world benchmark: train on one world, test on others (with the oracle).
+    Worlds(cmd::worlds::Args),
     /// Time the whole pipeline on one sequence on one core.
     Bench(cmd::bench::Args),
     /// An HTML report with plots of a run.
@@ -66,6 +68,7 @@ fn main() -> Result<()> {
         Command::Train(a) => cmd::train::run(a),
         Command::Run(a) => cmd::run::run(a),
         Command::Ablation(a) => cmd::ablation::run(a),
+        Command::Worlds(a) => cmd::worlds::run(a),
         Command::Bench(a) => cmd::bench::run(a),
         Command::Report(a) => cmd::report::run(a),
         Command::Simulate(a) => cmd::simulate::run(a),

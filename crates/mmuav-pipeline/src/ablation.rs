@@ -23,7 +23,7 @@ use mmuav_io::{IoError, Sequence};
 use serde::{Deserialize, Serialize};
 
 use crate::config::Stages;
-use crate::label::Truth;
+use crate::label::{LabelRadius, Truth};
 use crate::metrics::{detection_counts, mean_of, DetectionCounts, SequenceFigures};
 use crate::run::{run_dataset_with_ground, submission_rows};
 use crate::{oracle, Finish, PipelineConfig, PipelineError, PipelineModels, SequenceResult};
@@ -149,21 +149,21 @@ pub struct AblationConfig {
     /// A truth sample counts as detected when a true positive lies within this time of it,
     /// microseconds. Not tuned: 100 ms, one Mid-360 frame (commit 344daa9).
     pub recall_window_us: i64,
-    /// The oracle keeps a detection within this distance of the truth at its time, metres
-    /// ([`crate::oracle`]). Not tuned: the label distance, so the oracle keeps what the
-    /// classifier was taught to accept.
-    pub oracle_radius_m: f64,
+    /// The oracle keeps a detection within this radius of the truth at its time
+    /// ([`crate::oracle`]), and the near-truth share counts those. Not tuned: the training
+    /// labels' radius (`TrainOptions::label_radius`: 1.5 m, for the radar 8 % of the range),
+    /// so the oracle keeps what the classifier was taught to accept.
+    pub oracle_radius: LabelRadius,
 }
 
 impl Default for AblationConfig {
     fn default() -> Self {
-        let label_m = 1.5;
         Self {
             eval: EvalConfig::default(),
             truth_max_gap_us: 500_000,
-            label_m,
+            label_m: 1.5,
             recall_window_us: 100_000,
-            oracle_radius_m: label_m,
+            oracle_radius: crate::train::TrainOptions::default().label_radius(),
         }
     }
 }
@@ -356,7 +356,13 @@ impl Ablation {
                     self.cfg.label_m,
                     self.cfg.recall_window_us,
                 ));
-                per_sequence.extend(SequenceFigures::of(r, t, self.cfg.label_m, rep, oracle_rep));
+                per_sequence.extend(SequenceFigures::of(
+                    r,
+                    t,
+                    &self.cfg.oracle_radius,
+                    rep,
+                    oracle_rep,
+                ));
             }
         }
         (c, per_sequence)
@@ -379,7 +385,7 @@ impl Ablation {
                     r,
                     ground.as_ref(),
                     truth,
-                    self.cfg.oracle_radius_m,
+                    &self.cfg.oracle_radius,
                     cfg,
                     models,
                 )

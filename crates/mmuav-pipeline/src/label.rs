@@ -3,7 +3,33 @@
 //! around it. Outside the truth's time span, or across a gap longer than `max_gap_us`, there is
 //! no label (the frame is left out of training rather than labelled by a guess).
 
-use mmuav_core::{Point, Stamped, Timestamp};
+use mmuav_core::{Point, Sensor, Stamped, Timestamp};
+
+/// How near the truth a detection must lie to be the UAV's: `metres` for the lidars; for the
+/// radar the larger of that and `radar_fraction` × the UAV's range (the radar's angle noise
+/// spreads its returns in proportion to range). The training labels, the oracle and the
+/// near-truth share all use it, so they agree on what "the UAV's detection" is.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct LabelRadius {
+    pub metres: f64,
+    pub radar_fraction: f64,
+}
+
+impl LabelRadius {
+    /// The radius for a detection by `sensor` of a UAV truly at `truth`, metres.
+    pub fn at(&self, sensor: Sensor, truth: &Point) -> f64 {
+        if sensor.is_lidar() {
+            self.metres
+        } else {
+            self.metres.max(self.radar_fraction * truth.coords.norm())
+        }
+    }
+
+    /// Whether `p`, detected by `sensor`, is the UAV truly at `truth`.
+    pub fn contains(&self, sensor: Sensor, truth: &Point, p: &Point) -> bool {
+        (p - truth).norm() <= self.at(sensor, truth)
+    }
+}
 
 /// A time-sorted ground-truth trajectory.
 #[derive(Debug, Clone, Default)]

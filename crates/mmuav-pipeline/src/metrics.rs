@@ -11,7 +11,7 @@
 use mmuav_core::{Detection, Point, Stamped, Timestamp};
 use mmuav_eval::EvalReport;
 
-use crate::label::Truth;
+use crate::label::{LabelRadius, Truth};
 use crate::SequenceResult;
 
 #[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize)]
@@ -77,18 +77,18 @@ fn any_within(times: &[Timestamp], t: Timestamp, window_us: i64) -> bool {
 /// stops does not cover the rest.
 pub const COVER_WINDOW_US: i64 = 250_000;
 
-/// Of `detections` within `label_m` of the truth at their time, the share that `used` marks
+/// Of `detections` within `radius` of the truth at their time, the share that `used` marks
 /// (parallel to `detections`); `None` without such detections.
 pub fn near_truth_used(
     detections: &[Detection],
     used: &[bool],
     truth: &Truth,
-    label_m: f64,
+    radius: &LabelRadius,
 ) -> Option<f64> {
     let (mut near, mut near_used) = (0usize, 0usize);
     for (i, d) in detections.iter().enumerate() {
         let Some(tp) = truth.at(d.t) else { continue };
-        if (d.position - tp).norm() <= label_m {
+        if radius.contains(d.sensor, &tp, &d.position) {
             near += 1;
             if used.get(i).copied().unwrap_or(false) {
                 near_used += 1;
@@ -151,7 +151,7 @@ impl SequenceFigures {
     pub fn of(
         r: &SequenceResult,
         truth: &Truth,
-        label_m: f64,
+        radius: &LabelRadius,
         step: &EvalReport,
         oracle: &EvalReport,
     ) -> Option<Self> {
@@ -159,7 +159,7 @@ impl SequenceFigures {
             name: r.name.clone(),
             mse: sequence_mse(step, &r.name)?,
             oracle_mse: sequence_mse(oracle, &r.name)?,
-            near_truth_used: near_truth_used(&r.detections, &r.used, truth, label_m),
+            near_truth_used: near_truth_used(&r.detections, &r.used, truth, radius),
             covered: covered(&r.track, truth),
         })
     }
@@ -168,6 +168,14 @@ impl SequenceFigures {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A radius of `m` metres whatever the sensor.
+    fn lidar(m: f64) -> LabelRadius {
+        LabelRadius {
+            metres: m,
+            radar_fraction: 0.0,
+        }
+    }
     use mmuav_core::Sensor;
     use mmuav_eval::{evaluate, EvalConfig};
     use mmuav_io::csv::ResultRow;
@@ -204,16 +212,22 @@ mod tests {
             det(300_000, 3.2, 0.0, 0.0), // near, used
         ];
         let used = [true, true, false, true, true];
-        let share = near_truth_used(&dets, &used, &truth(), 1.5).unwrap();
+        let share = near_truth_used(&dets, &used, &truth(), &lidar(1.5)).unwrap();
         assert!((share - 2.0 / 3.0).abs() < 1e-12, "{share}");
         // A tighter radius leaves only the two detections on the truth, one of them used.
-        assert_eq!(near_truth_used(&dets, &used, &truth(), 0.5), Some(0.5));
+        assert_eq!(
+            near_truth_used(&dets, &used, &truth(), &lidar(0.5)),
+            Some(0.5)
+        );
         // Nothing near the truth, or no truth at all: no share.
         assert_eq!(
-            near_truth_used(&dets[1..2], &used[1..2], &truth(), 1.5),
+            near_truth_used(&dets[1..2], &used[1..2], &truth(), &lidar(1.5)),
             None
         );
-        assert_eq!(near_truth_used(&dets, &used, &Truth::default(), 1.5), None);
+        assert_eq!(
+            near_truth_used(&dets, &used, &Truth::default(), &lidar(1.5)),
+            None
+        );
     }
 
     #[test]
@@ -272,7 +286,7 @@ mod tests {
         let truth_rows = [row(0.0)];
         let step = evaluate(&[row(3.0)], &truth_rows, EvalConfig::default()).unwrap();
         let oracle = evaluate(&[row(1.0)], &truth_rows, EvalConfig::default()).unwrap();
-        let f = SequenceFigures::of(&r, &truth(), 1.5, &step, &oracle).unwrap();
+        let f = SequenceFigures::of(&r, &truth(), &lidar(1.5), &step, &oracle).unwrap();
         assert_eq!(
             f,
             SequenceFigures {
@@ -294,7 +308,7 @@ mod tests {
         )
         .unwrap();
         assert_eq!(
-            SequenceFigures::of(&r, &truth(), 1.5, &other, &oracle),
+            SequenceFigures::of(&r, &truth(), &lidar(1.5), &other, &oracle),
             None
         );
     }

@@ -16,20 +16,20 @@
 use mmuav_core::Detection;
 use mmuav_detect::GroundMap;
 
-use crate::label::Truth;
+use crate::label::{LabelRadius, Truth};
 use crate::run::finish_scored;
 use crate::stage::Scored;
 use crate::{PipelineConfig, PipelineError, PipelineModels, SequenceResult};
 
-/// For each detection, whether it lies within `radius_m` of the truth at its time (never where
+/// For each detection, whether it lies within `radius` of the truth at its time (never where
 /// the truth has no position: outside its span or inside a gap).
-pub fn keep_mask(detections: &[Detection], truth: &Truth, radius_m: f64) -> Vec<bool> {
+pub fn keep_mask(detections: &[Detection], truth: &Truth, radius: &LabelRadius) -> Vec<bool> {
     detections
         .iter()
         .map(|d| {
             truth
                 .at(d.t)
-                .is_some_and(|tp| (d.position - tp).norm() <= radius_m)
+                .is_some_and(|tp| radius.contains(d.sensor, &tp, &d.position))
         })
         .collect()
 }
@@ -41,12 +41,12 @@ pub fn answer(
     result: &SequenceResult,
     ground: Option<&GroundMap>,
     truth: &Truth,
-    radius_m: f64,
+    radius: &LabelRadius,
     cfg: &PipelineConfig,
     models: &PipelineModels,
 ) -> Result<SequenceResult, PipelineError> {
     let scored = Scored {
-        keep: keep_mask(&result.detections, truth, radius_m),
+        keep: keep_mask(&result.detections, truth, radius),
         detections: result.detections.clone(),
     };
     finish_scored(&result.name, scored, ground, &result.queries, cfg, models)
@@ -90,15 +90,43 @@ mod tests {
             det(1_200_000, 12.0, 1.0, Sensor::Avia), // the last sample: kept
             det(1_300_000, 12.0, 0.0, Sensor::Avia), // after the truth
         ];
+        let r = |metres: f64| LabelRadius {
+            metres,
+            radar_fraction: 0.08,
+        };
         assert_eq!(
-            keep_mask(&dets, &truth, 1.5),
+            keep_mask(&dets, &truth, &r(1.5)),
             [true, false, true, false, false, true, false]
         );
         // The radius is the oracle's: a wider one takes the 1.6 m one too.
         assert_eq!(
-            keep_mask(&dets, &truth, 1.7),
+            keep_mask(&dets, &truth, &r(1.7)),
             [true, true, true, false, false, true, false]
         );
-        assert!(keep_mask(&dets, &Truth::default(), 1.5).iter().all(|k| !k));
+        assert!(keep_mask(&dets, &Truth::default(), &r(1.5))
+            .iter()
+            .all(|k| !k));
+    }
+
+    #[test]
+    fn a_far_radar_return_is_kept_within_its_share_of_the_range() {
+        // The UAV 100 m out: the radar's radius is 8 m there, a lidar's stays 1.5 m.
+        let truth = Truth::new(
+            vec![Stamped::new(
+                Timestamp::from_micros(0),
+                Point::new(100.0, 0.0, 0.0),
+            )],
+            500_000,
+        );
+        let r = LabelRadius {
+            metres: 1.5,
+            radar_fraction: 0.08,
+        };
+        let dets = [
+            det(0, 100.0, 7.9, Sensor::Radar),
+            det(0, 100.0, 8.1, Sensor::Radar),
+            det(0, 100.0, 1.6, Sensor::Avia),
+        ];
+        assert_eq!(keep_mask(&dets, &truth, &r), [true, false, false]);
     }
 }

@@ -44,6 +44,17 @@ pub struct TrainOptions {
     pub original: bool,
 }
 
+impl TrainOptions {
+    /// The labels' radius: [`TrainOptions::label_distance_m`], and for the radar
+    /// [`TrainOptions::radar_label_fraction`] of the range.
+    pub fn label_radius(&self) -> crate::label::LabelRadius {
+        crate::label::LabelRadius {
+            metres: self.label_distance_m,
+            radar_fraction: self.radar_label_fraction,
+        }
+    }
+}
+
 impl Default for TrainOptions {
     fn default() -> Self {
         Self {
@@ -137,13 +148,7 @@ pub fn collect_loaded(
             continue;
         };
         let lidar = c.sensor.is_lidar();
-        let tol = if lidar {
-            opts.label_distance_m
-        } else {
-            opts.label_distance_m
-                .max(opts.radar_label_fraction * tp.coords.norm())
-        };
-        let is_uav = (c.centroid - tp).norm() <= tol;
+        let is_uav = opts.label_radius().contains(c.sensor, &tp, &c.centroid);
         if is_uav && lidar && !c.points.is_empty() {
             out.centre.push((c.points.clone(), tp - c.centroid));
             out.uav.push(Detection {

@@ -11,3 +11,4 @@ pub mod simulate;
 pub mod stats;
 pub mod train;
 pub mod truth;
+pub mod worlds;
