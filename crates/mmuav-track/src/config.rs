@@ -35,6 +35,43 @@ pub struct SelectionConfig {
     /// Tracks whose hit positions span less than this (bounding-box diagonal, metres) are
     /// taken as static clutter and only chosen when no other track qualifies.
     pub min_extent_m: f64,
+    /// A track that only the radar ever hit and whose hit positions span less than this
+    /// fraction of their mean range may be a fixed reflector (a mast, a fence, a roof edge:
+    /// seen through the radar's angle noise it wanders by a few per cent of its range); it
+    /// does not win over a track that a lidar saw and that moved by that share of its own
+    /// range. A far UAV that hovers, seen by the
+    /// radar alone, looks the same, so the rule never prefers a radar-only track to it. 0
+    /// disables the rule.
+    #[serde(default)]
+    pub radar_still_per_m: f64,
+}
+
+impl SelectionConfig {
+    /// Whether `track` spans less than [`SelectionConfig::min_extent_m`].
+    pub fn is_static(&self, track: &crate::Track) -> bool {
+        track.extent() < self.min_extent_m
+    }
+
+    /// Whether `track` is a still radar-only track by [`SelectionConfig::radar_still_per_m`]
+    /// (never when the rule is off or a lidar hit it).
+    pub fn is_still_radar(&self, track: &crate::Track) -> bool {
+        self.radar_still_per_m > 0.0
+            && !has_lidar_hits(track)
+            && track.sensors().contains(mmuav_core::Sensor::Radar)
+            && !self.moves_by_share(track)
+    }
+
+    /// Whether `track` spans at least [`SelectionConfig::radar_still_per_m`] of its range.
+    pub fn moves_by_share(&self, track: &crate::Track) -> bool {
+        track.extent() >= self.radar_still_per_m * track.mean_hit_range()
+    }
+}
+
+/// Whether a lidar ever hit `track`.
+pub fn has_lidar_hits(track: &crate::Track) -> bool {
+    mmuav_core::Sensor::LIDARS
+        .iter()
+        .any(|&s| track.sensors().contains(s))
 }
 
 impl Default for SelectionConfig {
@@ -42,6 +79,7 @@ impl Default for SelectionConfig {
         Self {
             min_hits: 3,
             min_extent_m: 2.0,
+            radar_still_per_m: 0.0,
         }
     }
 }
@@ -175,6 +213,7 @@ impl TrackerConfig {
             selection: SelectionConfig {
                 min_hits: 1,
                 min_extent_m: 0.0,
+                radar_still_per_m: 0.0,
             },
             stitching: StitchConfig::default(),
             merging: MergeConfig::disabled(),

@@ -3,7 +3,10 @@
 //!
 //! * [`best_track`]: among confirmed tracks with at least `min_hits` hits, the one with the
 //!   highest track score, preferring tracks that moved at least `min_extent_m` (static
-//!   clutter such as a building corner scores as well as a UAV but does not move).
+//!   clutter such as a building corner scores as well as a UAV but does not move); a
+//!   radar-only track that stays within a share of its range (a fixed reflector seen through
+//!   the radar's angle noise, [`SelectionConfig::is_still_radar`]) gives way to the best
+//!   track a lidar saw that moved by that share of its own range.
 //! * [`stitch`]: from a seed track, repeatedly joins the confirmed fragment that starts after
 //!   the chain's last hit (or ends before its first step) within `max_gap_s`, whose boundary
 //!   state agrees with the chain's predicted by the motion model within a chi-square gate;
@@ -33,6 +36,7 @@ where
 {
     let mut best_moving: Option<&Track> = None;
     let mut best_any: Option<&Track> = None;
+    let mut best_lidar_moving: Option<&Track> = None;
     let better = |cand: &Track, cur: Option<&Track>| match cur {
         None => true,
         Some(c) => cand.score() > c.score() || (cand.score() == c.score() && cand.id() < c.id()),
@@ -45,11 +49,22 @@ where
         if better(t, best_any) {
             best_any = Some(t);
         }
-        if t.extent() >= selection.min_extent_m && better(t, best_moving) {
-            best_moving = Some(t);
+        if !selection.is_static(t) {
+            if better(t, best_moving) {
+                best_moving = Some(t);
+            }
+            if crate::config::has_lidar_hits(t)
+                && selection.moves_by_share(t)
+                && better(t, best_lidar_moving)
+            {
+                best_lidar_moving = Some(t);
+            }
         }
     }
-    best_moving.or(best_any)
+    match best_moving.or(best_any) {
+        Some(t) if selection.is_still_radar(t) => best_lidar_moving.or(Some(t)),
+        other => other,
+    }
 }
 
 /// A trajectory made of one or more track fragments.

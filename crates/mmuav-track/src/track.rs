@@ -390,6 +390,20 @@ impl Track {
 
     /// Diagonal of the bounding box of the filtered positions at hits, metres: a static
     /// object's track has a small extent.
+    /// Mean distance of the hits' filtered positions from the rig, metres (0 without hits).
+    pub fn mean_hit_range(&self) -> f64 {
+        let (mut sum, mut n) = (0.0, 0usize);
+        for s in self.steps.iter().filter(|s| s.is_hit()) {
+            sum += s.filtered.position().coords.norm();
+            n += 1;
+        }
+        if n == 0 {
+            0.0
+        } else {
+            sum / n as f64
+        }
+    }
+
     pub fn extent(&self) -> f64 {
         let mut lo = Point::new(f64::INFINITY, f64::INFINITY, f64::INFINITY);
         let mut hi = Point::new(f64::NEG_INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY);

@@ -1,0 +1,90 @@
+//! The picker's fixed-reflector rule: a still radar-only track gives way to a moving track a
+//! lidar saw, and to nothing else (a far UAV hovering in the radar's view looks the same; a
+//! lidar track that never moved is no better a guess).
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a panic is the report
+
+use mmuav_core::{Point, Sensor, Timestamp};
+use mmuav_track::{
+    best_track, GaussianState, SelectionConfig, StateMatrix, StateVector, StepKind, Track, TrackId,
+    TrackStep,
+};
+
+/// A confirmed track of `n` hits by `sensor`, 100 ms apart, at `at(k)`, with `score`.
+fn track(id: u64, sensor: Sensor, n: usize, score: f64, at: impl Fn(usize) -> Point) -> Track {
+    let steps = (0..n)
+        .map(|k| {
+            let t = Timestamp::from_micros(k as i64 * 100_000);
+            let mut mean = StateVector::zeros();
+            mean.fixed_rows_mut::<3>(0).copy_from(&at(k).coords);
+            let s = GaussianState::new(t, mean, StateMatrix::identity() * 0.1);
+            TrackStep {
+                t,
+                kind: StepKind::Hit {
+                    sensor,
+                    measurement: at(k),
+                    detection_score: 0.9,
+                    mahalanobis_sq: 1.0,
+                },
+                predicted: Some(s.clone()),
+                filtered: s,
+            }
+        })
+        .collect::<Vec<_>>();
+    let confirmed = Some(steps[2].t);
+    Track::from_history(TrackId(id), steps, score, confirmed, None).unwrap()
+}
+
+/// A fixed reflector 60 m out, wandering ±1.5 m with the radar's noise (under 8 % of 60 m).
+fn reflector(score: f64) -> Track {
+    track(1, Sensor::Radar, 80, score, |k| {
+        Point::new(-60.0, 1.5 * ((k as f64) * 1.7).sin(), 6.0)
+    })
+}
+
+fn rule(on: bool) -> SelectionConfig {
+    SelectionConfig {
+        min_hits: 3,
+        min_extent_m: 0.0,
+        radar_still_per_m: if on { 0.08 } else { 0.0 },
+    }
+}
+
+#[test]
+fn a_still_radar_only_track_gives_way_to_a_moving_lidar_track() {
+    // The UAV, seen by the Avia, climbing 10 m; it scores less than the reflector.
+    let uav = track(2, Sensor::Avia, 30, 50.0, |k| {
+        Point::new(-3.0, -10.0, 15.0 + 0.33 * k as f64)
+    });
+    let tracks = vec![reflector(300.0), uav];
+    assert_eq!(best_track(&tracks, &rule(false)).unwrap().id(), TrackId(1));
+    assert_eq!(best_track(&tracks, &rule(true)).unwrap().id(), TrackId(2));
+    assert!(rule(true).is_still_radar(&tracks[0]));
+    assert!(!rule(true).is_still_radar(&tracks[1]));
+}
+
+#[test]
+fn a_still_radar_only_track_keeps_its_place_against_radar_only_tracks() {
+    // A far UAV hovering 145 m out is as still as a reflector; a radar clutter track that
+    // wanders 24 m must not take its place, nor a lidar track that never moved.
+    let far_uav = track(1, Sensor::Radar, 13, 120.0, |k| {
+        Point::new(-112.0, -57.0 + 0.2 * (k as f64).sin(), 69.0)
+    });
+    let clutter = track(2, Sensor::Radar, 14, 90.0, |k| {
+        Point::new(-40.0, 17.8 - 1.8 * k as f64, 10.0)
+    });
+    let still_lidar = track(3, Sensor::Lidar360, 20, 80.0, |_| Point::new(5.0, 0.0, 0.0));
+    let picker = rule(true);
+    let tracks = vec![far_uav, clutter, still_lidar];
+    assert_eq!(best_track(&tracks, &picker).unwrap().id(), TrackId(1));
+    // The rule is about radar-only tracks: a still radar track the Mid-360 also hit is not
+    // one.
+    let mixed = track(4, Sensor::Radar, 10, 10.0, |_| Point::new(-20.0, 0.0, 2.0));
+    assert!(picker.is_still_radar(&mixed));
+    let mut with_lidar = mixed.steps().to_vec();
+    if let Some(StepKind::Hit { sensor, .. }) = with_lidar.last_mut().map(|s| &mut s.kind) {
+        *sensor = Sensor::Lidar360;
+    }
+    let confirmed = Some(with_lidar[2].t);
+    let mixed = Track::from_history(TrackId(4), with_lidar, 10.0, confirmed, None).unwrap();
+    assert!(!picker.is_still_radar(&mixed));
+}
