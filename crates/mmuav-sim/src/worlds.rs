@@ -196,18 +196,25 @@ pub enum Preset {
     Agile,
     /// Far from every training range at once: dense, far-reaching radar clutter with
     /// reflectors, a weak radar, a dark UAV, static returns above the rig, agile flights,
-    /// take-off next to the rig and dropouts. Kept out of development and training.
+    /// take-off next to the rig and dropouts. Used in development (its failures were
+    /// studied); kept out of training.
     Unseen,
+    /// A coast: open ground with few buildings, many birds, far-reaching radar clutter with
+    /// strong multipath over water, stale radar messages, a stronger lidar bias and more
+    /// spurious Avia returns; take-off next to the rig and mid-flight starts. Added for the
+    /// acceptance of issue 9 and never used in development or training.
+    Coast,
 }
 
 impl Preset {
-    pub const ALL: [Preset; 6] = [
+    pub const ALL: [Preset; 7] = [
         Preset::Default,
         Preset::DenseRadar,
         Preset::Urban,
         Preset::Degraded,
         Preset::Agile,
         Preset::Unseen,
+        Preset::Coast,
     ];
 
     /// Its name on the command line and in `world.json`.
@@ -219,6 +226,7 @@ impl Preset {
             Preset::Degraded => "degraded",
             Preset::Agile => "agile",
             Preset::Unseen => "unseen",
+            Preset::Coast => "coast",
         }
     }
 
@@ -276,6 +284,20 @@ impl Preset {
                 ("takeoff_near_rig_prob", 0.6),
                 ("mid_flight_prob", 0.55),
                 ("dropout_prob", 0.3),
+            ],
+            Preset::Coast => &[
+                ("scene_density", 0.4),
+                ("walkers", 0.5),
+                ("cars", 0.0),
+                ("birds", 7.0),
+                ("radar_clutter_per_frame", 4.0),
+                ("radar_clutter_max_m", 200.0),
+                ("radar_multipath_prob", 0.5),
+                ("radar_repeat_prob", 0.75),
+                ("lidar_bias_scale", 2.0),
+                ("avia_spurious_prob", 0.6),
+                ("takeoff_near_rig_prob", 0.5),
+                ("mid_flight_prob", 0.5),
             ],
         }
     }
@@ -482,11 +504,13 @@ mod tests {
         let r = WorldRanges::training();
         r.validate().unwrap();
         assert!(r.outside(&SimConfig::default()).is_empty());
-        let unseen = Preset::Unseen.apply(&SimConfig::default());
-        let out = r.outside(&unseen);
-        assert!(out.len() >= 8, "{out:?}");
-        for (name, v, [lo, hi]) in out {
-            assert!(v < lo || v > hi, "{name}");
+        for (p, least) in [(Preset::Unseen, 8), (Preset::Coast, 8)] {
+            let cfg = p.apply(&SimConfig::default());
+            let out = r.outside(&cfg);
+            assert!(out.len() >= least, "{}: {out:?}", p.name());
+            for (name, v, [lo, hi]) in out {
+                assert!(v < lo || v > hi, "{name}");
+            }
         }
     }
 

@@ -35,7 +35,7 @@ pub struct Args {
     #[arg(long)]
     pub config: Option<PathBuf>,
     /// The world to draw from: a preset (default, dense-radar, urban, degraded, agile,
-    /// unseen) or `random` (each sequence draws its own world from the training ranges).
+    /// unseen, coast) or `random` (each sequence draws its own world from the training ranges).
     /// Applied on top of --config; recorded in each split's world.json.
     #[arg(long)]
     pub world: Option<String>,
