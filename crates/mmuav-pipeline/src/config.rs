@@ -75,13 +75,14 @@ pub const RTS_SMOOTHING_PER_POINT: f64 = 0.0025;
 /// structure already, and a UAV hovering near the rig (the real sample) must win on its score.
 pub const FUSED_MIN_EXTENT_M: f64 = 0.0;
 
-/// The fused tracker's fixed-reflector rule: a track only the radar saw that spans less than
-/// this fraction of its range never wins the selection over one that moved
-/// ([`mmuav_track::SelectionConfig::radar_still_per_m`]). Not tuned: the radar's label
-/// fraction (`TrainOptions::radar_label_fraction`, 8 % of the range, about three sigmas of
-/// its 1.5° angle noise), checked on the development worlds (seeds 9002-9007 of
-/// `mmuav worlds`) and the development splits d5150 and d6160.
-pub const FUSED_RADAR_STILL_PER_M: f64 = 0.08;
+/// The fused tracker's fixed-reflector rule: a track only the radar saw whose hit positions
+/// spread (RMS) less than this fraction of their range gives way to a moving track a lidar saw
+/// ([`mmuav_track::SelectionConfig::radar_still_per_m`]). Set from the radar's noise, not
+/// tuned: its 1.5° angle noise is 0.026 per metre of range and filtering shrinks it, so a fixed
+/// reflector stays well under 0.04 while a UAV that flies a few metres at 50 m exceeds it.
+/// Checked on the development worlds (`mmuav worlds`, seeds 9002-9007 and 20261217-22) and
+/// the development splits d5150 and d6160: no sequence got worse.
+pub const FUSED_RADAR_STILL_PER_M: f64 = 0.04;
 
 /// Classifier probability a candidate needs to start a track ([`PipelineConfig::threshold`]).
 /// Not tuned: the classifier's even odds (set with the first pipeline, commit 344daa9).

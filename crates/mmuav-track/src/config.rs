@@ -35,9 +35,10 @@ pub struct SelectionConfig {
     /// Tracks whose hit positions span less than this (bounding-box diagonal, metres) are
     /// taken as static clutter and only chosen when no other track qualifies.
     pub min_extent_m: f64,
-    /// A track that only the radar ever hit and whose hit positions span less than this
-    /// fraction of their mean range may be a fixed reflector (a mast, a fence, a roof edge:
-    /// seen through the radar's angle noise it wanders by a few per cent of its range); it
+    /// A track that only the radar ever hit and whose hit positions spread (RMS about their
+    /// mean) less than this fraction of their mean range may be a fixed reflector (a mast, a
+    /// fence, a roof edge: seen through the radar's angle noise it wanders by a few per cent
+    /// of its range, less once filtered); it
     /// does not win over a track that a lidar saw and that moved by that share of its own
     /// range. A far UAV that hovers, seen by the
     /// radar alone, looks the same, so the rule never prefers a radar-only track to it. 0
@@ -61,9 +62,12 @@ impl SelectionConfig {
             && !self.moves_by_share(track)
     }
 
-    /// Whether `track` spans at least [`SelectionConfig::radar_still_per_m`] of its range.
+    /// Whether the RMS spread of `track`'s hit positions is at least
+    /// [`SelectionConfig::radar_still_per_m`] of their mean range.
     pub fn moves_by_share(&self, track: &crate::Track) -> bool {
-        track.extent() >= self.radar_still_per_m * track.mean_hit_range()
+        track
+            .range_and_spread()
+            .is_some_and(|(range, spread)| spread >= self.radar_still_per_m * range)
     }
 }
 

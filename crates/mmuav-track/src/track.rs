@@ -390,18 +390,28 @@ impl Track {
 
     /// Diagonal of the bounding box of the filtered positions at hits, metres: a static
     /// object's track has a small extent.
-    /// Mean distance of the hits' filtered positions from the rig, metres (0 without hits).
-    pub fn mean_hit_range(&self) -> f64 {
-        let (mut sum, mut n) = (0.0, 0usize);
-        for s in self.steps.iter().filter(|s| s.is_hit()) {
-            sum += s.filtered.position().coords.norm();
-            n += 1;
+    /// The hits' filtered positions: their mean distance from the rig and their RMS distance
+    /// from their own mean, metres (`None` without hits).
+    pub fn range_and_spread(&self) -> Option<(f64, f64)> {
+        let hits: Vec<Point> = self
+            .steps
+            .iter()
+            .filter(|s| s.is_hit())
+            .map(|s| s.filtered.position())
+            .collect();
+        if hits.is_empty() {
+            return None;
         }
-        if n == 0 {
-            0.0
-        } else {
-            sum / n as f64
-        }
+        let n = hits.len() as f64;
+        let range = hits.iter().map(|p| p.coords.norm()).sum::<f64>() / n;
+        let mean = hits.iter().fold(Vec3::zeros(), |a, p| a + p.coords) / n;
+        let spread = (hits
+            .iter()
+            .map(|p| (p.coords - mean).norm_squared())
+            .sum::<f64>()
+            / n)
+            .sqrt();
+        Some((range, spread))
     }
 
     pub fn extent(&self) -> f64 {

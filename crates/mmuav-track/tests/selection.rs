@@ -34,7 +34,7 @@ fn track(id: u64, sensor: Sensor, n: usize, score: f64, at: impl Fn(usize) -> Po
     Track::from_history(TrackId(id), steps, score, confirmed, None).unwrap()
 }
 
-/// A fixed reflector 60 m out, wandering ±1.5 m with the radar's noise (under 8 % of 60 m).
+/// A fixed reflector 60 m out, wandering ±1.5 m with the radar's noise (an RMS spread under 4 % of 60 m).
 fn reflector(score: f64) -> Track {
     track(1, Sensor::Radar, 80, score, |k| {
         Point::new(-60.0, 1.5 * ((k as f64) * 1.7).sin(), 6.0)
@@ -45,7 +45,7 @@ fn rule(on: bool) -> SelectionConfig {
     SelectionConfig {
         min_hits: 3,
         min_extent_m: 0.0,
-        radar_still_per_m: if on { 0.08 } else { 0.0 },
+        radar_still_per_m: if on { 0.04 } else { 0.0 },
     }
 }
 
