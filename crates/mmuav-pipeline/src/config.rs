@@ -84,6 +84,12 @@ pub const FUSED_MIN_EXTENT_M: f64 = 0.0;
 /// the development splits d5150 and d6160: no sequence got worse.
 pub const FUSED_RADAR_STILL_PER_M: f64 = 0.04;
 
+/// The fused tracker scores radar hits against clutter uniform in range and angle, its rate
+/// estimated per sequence from the radar's own detections (`mmuav_track::clutter`): near the
+/// rig, in dense radar clutter, a radar return is worth less and a coasting track takes it less
+/// readily. Never below the uniform density, so sparse clutter is scored as before.
+pub const FUSED_RADAR_CLUTTER: bool = true;
+
 /// Classifier probability a candidate needs to start a track ([`PipelineConfig::threshold`]).
 /// Not tuned: the classifier's even odds (set with the first pipeline, commit 344daa9).
 pub const THRESHOLD: f32 = 0.5;
@@ -247,6 +253,9 @@ impl PipelineConfig {
         if stages.fusion {
             tracker.selection.min_extent_m = FUSED_MIN_EXTENT_M;
             tracker.selection.radar_still_per_m = FUSED_RADAR_STILL_PER_M;
+            if FUSED_RADAR_CLUTTER {
+                tracker.radar_clutter = Some(mmuav_track::clutter::RadarClutterConfig::default());
+            }
         }
         let smooth = match stages.finish {
             Finish::Original => SmoothConfig::original(),

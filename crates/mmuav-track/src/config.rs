@@ -160,6 +160,11 @@ pub struct TrackerConfig {
     /// raises the track score (it adds `min(0, increment)`).
     #[serde(default)]
     pub continuation_min_score: Option<f64>,
+    /// Radar clutter uniform in range and angle, its rate estimated from the detections
+    /// [`crate::Tracker::process`] is given ([`crate::clutter`]); `None`: the uniform
+    /// `score.clutter_density` for every sensor.
+    #[serde(default)]
+    pub radar_clutter: Option<crate::clutter::RadarClutterConfig>,
 }
 
 impl Default for TrackerConfig {
@@ -179,6 +184,7 @@ impl Default for TrackerConfig {
             stitching: StitchConfig::default(),
             merging: MergeConfig::default(),
             continuation_min_score: None,
+            radar_clutter: None,
         }
     }
 }
@@ -222,6 +228,7 @@ impl TrackerConfig {
             stitching: StitchConfig::default(),
             merging: MergeConfig::disabled(),
             continuation_min_score: None,
+            radar_clutter: None,
         }
     }
 
@@ -247,6 +254,9 @@ impl TrackerConfig {
             if micros < 0 {
                 return bad("scan window must be >= 0 microseconds");
             }
+        }
+        if let Some(Err(m)) = self.radar_clutter.as_ref().map(|c| c.validate()) {
+            return bad(&m);
         }
         if self.continuation_min_score.is_some_and(f64::is_nan) {
             return bad("continuation_min_score is NaN");

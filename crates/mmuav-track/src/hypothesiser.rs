@@ -77,6 +77,8 @@ pub struct Candidates<'a> {
     pub detections: &'a [Detection],
     /// The measurement noise of each detection of the scan.
     pub noises: &'a [MeasMatrix],
+    /// The clutter density at each detection of the scan ([`crate::clutter`]).
+    pub clutter: &'a [f64],
     /// Indices into `detections` of this time's detections, sorted by `x`.
     pub by_x: &'a [usize],
     /// Their `x`, in the same order.
@@ -139,7 +141,12 @@ impl ScoreConfig {
 
     /// Score increment of a hit with innovation log-likelihood `log_likelihood`.
     pub fn hit(&self, log_likelihood: f64, detection_score: f64) -> f64 {
-        (self.detection_probability / self.clutter_density).ln()
+        self.hit_in(log_likelihood, detection_score, self.clutter_density)
+    }
+
+    /// [`ScoreConfig::hit`] where the clutter density is `clutter_density`.
+    pub fn hit_in(&self, log_likelihood: f64, detection_score: f64, clutter_density: f64) -> f64 {
+        (self.detection_probability / clutter_density).ln()
             + log_likelihood
             + self.detection_score_weight * Self::logit(detection_score)
     }
@@ -183,8 +190,9 @@ pub trait Hypothesiser: Send + Sync {
     fn miss_cost(&self) -> f64;
 
     /// Track-score increment of a hit whose innovation has log-likelihood
-    /// `log_likelihood`, by a detection scoring `detection_score`.
-    fn hit_score(&self, log_likelihood: f64, detection_score: f64) -> f64;
+    /// `log_likelihood`, by a detection scoring `detection_score` where the clutter density is
+    /// `clutter_density`.
+    fn hit_score(&self, log_likelihood: f64, detection_score: f64, clutter_density: f64) -> f64;
 
     /// Track-score increment of a counted miss.
     fn miss_score(&self) -> f64;
@@ -239,14 +247,15 @@ impl GatingHypothesiser {
         }
     }
 
-    /// Gate test of one predicted state against measurement `z` with noise `r`: `Some` when
-    /// the pair passes the gate.
+    /// Gate test of one predicted state against measurement `z` with noise `r`, where the
+    /// clutter density is `clutter_density`: `Some` when the pair passes the gate.
     pub fn test(
         &self,
         updater: &dyn Updater,
         predicted: &GaussianState,
         z: &MeasVector,
         r: &MeasMatrix,
+        clutter_density: f64,
     ) -> Option<PairScore> {
         let dz = z - predicted.mean.fixed_rows::<3>(0);
         let distance = dz.norm();
@@ -272,7 +281,7 @@ impl GatingHypothesiser {
                 }
                 let s = &self.score;
                 let cost =
-                    -((s.detection_probability / s.clutter_density).ln() + innov.log_likelihood());
+                    -((s.detection_probability / clutter_density).ln() + innov.log_likelihood());
                 Some(PairScore {
                     cost,
                     mahalanobis_sq: d2,
@@ -296,8 +305,11 @@ impl Hypothesiser for GatingHypothesiser {
         let radius = self.search_radius(predicted, candidates.max_noise_trace);
         let (px, py, pz) = (predicted.mean[0], predicted.mean[1], predicted.mean[2]);
         for &d in candidates.x_between(px - radius, px + radius) {
-            let (Some(det), Some(r)) = (candidates.detections.get(d), candidates.noises.get(d))
-            else {
+            let (Some(det), Some(r), Some(&lambda)) = (
+                candidates.detections.get(d),
+                candidates.noises.get(d),
+                candidates.clutter.get(d),
+            ) else {
                 debug_assert!(false, "candidate index {d} outside the scan");
                 continue;
             };
@@ -305,7 +317,7 @@ impl Hypothesiser for GatingHypothesiser {
             if (p.y - py).abs() > radius || (p.z - pz).abs() > radius {
                 continue;
             }
-            if let Some(ps) = self.test(updater, predicted, &p.coords, r) {
+            if let Some(ps) = self.test(updater, predicted, &p.coords, r, lambda) {
                 out.push(Hypothesis {
                     track: track_index,
                     detection: d,
@@ -324,8 +336,9 @@ impl Hypothesiser for GatingHypothesiser {
         }
     }
 
-    fn hit_score(&self, log_likelihood: f64, detection_score: f64) -> f64 {
-        self.score.hit(log_likelihood, detection_score)
+    fn hit_score(&self, log_likelihood: f64, detection_score: f64, clutter_density: f64) -> f64 {
+        self.score
+            .hit_in(log_likelihood, detection_score, clutter_density)
     }
 
     fn miss_score(&self) -> f64 {
@@ -389,8 +402,10 @@ impl<H: Hypothesiser> Hypothesiser for HysteresisHypothesiser<H> {
         self.inner.miss_cost()
     }
 
-    fn hit_score(&self, log_likelihood: f64, detection_score: f64) -> f64 {
-        let inc = self.inner.hit_score(log_likelihood, detection_score);
+    fn hit_score(&self, log_likelihood: f64, detection_score: f64, clutter_density: f64) -> f64 {
+        let inc = self
+            .inner
+            .hit_score(log_likelihood, detection_score, clutter_density);
         let doubted = detection_score.is_nan() || detection_score < self.birth_score;
         if doubted {
             inc.min(0.0)
@@ -443,6 +458,7 @@ mod tests {
                 &state(),
                 &MeasVector::new(2.0, 0.0, 0.0),
                 &r,
+                1e-3,
             )
             .unwrap();
         assert!((near.mahalanobis_sq - 4.0).abs() < 1e-12);
@@ -450,8 +466,19 @@ mod tests {
         // cost = -(ln(0.5 / 1e-3) - (4 + ln det I + 3 ln 2 pi) / 2)
         let expect = -(500.0_f64.ln() - 0.5 * (4.0 + 3.0 * (2.0 * std::f64::consts::PI).ln()));
         assert!((near.cost - expect).abs() < 1e-12);
+        // Ten times the clutter density costs ln 10 more.
+        let dense = h
+            .test(
+                &KalmanUpdater,
+                &state(),
+                &MeasVector::new(2.0, 0.0, 0.0),
+                &r,
+                1e-2,
+            )
+            .unwrap();
+        assert!((dense.cost - expect - 10f64.ln()).abs() < 1e-12);
         let far = MeasVector::new(0.0, 4.0, 0.0);
-        assert!(h.test(&KalmanUpdater, &state(), &far, &r).is_none());
+        assert!(h.test(&KalmanUpdater, &state(), &far, &r, 1e-3).is_none());
         // The search radius bounds every passing pair: sqrt(9 * (0.75 + 2.25)).
         let rad = h.search_radius(&state(), 2.25);
         assert!((rad - 27.0_f64.sqrt()).abs() < 1e-12);
@@ -468,6 +495,7 @@ mod tests {
             &state(),
             &MeasVector::new(0.0, 2.9, 0.0),
             &r,
+            1e-4,
         );
         assert!((a.map(|s| s.cost).unwrap_or(0.0) - 2.9).abs() < 1e-12);
         let b = h.test(
@@ -475,6 +503,7 @@ mod tests {
             &state(),
             &MeasVector::new(0.0, 3.1, 0.0),
             &r,
+            1e-4,
         );
         assert!(b.is_none());
         assert_eq!(h.miss_cost(), 3.0);

@@ -24,6 +24,7 @@
 //! [`TrackerConfig::original`] the UG2+ 2024 winner's.
 
 pub mod associator;
+pub mod clutter;
 pub mod config;
 pub mod deleter;
 pub mod error;

@@ -13,6 +13,7 @@ use mmuav_core::{Detection, Timestamp};
 use serde::{Deserialize, Serialize};
 
 use crate::associator::{DataAssociator, GnnAssociator};
+use crate::clutter::{ClutterModel, SensorClutter};
 use crate::config::{ScanPolicy, TrackerConfig};
 use crate::deleter::Deleter;
 use crate::error::TrackError;
@@ -63,6 +64,7 @@ struct Group {
 #[derive(Debug, Default)]
 struct ScanFrame {
     noise: Vec<MeasMatrix>,
+    clutter: Vec<f64>,
     groups: Vec<Group>,
     group_of: Vec<usize>,
     order: Vec<usize>,
@@ -71,10 +73,17 @@ struct ScanFrame {
 }
 
 impl ScanFrame {
-    fn prepare(&mut self, scan: &[Detection], measurement: &dyn MeasurementModel) {
+    fn prepare(
+        &mut self,
+        scan: &[Detection],
+        measurement: &dyn MeasurementModel,
+        clutter: &dyn ClutterModel,
+    ) {
         self.groups.clear();
         self.group_of.clear();
         self.noise.clear();
+        self.clutter.clear();
+        self.clutter.extend(scan.iter().map(|d| clutter.density(d)));
         self.sensors = SensorSet::EMPTY;
         for (i, d) in scan.iter().enumerate() {
             self.sensors.insert(d.sensor);
@@ -116,6 +125,7 @@ impl ScanFrame {
         Candidates {
             detections: scan,
             noises: &self.noise,
+            clutter: &self.clutter,
             by_x: &self.order[g.start..g.end],
             xs: &self.sorted_x[g.start..g.end],
             max_noise_trace: g.max_trace,
@@ -160,6 +170,7 @@ pub struct Tracker {
     predictor: Arc<dyn Predictor>,
     updater: KalmanUpdater,
     measurement: Box<dyn MeasurementModel>,
+    clutter: SensorClutter,
     hypothesiser: Box<dyn Hypothesiser>,
     associator: Box<dyn DataAssociator>,
     initiator: Box<dyn Initiator>,
@@ -208,6 +219,10 @@ impl Tracker {
             }),
             updater: KalmanUpdater,
             measurement: Box::new(config.sensors.clone()),
+            clutter: SensorClutter {
+                uniform: config.score.clutter_density,
+                radar: None,
+            },
             hypothesiser,
             associator: Box::new(GnnAssociator::new()),
             initiator: Box::new(config.initiation),
@@ -242,6 +257,12 @@ impl Tracker {
 
     pub fn stats(&self) -> &TrackerStats {
         &self.stats
+    }
+
+    /// The radar's clutter rate [`Tracker::process`] estimated (false detections per scan,
+    /// metre of range and steradian), when the config asks for it.
+    pub fn radar_clutter_rate(&self) -> Option<f64> {
+        self.clutter.radar.map(|(rate, _)| rate)
     }
 
     /// Time of the last processed scan.
@@ -318,6 +339,12 @@ impl Tracker {
     pub fn process(&mut self, detections: &[Detection]) -> Result<(), TrackError> {
         self.s.batch.clear();
         self.admit(detections);
+        if let (Some(geo), None) = (self.config.radar_clutter, self.clutter.radar) {
+            // The radar's clutter rate from the whole batch (set once, by the first batch).
+            if let Some(rate) = geo.estimate(&self.s.batch) {
+                self.clutter.radar = Some((rate, geo));
+            }
+        }
         let mut batch = std::mem::take(&mut self.s.batch);
         batch.sort_by_key(|d| (d.t, d.sensor));
         let res = self.process_batch(&batch);
@@ -385,7 +412,8 @@ impl Tracker {
             return Ok(());
         };
         let (start, now) = (first.t, last.t);
-        self.frame.prepare(scan, self.measurement.as_ref());
+        self.frame
+            .prepare(scan, self.measurement.as_ref(), &self.clutter);
         self.hypothesise(scan)?;
         let miss_cost = self.hypothesiser.miss_cost();
         let (n_t, n_d) = (self.live.len(), scan.len());
@@ -473,7 +501,10 @@ impl Tracker {
                     filtered: post,
                     trusted: self.initiator.vouches(d),
                 };
-                let inc = self.hypothesiser.hit_score(innov.log_likelihood(), d.score);
+                let lambda = self.frame.clutter[h.detection];
+                let inc = self
+                    .hypothesiser
+                    .hit_score(innov.log_likelihood(), d.score, lambda);
                 self.live[ti].record_hit(hit, inc);
                 return;
             }

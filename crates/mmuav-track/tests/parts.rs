@@ -86,8 +86,9 @@ impl Hypothesiser for IgnoreSensor {
     fn miss_cost(&self) -> f64 {
         self.inner.miss_cost()
     }
-    fn hit_score(&self, log_likelihood: f64, detection_score: f64) -> f64 {
-        self.inner.hit_score(log_likelihood, detection_score)
+    fn hit_score(&self, log_likelihood: f64, detection_score: f64, clutter_density: f64) -> f64 {
+        self.inner
+            .hit_score(log_likelihood, detection_score, clutter_density)
     }
     fn miss_score(&self) -> f64 {
         self.inner.miss_score()
