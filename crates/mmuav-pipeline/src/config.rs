@@ -90,6 +90,11 @@ pub const FUSED_RADAR_STILL_PER_M: f64 = 0.04;
 /// readily. Never below the uniform density, so sparse clutter is scored as before.
 pub const FUSED_RADAR_CLUTTER: bool = true;
 
+/// The fused tracker knows the sensors' fields of view (`mmuav_track::fov`, the rig's as the
+/// format page gives them): a track outside a sensor's view neither takes that sensor's
+/// detections readily nor loses score for its misses.
+pub const FUSED_FIELDS_OF_VIEW: bool = true;
+
 /// Classifier probability a candidate needs to start a track ([`PipelineConfig::threshold`]).
 /// Not tuned: the classifier's even odds (set with the first pipeline, commit 344daa9).
 pub const THRESHOLD: f32 = 0.5;
@@ -255,6 +260,9 @@ impl PipelineConfig {
             tracker.selection.radar_still_per_m = FUSED_RADAR_STILL_PER_M;
             if FUSED_RADAR_CLUTTER {
                 tracker.radar_clutter = Some(mmuav_track::clutter::RadarClutterConfig::default());
+            }
+            if FUSED_FIELDS_OF_VIEW {
+                tracker.fields_of_view = Some(mmuav_track::fov::FieldsOfView::mmaud());
             }
         }
         let smooth = match stages.finish {

@@ -165,6 +165,12 @@ pub struct TrackerConfig {
     /// `score.clutter_density` for every sensor.
     #[serde(default)]
     pub radar_clutter: Option<crate::clutter::RadarClutterConfig>,
+    /// The sensors' fields of view ([`crate::fov`]): a detection's association with a track
+    /// outside its sensor's view is worth the small outside detection probability, and a scan
+    /// counts against a track (its miss lowers the score) only where one of its sensors sees
+    /// it. `None`: every sensor sees everywhere.
+    #[serde(default)]
+    pub fields_of_view: Option<crate::fov::FieldsOfView>,
 }
 
 impl Default for TrackerConfig {
@@ -185,6 +191,7 @@ impl Default for TrackerConfig {
             merging: MergeConfig::default(),
             continuation_min_score: None,
             radar_clutter: None,
+            fields_of_view: None,
         }
     }
 }
@@ -229,6 +236,7 @@ impl TrackerConfig {
             merging: MergeConfig::disabled(),
             continuation_min_score: None,
             radar_clutter: None,
+            fields_of_view: None,
         }
     }
 
@@ -256,6 +264,9 @@ impl TrackerConfig {
             }
         }
         if let Some(Err(m)) = self.radar_clutter.as_ref().map(|c| c.validate()) {
+            return bad(&m);
+        }
+        if let Some(Err(m)) = self.fields_of_view.as_ref().map(|f| f.validate()) {
             return bad(&m);
         }
         if self.continuation_min_score.is_some_and(f64::is_nan) {

@@ -225,11 +225,23 @@ pub struct GatingHypothesiser {
     pub gate: Gate,
     /// P_D and lambda set the likelihood cost of the chi-square gate, and the track score.
     pub score: ScoreConfig,
+    /// Where each sensor sees: outside, a detection of it is worth the outside P_D.
+    pub fields_of_view: Option<crate::fov::FieldsOfView>,
 }
 
 impl GatingHypothesiser {
     pub fn new(gate: Gate, score: ScoreConfig) -> Self {
-        Self { gate, score }
+        Self {
+            gate,
+            score,
+            fields_of_view: None,
+        }
+    }
+
+    /// With the sensors' fields of view.
+    pub fn with_fields_of_view(mut self, fov: Option<crate::fov::FieldsOfView>) -> Self {
+        self.fields_of_view = fov;
+        self
     }
 
     /// Radius around the predicted position outside which no detection whose noise has
@@ -248,14 +260,15 @@ impl GatingHypothesiser {
     }
 
     /// Gate test of one predicted state against measurement `z` with noise `r`, where the
-    /// clutter density is `clutter_density`: `Some` when the pair passes the gate.
+    /// clutter density is `clutter_density` and the sensor detects the track with
+    /// `detection_probability`: `Some` when the pair passes the gate.
     pub fn test(
         &self,
         updater: &dyn Updater,
         predicted: &GaussianState,
         z: &MeasVector,
         r: &MeasMatrix,
-        clutter_density: f64,
+        (clutter_density, detection_probability): (f64, f64),
     ) -> Option<PairScore> {
         let dz = z - predicted.mean.fixed_rows::<3>(0);
         let distance = dz.norm();
@@ -279,9 +292,8 @@ impl GatingHypothesiser {
                 if d2.is_nan() || d2 > threshold {
                     return None;
                 }
-                let s = &self.score;
                 let cost =
-                    -((s.detection_probability / clutter_density).ln() + innov.log_likelihood());
+                    -((detection_probability / clutter_density).ln() + innov.log_likelihood());
                 Some(PairScore {
                     cost,
                     mahalanobis_sq: d2,
@@ -317,7 +329,12 @@ impl Hypothesiser for GatingHypothesiser {
             if (p.y - py).abs() > radius || (p.z - pz).abs() > radius {
                 continue;
             }
-            if let Some(ps) = self.test(updater, predicted, &p.coords, r, lambda) {
+            let pd = self
+                .fields_of_view
+                .map_or(self.score.detection_probability, |f| {
+                    f.detection_probability(det.sensor, predicted, self.score.detection_probability)
+                });
+            if let Some(ps) = self.test(updater, predicted, &p.coords, r, (lambda, pd)) {
                 out.push(Hypothesis {
                     track: track_index,
                     detection: d,
@@ -458,7 +475,7 @@ mod tests {
                 &state(),
                 &MeasVector::new(2.0, 0.0, 0.0),
                 &r,
-                1e-3,
+                (1e-3, 0.5),
             )
             .unwrap();
         assert!((near.mahalanobis_sq - 4.0).abs() < 1e-12);
@@ -473,12 +490,14 @@ mod tests {
                 &state(),
                 &MeasVector::new(2.0, 0.0, 0.0),
                 &r,
-                1e-2,
+                (1e-2, 0.5),
             )
             .unwrap();
         assert!((dense.cost - expect - 10f64.ln()).abs() < 1e-12);
         let far = MeasVector::new(0.0, 4.0, 0.0);
-        assert!(h.test(&KalmanUpdater, &state(), &far, &r, 1e-3).is_none());
+        assert!(h
+            .test(&KalmanUpdater, &state(), &far, &r, (1e-3, 0.5))
+            .is_none());
         // The search radius bounds every passing pair: sqrt(9 * (0.75 + 2.25)).
         let rad = h.search_radius(&state(), 2.25);
         assert!((rad - 27.0_f64.sqrt()).abs() < 1e-12);
@@ -495,7 +514,7 @@ mod tests {
             &state(),
             &MeasVector::new(0.0, 2.9, 0.0),
             &r,
-            1e-4,
+            (1e-4, 0.5),
         );
         assert!((a.map(|s| s.cost).unwrap_or(0.0) - 2.9).abs() < 1e-12);
         let b = h.test(
@@ -503,7 +522,7 @@ mod tests {
             &state(),
             &MeasVector::new(0.0, 3.1, 0.0),
             &r,
-            1e-4,
+            (1e-4, 0.5),
         );
         assert!(b.is_none());
         assert_eq!(h.miss_cost(), 3.0);

@@ -28,6 +28,7 @@ pub mod clutter;
 pub mod config;
 pub mod deleter;
 pub mod error;
+pub mod fov;
 pub mod hungarian;
 pub mod hypothesiser;
 pub mod initiator;

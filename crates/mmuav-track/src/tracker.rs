@@ -9,7 +9,7 @@
 
 use std::sync::Arc;
 
-use mmuav_core::{Detection, Timestamp};
+use mmuav_core::{Detection, Sensor, Timestamp};
 use serde::{Deserialize, Serialize};
 
 use crate::associator::{DataAssociator, GnnAssociator};
@@ -204,7 +204,8 @@ impl Tracker {
     /// initiator, the composite deleter and the coalescence merger.
     pub fn new(config: TrackerConfig) -> Result<Self, TrackError> {
         config.validate()?;
-        let gating = GatingHypothesiser::new(config.gate, config.score);
+        let gating = GatingHypothesiser::new(config.gate, config.score)
+            .with_fields_of_view(config.fields_of_view);
         let hypothesiser: Box<dyn Hypothesiser> = match config.continuation_min_score {
             None => Box::new(gating),
             Some(c) => Box::new(HysteresisHypothesiser {
@@ -516,7 +517,17 @@ impl Tracker {
         }
         if counts {
             if let Some(pred) = self.prediction(ti, None).cloned() {
-                let inc = self.hypothesiser.miss_score();
+                // Negative information only where a sensor of the scan could see the track.
+                let seen = self.config.fields_of_view.is_none_or(|f| {
+                    Sensor::POINT_CLOUDS
+                        .iter()
+                        .any(|&s| self.frame.sensors.contains(s) && f.sees(s, &pred))
+                });
+                let inc = if seen {
+                    self.hypothesiser.miss_score()
+                } else {
+                    0.0
+                };
                 self.live[ti].record_miss(&pred, inc);
             }
         }
