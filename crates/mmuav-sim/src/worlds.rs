@@ -338,7 +338,7 @@ impl WorldRanges {
             ("radar_repeat_prob", 0.2, 0.6),
             ("radar_range_sigma_m", 0.15, 0.5),
             ("radar_angle_sigma_deg", 1.0, 2.5),
-            ("lidar_uav_reflect", 0.45, 0.8),
+            ("lidar_uav_reflect", 0.3, 0.8),
             ("lidar_bias_scale", 0.5, 1.5),
             ("avia_statics", 0.0, 1.5),
             ("avia_spurious_prob", 0.1, 0.4),
