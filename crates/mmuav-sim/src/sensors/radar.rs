@@ -96,6 +96,24 @@ impl Radar {
         })
     }
 
+    /// A point drawn uniformly in azimuth, elevation and range (in that order) within the
+    /// view's half-widths `(half_az, half_el)` (radians) and `ranges`.
+    fn anywhere<R: Rng>(
+        &self,
+        rng: &mut R,
+        (half_az, half_el): (f64, f64),
+        ranges: std::ops::RangeInclusive<f64>,
+    ) -> Point {
+        let az = self.cfg.boresight_az_deg.to_radians() + rng.random_range(-1.0..=1.0) * half_az;
+        let el = self.cfg.tilt_deg.to_radians() + rng.random_range(-1.0..=1.0) * half_el;
+        let r = rng.random_range(ranges);
+        Point::new(
+            r * el.cos() * az.cos(),
+            r * el.cos() * az.sin(),
+            r * el.sin(),
+        )
+    }
+
     /// Probability of detecting a target of diagonal `size` metres at range `r`.
     pub fn detection_prob(size: f64, r: f64) -> f64 {
         let r50 = 140.0 * (size / 0.5).max(0.01).sqrt();
@@ -171,34 +189,14 @@ impl PointSensor for Radar {
         let half_az = (self.cfg.fov_az_deg / 2.0).to_radians();
         let half_el = (self.cfg.fov_el_deg / 2.0).to_radians();
         for _ in 0..poisson(self.false_per_frame, rng) {
-            let az =
-                self.cfg.boresight_az_deg.to_radians() + rng.random_range(-1.0..=1.0) * half_az;
-            let el = self.cfg.tilt_deg.to_radians() + rng.random_range(-1.0..=1.0) * half_el;
-            let r = rng.random_range(3.0..=self.cfg.max_range_m.min(self.false_max_m).max(3.5));
-            pts.push((
-                Point::new(
-                    r * el.cos() * az.cos(),
-                    r * el.cos() * az.sin(),
-                    r * el.sin(),
-                ),
-                false,
-            ));
+            let far = self.cfg.max_range_m.min(self.false_max_m).max(3.5);
+            pts.push((self.anywhere(rng, (half_az, half_el), 3.0..=far), false));
         }
         // Far ghosts, and the fixed reflectors (drawn only where the world has them).
         if self.cfg.max_range_m > FAR_GHOST_MIN_M {
             for _ in 0..poisson(self.far_ghosts_per_frame, rng) {
-                let az =
-                    self.cfg.boresight_az_deg.to_radians() + rng.random_range(-1.0..=1.0) * half_az;
-                let el = self.cfg.tilt_deg.to_radians() + rng.random_range(-1.0..=1.0) * half_el;
-                let r = rng.random_range(FAR_GHOST_MIN_M..=self.cfg.max_range_m);
-                pts.push((
-                    Point::new(
-                        r * el.cos() * az.cos(),
-                        r * el.cos() * az.sin(),
-                        r * el.sin(),
-                    ),
-                    false,
-                ));
+                let ranges = FAR_GHOST_MIN_M..=self.cfg.max_range_m;
+                pts.push((self.anywhere(rng, (half_az, half_el), ranges), false));
             }
         }
         for p in &world.radar_reflectors {
