@@ -258,20 +258,6 @@ pub const MAX_FLIGHT_ATTEMPTS: usize = 1000;
 impl SimConfig {
     /// Checks the settings; the message says which one is wrong.
     pub fn validate(&self) -> Result<(), String> {
-        let finite_nonneg = |name: &str, v: f64| -> Result<(), String> {
-            if v.is_finite() && v >= 0.0 {
-                Ok(())
-            } else {
-                Err(format!("{name} must be a finite number >= 0, got {v}"))
-            }
-        };
-        let prob = |name: &str, v: f64| -> Result<(), String> {
-            if (0.0..=1.0).contains(&v) {
-                Ok(())
-            } else {
-                Err(format!("{name} must be a probability in [0, 1], got {v}"))
-            }
-        };
         if !(self.seconds.is_finite() && self.seconds > 0.0 && self.seconds <= MAX_SECONDS) {
             return Err(format!(
                 "seconds must be in (0, {MAX_SECONDS}], got {}",
@@ -317,27 +303,52 @@ impl SimConfig {
                 self.lidar_bias_scale
             ));
         }
-        finite_nonneg("clutter.radar_false_max_m", c.radar_false_max_m)?;
+        self.validate_world_parts()?;
+        self.world.validate()?;
+        prob("min_observed_fraction", self.min_observed_fraction)?;
+        if !(1..=MAX_FLIGHT_ATTEMPTS).contains(&self.flight_attempts) {
+            return Err(format!(
+                "flight_attempts must be in 1..={MAX_FLIGHT_ATTEMPTS}, got {}",
+                self.flight_attempts
+            ));
+        }
+        if !(0..=4_000_000_000).contains(&self.start_time_s) {
+            return Err(format!(
+                "start_time_s must be in 0..=4e9, got {}",
+                self.start_time_s
+            ));
+        }
+        Ok(())
+    }
+}
+
+impl SimConfig {
+    /// The checks of the parts that worlds vary (`crate::worlds`): the added clutter, the
+    /// radar's detection probability and empty messages, the lidar's UAV reflectance, the
+    /// scene density, the flight options and the dropouts.
+    fn validate_world_parts(&self) -> Result<(), String> {
+        finite_nonneg("clutter.radar_false_max_m", self.clutter.radar_false_max_m)?;
         finite_nonneg(
             "clutter.radar_far_ghosts_per_frame",
-            c.radar_far_ghosts_per_frame,
+            self.clutter.radar_far_ghosts_per_frame,
         )?;
-        finite_nonneg("clutter.radar_reflectors", c.radar_reflectors)?;
-        finite_nonneg("clutter.avia_statics", c.avia_statics)?;
-        if c.radar_far_ghosts_per_frame > 100.0 || c.radar_reflectors > 100.0 {
+        finite_nonneg("clutter.radar_reflectors", self.clutter.radar_reflectors)?;
+        finite_nonneg("clutter.avia_statics", self.clutter.avia_statics)?;
+        if self.clutter.radar_far_ghosts_per_frame > 100.0 || self.clutter.radar_reflectors > 100.0
+        {
             return Err("radar ghosts or reflectors above 100 are not supported".into());
         }
-        if c.avia_statics > 100.0 {
+        if self.clutter.avia_statics > 100.0 {
             return Err("clutter.avia_statics above 100 is not supported".into());
         }
-        let [near, far] = c.avia_static_range_m;
+        let [near, far] = self.clutter.avia_static_range_m;
         if !(near.is_finite() && far.is_finite() && 1.0 <= near && near <= far && far <= 450.0) {
             return Err(format!(
                 "clutter.avia_static_range_m must be [near, far] with 1 <= near <= far <= 450, got [{near}, {far}]"
             ));
         }
-        finite_nonneg("radar.pd_scale", r.pd_scale)?;
-        prob("radar.empty_prob", r.empty_prob)?;
+        finite_nonneg("radaself.radar.pd_scale", self.radar.pd_scale)?;
+        prob("radaself.radar.empty_prob", self.radar.empty_prob)?;
         prob("lidar_uav_reflect", self.lidar_uav_reflect)?;
         if !(self.scene_density.is_finite() && (0.0..=5.0).contains(&self.scene_density)) {
             return Err(format!(
@@ -356,20 +367,24 @@ impl SimConfig {
                 "dropouts.seconds must be [shortest, longest] with 0 < shortest <= longest, got [{lo}, {hi}]"
             ));
         }
-        self.world.validate()?;
-        prob("min_observed_fraction", self.min_observed_fraction)?;
-        if !(1..=MAX_FLIGHT_ATTEMPTS).contains(&self.flight_attempts) {
-            return Err(format!(
-                "flight_attempts must be in 1..={MAX_FLIGHT_ATTEMPTS}, got {}",
-                self.flight_attempts
-            ));
-        }
-        if !(0..=4_000_000_000).contains(&self.start_time_s) {
-            return Err(format!(
-                "start_time_s must be in 0..=4e9, got {}",
-                self.start_time_s
-            ));
-        }
         Ok(())
+    }
+}
+
+/// `Ok` when `v` is finite and not negative; the message names the setting.
+fn finite_nonneg(name: &str, v: f64) -> Result<(), String> {
+    if v.is_finite() && v >= 0.0 {
+        Ok(())
+    } else {
+        Err(format!("{name} must be a finite number >= 0, got {v}"))
+    }
+}
+
+/// `Ok` when `v` is a probability; the message names the setting.
+fn prob(name: &str, v: f64) -> Result<(), String> {
+    if (0.0..=1.0).contains(&v) {
+        Ok(())
+    } else {
+        Err(format!("{name} must be a probability in [0, 1], got {v}"))
     }
 }

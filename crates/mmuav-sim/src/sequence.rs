@@ -268,26 +268,8 @@ fn plan_and_check(
     let mut clock_rng = seed::rng(seed::stream_seed(sseed, "truth-clock"));
     let times = clock::ticks(start, duration_us, &TRUTH_CLOCK, &mut clock_rng);
 
-    let min_fraction = sane(cfg.min_observed_fraction, 0.0, 1.0);
-    let (reusable, flight_attempts, observability_fallback) = if min_fraction > 0.0 {
-        let (mid, avia, radar) = sensor_models(cfg);
-        let check = |w: &World| {
-            observe::check(
-                w,
-                sseed,
-                duration_us,
-                &times,
-                (&mid, &avia, &radar),
-                Some(min_fraction),
-            )
-        };
-        let most = cfg
-            .flight_attempts
-            .clamp(1, crate::config::MAX_FLIGHT_ATTEMPTS);
-        choose_flight(&mut world, most, draw_flight, check)
-    } else {
-        (None, 1, false)
-    };
+    let (reusable, flight_attempts, observability_fallback) =
+        observable_flight(cfg, sseed, duration_us, &times, &mut world, draw_flight);
     let truth = times
         .into_iter()
         .map(|t| Stamped::new(t, world.trajectory.position_at(t)))
@@ -308,6 +290,38 @@ fn plan_and_check(
         config: cfg.clone(),
     };
     (plan, reusable)
+}
+
+/// With the observability check on ([`SimConfig::min_observed_fraction`] > 0), the first
+/// flight (of `draw_flight`'s) that passes it at the truth `times`, else the most promising;
+/// returns what [`choose_flight`] does. With it off: the world's flight, one attempt.
+fn observable_flight(
+    cfg: &SimConfig,
+    sseed: u64,
+    duration_us: i64,
+    times: &[Timestamp],
+    world: &mut World,
+    draw_flight: impl Fn(usize, &crate::scene::Ground) -> Trajectory,
+) -> (Option<observe::Check>, usize, bool) {
+    let min_fraction = sane(cfg.min_observed_fraction, 0.0, 1.0);
+    if min_fraction <= 0.0 {
+        return (None, 1, false);
+    }
+    let (mid, avia, radar) = sensor_models(cfg);
+    let check = |w: &World| {
+        observe::check(
+            w,
+            sseed,
+            duration_us,
+            times,
+            (&mid, &avia, &radar),
+            Some(min_fraction),
+        )
+    };
+    let most = cfg
+        .flight_attempts
+        .clamp(1, crate::config::MAX_FLIGHT_ATTEMPTS);
+    choose_flight(world, most, draw_flight, check)
 }
 
 /// Draws flights for `world` (attempt 0's is in it already) until one passes the

@@ -80,34 +80,7 @@ pub fn run(a: Args) -> Result<()> {
         .ranges
         .clone()
         .unwrap_or_else(|| point_ranges(&train_cfg));
-    let models = match &a.models {
-        Some(dir) if dir.as_os_str() == "builtin" => load_models(None)?,
-        Some(dir) => load_models(Some(dir))?,
-        None => {
-            let cfg = SimConfig {
-                train: a.train,
-                test: 0,
-                seed: a.seed,
-                ..train_cfg.clone()
-            };
-            let dir = a.out.join("train");
-            eprintln!(
-                "[train] world {:?}, {} sequences, seed {}",
-                a.train_world, a.train, a.seed
-            );
-            super::simulate::simulate(&cfg, &dir)?;
-            let opts = TrainOptions {
-                seed: 7,
-                classifier_epochs: a.epochs,
-                centre_epochs: a.epochs,
-                original: a.all_steps,
-                ..TrainOptions::default()
-            };
-            let models_dir = a.out.join("models");
-            super::train::train_into(&dir.join("train"), &models_dir, &opts)?;
-            load_models(Some(&models_dir))?
-        }
-    };
+    let models = models_for(&a, &train_cfg)?;
     let steps: Vec<_> = if a.all_steps {
         ladder()
     } else {
@@ -147,6 +120,38 @@ pub fn run(a: Args) -> Result<()> {
         mmuav_io::atomic::write_bytes(p, serde_json::to_string_pretty(&rows)?.as_bytes())?;
     }
     Ok(())
+}
+
+/// The models to test: `--models` (or the built-in ones), else trained on `train_cfg`'s world.
+fn models_for(a: &Args, train_cfg: &SimConfig) -> Result<mmuav_pipeline::PipelineModels> {
+    Ok(match &a.models {
+        Some(dir) if dir.as_os_str() == "builtin" => load_models(None)?,
+        Some(dir) => load_models(Some(dir))?,
+        None => {
+            let cfg = SimConfig {
+                train: a.train,
+                test: 0,
+                seed: a.seed,
+                ..train_cfg.clone()
+            };
+            let dir = a.out.join("train");
+            eprintln!(
+                "[train] world {:?}, {} sequences, seed {}",
+                a.train_world, a.train, a.seed
+            );
+            super::simulate::simulate(&cfg, &dir)?;
+            let opts = TrainOptions {
+                seed: 7,
+                classifier_epochs: a.epochs,
+                centre_epochs: a.epochs,
+                original: a.all_steps,
+                ..TrainOptions::default()
+            };
+            let models_dir = a.out.join("models");
+            super::train::train_into(&dir.join("train"), &models_dir, &opts)?;
+            load_models(Some(&models_dir))?
+        }
+    })
 }
 
 /// Ranges of one point: a fixed training world's own values.
