@@ -2,19 +2,10 @@
 #![allow(clippy::unwrap_used, clippy::expect_used)] // test and tool code: a panic is the report
 
 use std::path::{Path, PathBuf};
-use std::process::Command;
 
-fn mmuav(args: &[&str]) -> (bool, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_mmuav"))
-        .args(args)
-        .output()
-        .expect("run mmuav");
-    (
-        out.status.success(),
-        String::from_utf8_lossy(&out.stdout).into_owned(),
-        String::from_utf8_lossy(&out.stderr).into_owned(),
-    )
-}
+mod common;
+
+use common::mmuav;
 
 fn sample() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/mmaud-val-seq1")

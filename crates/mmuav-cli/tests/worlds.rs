@@ -3,19 +3,9 @@
 //! with its oracle and the knobs outside the training ranges.
 #![allow(clippy::unwrap_used, clippy::expect_used)] // test and tool code: a panic is the report
 
-use std::process::Command;
+mod common;
 
-fn mmuav(args: &[&str]) -> (bool, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_mmuav"))
-        .args(args)
-        .output()
-        .expect("run mmuav");
-    (
-        out.status.success(),
-        String::from_utf8_lossy(&out.stdout).into_owned(),
-        String::from_utf8_lossy(&out.stderr).into_owned(),
-    )
-}
+use common::mmuav;
 
 #[test]
 fn simulate_prints_and_records_its_world_and_refuses_an_unknown_one() {
