@@ -9,7 +9,7 @@
 use std::path::PathBuf;
 
 use anyhow::{Context, Result};
-use mmuav_pipeline::ablation::{ladder, Ablation, AblationConfig, Quiet, Row};
+use mmuav_pipeline::ablation::{ladder, Ablation, AblationConfig, Row};
 use mmuav_pipeline::train::TrainOptions;
 use mmuav_sim::worlds::{self, WorldRanges};
 use mmuav_sim::SimConfig;
@@ -104,9 +104,9 @@ pub fn run(a: Args) -> Result<()> {
             .map(|(n, v, r)| (n.to_string(), v, r))
             .collect();
         let ab = Ablation::open(&dir, "test", AblationConfig::default())?;
+        let progress = super::ablation::progress();
         for step in &steps {
-            let row = ab.run_step(step, &models, &Quiet)?;
-            eprintln!("  {name}: {} MSE {:.3} m²", step.name, row.mse);
+            let row = ab.run_step(step, &models, &progress)?;
             rows.push(WorldRow {
                 world: name.clone(),
                 seed,
