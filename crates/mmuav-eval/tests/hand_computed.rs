@@ -12,6 +12,13 @@ fn write(dir: &Path, name: &str, text: &str) -> std::path::PathBuf {
     p
 }
 
+/// `dir/name`: a CSV of one row of seq0001 at time `t` (as written), at [1, 2, 3], class 2.
+fn one_row_csv(dir: &Path, name: &str, t: &str) -> std::path::PathBuf {
+    let text =
+        format!("Sequence,Timestamp,Position,Classification\nseq0001,{t},\"[1.0, 2.0, 3.0]\",2\n");
+    write(dir, name, &text)
+}
+
 const TRUTH: &str = "Sequence,Timestamp,Position,Classification
 seq0001,1706255621.600227,\"[1.0, 2.0, 3.0]\",2
 seq0001,1706255621.714190,\"[0.0, 0.0, 10.0]\",2
@@ -110,20 +117,8 @@ fn perfect_prediction_scores_zero_and_duplicates_are_counted() {
 #[test]
 fn rows_at_opposite_ends_of_time_never_match() {
     let d = tempfile::tempdir().unwrap();
-    let truth = read_results(&write(
-        d.path(),
-        "t.csv",
-        "Sequence,Timestamp,Position,Classification\n\
-         seq0001,9223372036854.775807,\"[1.0, 2.0, 3.0]\",2\n",
-    ))
-    .unwrap();
-    let pred = read_results(&write(
-        d.path(),
-        "p.csv",
-        "Sequence,Timestamp,Position,Classification\n\
-         seq0001,-9223372036854.775807,\"[1.0, 2.0, 3.0]\",2\n",
-    ))
-    .unwrap();
+    let truth = read_results(&one_row_csv(d.path(), "t.csv", "9223372036854.775807")).unwrap();
+    let pred = read_results(&one_row_csv(d.path(), "p.csv", "-9223372036854.775807")).unwrap();
     for tolerance_us in [1_000, i64::MAX] {
         let r = evaluate(
             &pred,
@@ -147,22 +142,8 @@ fn rows_at_opposite_ends_of_time_never_match() {
         assert!(table.contains("0 inexact"), "{table}");
     }
     // The other way round, and at i64::MIN µs itself.
-    let min = "-9223372036854.775808";
-    let truth_lo = read_results(&write(
-        d.path(),
-        "t2.csv",
-        &format!(
-            "Sequence,Timestamp,Position,Classification\nseq0001,{min},\"[1.0, 2.0, 3.0]\",2\n"
-        ),
-    ))
-    .unwrap();
-    let pred_hi = read_results(&write(
-        d.path(),
-        "p2.csv",
-        "Sequence,Timestamp,Position,Classification\n\
-         seq0001,9223372036854.775807,\"[1.0, 2.0, 3.0]\",2\n",
-    ))
-    .unwrap();
+    let truth_lo = read_results(&one_row_csv(d.path(), "t2.csv", "-9223372036854.775808")).unwrap();
+    let pred_hi = read_results(&one_row_csv(d.path(), "p2.csv", "9223372036854.775807")).unwrap();
     let cfg = EvalConfig {
         tolerance_us: i64::MAX,
         ..EvalConfig::default()
@@ -177,12 +158,7 @@ fn rows_at_opposite_ends_of_time_never_match() {
 #[test]
 fn a_time_beyond_i64_microseconds_is_a_named_error() {
     let d = tempfile::tempdir().unwrap();
-    let p = write(
-        d.path(),
-        "t.csv",
-        "Sequence,Timestamp,Position,Classification\n\
-         seq0001,9223372036854.775808,\"[1.0, 2.0, 3.0]\",2\n",
-    );
+    let p = one_row_csv(d.path(), "t.csv", "9223372036854.775808");
     let msg = read_results(&p).unwrap_err().to_string();
     assert!(msg.contains("out of range"), "{msg}");
     assert!(msg.contains("9223372036854.775808"), "{msg}");
