@@ -30,14 +30,14 @@ pub struct Knob {
     pub name: &'static str,
     /// What it is, with its unit.
     pub doc: &'static str,
+    read: fn(&SimConfig) -> f64,
     field: fn(&mut SimConfig) -> &mut f64,
 }
 
 impl Knob {
     /// Its value in `cfg`.
     pub fn get(&self, cfg: &SimConfig) -> f64 {
-        let mut c = cfg.clone();
-        *(self.field)(&mut c)
+        (self.read)(cfg)
     }
 
     /// Sets it in `cfg`.
@@ -57,6 +57,7 @@ macro_rules! knob {
         Knob {
             name: $name,
             doc: $doc,
+            read: |$c: &SimConfig| $place,
             field: |$c: &mut SimConfig| &mut $place,
         }
     };

@@ -96,12 +96,7 @@ impl ClutterModel for SensorClutter {
             (Sensor::Radar, Some((rate, geo))) => {
                 let r = d.position.coords.norm().max(geo.min_range_m);
                 // Uniform in range and angle: rate per (m sr) over r^2 m^2 sr^-1 of volume.
-                let polar = rate / (r * r);
-                if polar > self.uniform {
-                    polar
-                } else {
-                    self.uniform
-                }
+                (rate / (r * r)).max(self.uniform)
             }
             _ => self.uniform,
         }

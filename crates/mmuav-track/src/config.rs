@@ -38,11 +38,10 @@ pub struct SelectionConfig {
     /// A track that only the radar ever hit and whose hit positions spread (RMS about their
     /// mean) less than this fraction of their mean range may be a fixed reflector (a mast, a
     /// fence, a roof edge: seen through the radar's angle noise it wanders by a few per cent
-    /// of its range, less once filtered); it
-    /// does not win over a track that a lidar saw and that moved by that share of its own
-    /// range. A far UAV that hovers, seen by the
-    /// radar alone, looks the same, so the rule never prefers a radar-only track to it. 0
-    /// disables the rule.
+    /// of its range, less once filtered); it does not win over a track that a lidar saw and
+    /// that moved by that share of its own range. A far UAV that hovers, seen by the radar
+    /// alone, looks the same, so the rule never prefers a radar-only track to it. 0 disables
+    /// the rule.
     #[serde(default)]
     pub radar_still_per_m: f64,
 }
@@ -73,9 +72,9 @@ impl SelectionConfig {
 
 /// Whether a lidar ever hit `track`.
 pub fn has_lidar_hits(track: &crate::Track) -> bool {
-    mmuav_core::Sensor::LIDARS
-        .iter()
-        .any(|&s| track.sensors().contains(s))
+    track
+        .sensors()
+        .intersects(crate::SensorSet::of(&mmuav_core::Sensor::LIDARS))
 }
 
 impl Default for SelectionConfig {
@@ -106,7 +105,7 @@ pub struct StitchConfig {
 }
 
 fn default_anchor_sensors() -> SensorSet {
-    SensorSet::of(&[Sensor::Lidar360, Sensor::Avia])
+    SensorSet::of(&Sensor::LIDARS)
 }
 
 impl Default for StitchConfig {

@@ -115,8 +115,7 @@ impl FieldsOfView {
     /// deviations of margin).
     pub fn sees(&self, sensor: Sensor, predicted: &GaussianState) -> bool {
         self.of(sensor).is_none_or(|v| {
-            let p = predicted.covariance;
-            let sigma = (p[(0, 0)] + p[(1, 1)] + p[(2, 2)]).max(0.0).sqrt();
+            let sigma = predicted.position_covariance().trace().max(0.0).sqrt();
             v.contains(&predicted.position(), 2.0 * sigma)
         })
     }

@@ -388,8 +388,6 @@ impl Track {
         }
     }
 
-    /// Diagonal of the bounding box of the filtered positions at hits, metres: a static
-    /// object's track has a small extent.
     /// The hits' filtered positions: their mean distance from the rig and their RMS distance
     /// from their own mean, metres (`None` without hits).
     pub fn range_and_spread(&self) -> Option<(f64, f64)> {
@@ -414,6 +412,8 @@ impl Track {
         Some((range, spread))
     }
 
+    /// Diagonal of the bounding box of the filtered positions at hits, metres: a static
+    /// object's track has a small extent.
     pub fn extent(&self) -> f64 {
         let mut lo = Point::new(f64::INFINITY, f64::INFINITY, f64::INFINITY);
         let mut hi = Point::new(f64::NEG_INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY);

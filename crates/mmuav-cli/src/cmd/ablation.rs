@@ -156,7 +156,7 @@ pub fn per_sequence_table(row: &Row) -> String {
 }
 
 /// `v` with three decimals, or `-` without a value.
-fn fixed(v: Option<f64>) -> String {
+pub(crate) fn fixed(v: Option<f64>) -> String {
     v.map_or_else(|| "-".to_string(), |v| format!("{v:.3}"))
 }
 

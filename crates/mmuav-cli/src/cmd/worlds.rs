@@ -181,9 +181,7 @@ pub fn table(rows: &[WorldRow]) -> String {
             r.outside.len(),
             r.row.name,
             r.row.mse,
-            r.row
-                .oracle_mse
-                .map_or_else(|| "-".to_string(), |v| format!("{v:.3}")),
+            super::ablation::fixed(r.row.oracle_mse),
             pct(r.row.near_truth_used),
             pct(r.row.covered),
             r.row.ms_per_seq,
