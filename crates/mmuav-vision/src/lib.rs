@@ -11,6 +11,9 @@
 //! The networks themselves (the crop classifier, the spotter) live in `mmuav-learn`; the
 //! camera geometry in `mmuav-camera`.
 
+pub mod blobs;
 pub mod fusion;
 pub mod keyframes;
+pub mod onnx;
+pub mod onnx_build;
 pub mod vote;
