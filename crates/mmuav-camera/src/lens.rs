@@ -67,6 +67,45 @@ impl Lens {
         }
     }
 
+    /// The parameters as mutable references, named and ordered as in [`Lens::parameters`]:
+    /// the optimiser's view of a lens (calibration from data moves them one by one).
+    pub fn parameters_mut(&mut self) -> Vec<(&'static str, &mut f64)> {
+        match self {
+            Lens::Equidistant { fx, fy, cx, cy } => {
+                vec![("fx", fx), ("fy", fy), ("cx", cx), ("cy", cy)]
+            }
+            Lens::OmniRadtan {
+                xi,
+                fx,
+                fy,
+                cx,
+                cy,
+                k1,
+                k2,
+                p1,
+                p2,
+            } => vec![
+                ("xi", xi),
+                ("fx", fx),
+                ("fy", fy),
+                ("cx", cx),
+                ("cy", cy),
+                ("k1", k1),
+                ("k2", k2),
+                ("p1", p1),
+                ("p2", p2),
+            ],
+        }
+    }
+
+    /// The model's name as the calibration file spells it.
+    pub fn model_name(&self) -> &'static str {
+        match self {
+            Lens::Equidistant { .. } => "equidistant",
+            Lens::OmniRadtan { .. } => "omni-radtan",
+        }
+    }
+
     /// What is wrong with the parameters, if anything.
     pub fn check(&self) -> Result<(), String> {
         for (name, v) in self.parameters() {
@@ -319,6 +358,31 @@ mod tests {
         assert!(v.abs() < 1e-12);
         // Straight behind the sphere there is no image.
         assert_eq!(l.project(&Vector3::new(0.0, 0.0, -1.0)), None);
+    }
+
+    #[test]
+    fn mutable_view_matches_the_named_parameters() {
+        for mut lens in [
+            omni(),
+            Lens::Equidistant {
+                fx: 1.0,
+                fy: 2.0,
+                cx: 3.0,
+                cy: 4.0,
+            },
+        ] {
+            let before = lens.parameters();
+            for (i, (_, v)) in lens.parameters_mut().into_iter().enumerate() {
+                *v += i as f64 + 1.0;
+            }
+            let after = lens.parameters();
+            assert_eq!(before.len(), after.len());
+            for (i, ((n0, v0), (n1, v1))) in before.iter().zip(&after).enumerate() {
+                assert_eq!(n0, n1);
+                assert_eq!(*v1, v0 + i as f64 + 1.0, "{n0}");
+            }
+        }
+        assert_eq!(omni().model_name(), "omni-radtan");
     }
 
     #[test]

@@ -14,9 +14,13 @@
 //! them without a computer-vision framework behind them.
 
 pub mod error;
+pub mod estimate;
 pub mod lens;
 pub mod rig;
 
 pub use error::CameraError;
+pub use estimate::{
+    estimate, fit_view, Correspondence, Estimate, EstimateError, Fit, FitOptions, Free,
+};
 pub use lens::Lens;
 pub use rig::{Camera, Extrinsics, Pixel, Rig, Roi, RIG_FORMAT};
