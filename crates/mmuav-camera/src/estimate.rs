@@ -253,6 +253,8 @@ pub enum EstimateError {
         view: usize,
         views: usize,
     },
+    #[error("view {view} is not in the rig, which has {views} views")]
+    NoView { view: usize, views: usize },
     #[error("calibration options: {0}")]
     Options(String),
     #[error("initial rig: {0}")]
@@ -371,8 +373,7 @@ pub fn fit_view(
         .check()
         .map_err(|e| EstimateError::Rig(e.to_string()))?;
     let Some(camera) = initial.cameras.get(view) else {
-        return Err(EstimateError::NoSuchView {
-            index: 0,
+        return Err(EstimateError::NoView {
             view,
             views: initial.cameras.len(),
         });
@@ -392,15 +393,30 @@ pub fn fit_view(
     if obs.len() < needed {
         return Err(ctx.too_few(obs.len(), needed));
     }
+    let (start, inliers) = rotation_start(&ctx, &obs, options)?;
+    check_spread(&ctx, &obs, &inliers, &start, &free, options)?;
+    let refined = refine(&ctx, &obs, &layout, &free, start, inliers, options)?;
+    check_spread(&ctx, &obs, &refined.inliers, &refined.model, &free, options)?;
+    check_condition(&ctx, &layout, &refined.normal)?;
+    report(&ctx, &obs, &layout, refined)
+}
+
+/// The initial camera turned by the RANSAC rotation, and the correspondences that agree.
+fn rotation_start(
+    ctx: &Ctx,
+    obs: &[Obs],
+    options: &FitOptions,
+) -> Result<(Model, Vec<usize>), EstimateError> {
+    let camera = ctx.camera;
     let start = Model {
         rot: camera.extrinsics.rotation(),
         pos: Vector3::from(camera.extrinsics.position_m),
         lens: camera.lens.clone(),
     };
     let mut rng = ChaCha8Rng::seed_from_u64(
-        options.seed ^ (view as u64 + 1).wrapping_mul(0x9e37_79b9_7f4a_7c15),
+        options.seed ^ (ctx.view as u64 + 1).wrapping_mul(0x9e37_79b9_7f4a_7c15),
     );
-    let pairs = ransac::pairs(&obs, &start);
+    let pairs = ransac::pairs(obs, &start);
     let (rot, inliers) = ransac::rotation(
         &pairs,
         options.ransac_iterations,
@@ -414,15 +430,11 @@ pub fn fit_view(
             pairs.len()
         ))
     })?;
+    let needed = options.min_inliers.max(3);
     if inliers.len() < needed {
         return Err(ctx.too_few(inliers.len(), needed));
     }
-    let start = Model { rot, ..start };
-    check_spread(&ctx, &obs, &inliers, &start, &free, options)?;
-    let refined = refine(&ctx, &obs, &layout, &free, start, inliers, options)?;
-    check_spread(&ctx, &obs, &refined.inliers, &refined.model, &free, options)?;
-    check_condition(&ctx, &layout, &refined.normal)?;
-    report(&ctx, &obs, &layout, refined)
+    Ok((Model { rot, ..start }, inliers))
 }
 
 /// The correspondences of `view` that can be used, in view pixels, and how many were not.
@@ -504,26 +516,20 @@ fn refine(
         };
         // A fit that does not settle is often one that the data do not determine: that
         // reason, where the normal matrix shows it, says more than the iteration count.
-        let solved = lm::minimise(&problem, model, options.max_iterations).map_err(|s| {
-            check_condition(ctx, layout, &s.normal)
-                .err()
-                .unwrap_or_else(|| EstimateError::NoConvergence {
-                    view: ctx.view,
-                    name: ctx.name(),
-                    iterations: iterations + s.iterations,
-                })
-        })?;
+        let solved = lm::minimise(&problem, model, options.max_iterations);
+        if !solved.converged {
+            check_condition(ctx, layout, &solved.normal)?;
+            return Err(EstimateError::NoConvergence {
+                view: ctx.view,
+                name: ctx.name(),
+                iterations: iterations + solved.iterations,
+            });
+        }
         iterations += solved.iterations;
         model = solved.model;
         sigma = robust_sigma(&model, obs, &inliers);
         let gate = (options.inlier_sigmas * sigma).max(options.min_inlier_px);
-        let next: Vec<usize> = (0..obs.len())
-            .filter(|&i| {
-                obs.get(i)
-                    .and_then(|o| model.error_px(o))
-                    .is_some_and(|e| e < gate)
-            })
-            .collect();
+        let next = within(&model, obs, gate);
         if next.len() < needed {
             return Err(ctx.too_few(next.len(), needed));
         }
@@ -540,6 +546,15 @@ fn refine(
             });
         }
     }
+}
+
+/// The correspondences (view indices) that `model` reprojects within `gate` pixels.
+fn within(model: &Model, obs: &[Obs], gate: f64) -> Vec<usize> {
+    obs.iter()
+        .enumerate()
+        .filter(|(_, o)| model.error_px(o).is_some_and(|e| e < gate))
+        .map(|(i, _)| i)
+        .collect()
 }
 
 /// Rays near one direction, or (fitting intrinsics) pixels in a small part or along a line

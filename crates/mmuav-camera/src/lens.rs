@@ -39,32 +39,11 @@ const EPS: f64 = 1e-12;
 impl Lens {
     /// The parameters, for validity checks and tables.
     pub fn parameters(&self) -> Vec<(&'static str, f64)> {
-        match *self {
-            Lens::Equidistant { fx, fy, cx, cy } => {
-                vec![("fx", fx), ("fy", fy), ("cx", cx), ("cy", cy)]
-            }
-            Lens::OmniRadtan {
-                xi,
-                fx,
-                fy,
-                cx,
-                cy,
-                k1,
-                k2,
-                p1,
-                p2,
-            } => vec![
-                ("xi", xi),
-                ("fx", fx),
-                ("fy", fy),
-                ("cx", cx),
-                ("cy", cy),
-                ("k1", k1),
-                ("k2", k2),
-                ("p1", p1),
-                ("p2", p2),
-            ],
-        }
+        let mut copy = self.clone();
+        copy.parameters_mut()
+            .into_iter()
+            .map(|(name, v)| (name, *v))
+            .collect()
     }
 
     /// The parameters as mutable references, named and ordered as in [`Lens::parameters`]:

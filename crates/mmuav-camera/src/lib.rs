@@ -3,7 +3,9 @@
 //! use), each view's placement in the side-by-side image and its extrinsics to the rig (lidar)
 //! frame ([`Camera`]), the calibration file that holds them ([`Rig`], JSON), and what the type
 //! pipeline asks of them: where a 3-D point lands in the image, and the region of interest of
-//! an object of a given size there.
+//! an object of a given size there. [`estimate`] calibrates a rig from data: each view's
+//! extrinsics (and, for the simulator's lens, its intrinsics) from where a detector saw the
+//! UAV against its 3-D ground truth, robust to misses and wrong detections.
 //!
 //! Conventions: the rig frame is the lidar's (metres, z up). A camera frame has z along the
 //! optical axis, x to the image's right and y down. Pixel coordinates are in the whole

@@ -4,138 +4,14 @@
 //! views); the fit must find the hidden rig again, name what it cannot fit, and repeat itself.
 #![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a panic is the report
 
-use mmuav_camera::{
-    estimate, fit_view, Correspondence, EstimateError, FitOptions, Free, Lens, Pixel, Rig,
-};
+mod common;
+
+use common::{detect, flights, hide, omni_lens, omni_rig};
+use mmuav_camera::{estimate, fit_view, Correspondence, EstimateError, FitOptions, Free, Rig};
 use mmuav_core::Point;
-use nalgebra::{Rotation3, Vector3};
+use nalgebra::Vector3;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use rand_distr::{Distribution, Normal, UnitSphere};
-
-/// A rotation of 2–6° about a random axis.
-fn small_turn(rng: &mut ChaCha8Rng) -> Rotation3<f64> {
-    let axis: [f64; 3] = UnitSphere.sample(rng);
-    let angle = rng.random_range(2.0f64..6.0).to_radians();
-    Rotation3::new(Vector3::from(axis) * angle)
-}
-
-/// `rig` with each view's extrinsics moved (and, if asked, its focal lengths and principal
-/// point).
-fn hide(rig: &Rig, rng: &mut ChaCha8Rng, intrinsics: bool) -> Rig {
-    let mut hidden = rig.clone();
-    for cam in &mut hidden.cameras {
-        let e = &mut cam.extrinsics;
-        e.rotation_vector_rad = (small_turn(rng) * e.rotation()).scaled_axis().into();
-        for x in &mut e.position_m {
-            *x += rng.random_range(-0.05..0.05);
-        }
-        if intrinsics {
-            for (name, v) in cam.lens.parameters_mut() {
-                match name {
-                    "fx" | "fy" => *v *= 1.0 + rng.random_range(-0.08..0.08),
-                    "cx" | "cy" => *v += rng.random_range(-15.0..15.0),
-                    _ => {}
-                }
-            }
-        }
-    }
-    hidden
-}
-
-/// Points along UAV flights: straight or gently turning, 2–10 m/s, sampled at 10 Hz, kept
-/// while 5–60 m away and at least 3° above the horizon.
-fn flights(rng: &mut ChaCha8Rng, count: usize) -> Vec<Point> {
-    let mut points = Vec::new();
-    while points.len() < count {
-        let az = rng.random_range(0.0..std::f64::consts::TAU);
-        let el = rng.random_range(10.0f64..85.0).to_radians();
-        let range = rng.random_range(8.0..55.0);
-        let mut p = Vector3::new(el.cos() * az.cos(), el.cos() * az.sin(), el.sin()) * range;
-        let heading = rng.random_range(0.0..std::f64::consts::TAU);
-        let speed = rng.random_range(2.0..10.0);
-        let mut v = Vector3::new(heading.cos() * speed, heading.sin() * speed, 0.0);
-        v.z = rng.random_range(-1.0..1.0);
-        let rate = rng.random_range(-0.2..0.2) * 0.1;
-        for _ in 0..150 {
-            p += v * 0.1;
-            v = Rotation3::new(Vector3::z() * rate) * v;
-            let r = p.norm();
-            if (5.0..=60.0).contains(&r) && p.z / r > 3f64.to_radians().sin() {
-                points.push(Point::from(p));
-            }
-        }
-    }
-    points.truncate(count);
-    points
-}
-
-/// Detections of the points in every view of the hidden rig: 10 % missed, 20 % wrong (half a
-/// random pixel of the view, half where the other view sees the point), the rest with
-/// σ = 1 px of noise.
-fn detect(hidden: &Rig, points: &[Point], rng: &mut ChaCha8Rng) -> Vec<Correspondence> {
-    let noise = Normal::new(0.0, 1.0).unwrap();
-    let mut out = Vec::new();
-    for p in points {
-        for (view, cam) in hidden.cameras.iter().enumerate() {
-            let Some(truth) = cam.project(p) else {
-                continue;
-            };
-            if rng.random_bool(0.1) {
-                continue;
-            }
-            let x0 = f64::from(cam.offset_x);
-            let pixel = if rng.random_bool(0.2) {
-                let other = &hidden.cameras[1 - view];
-                match other.project(p).filter(|_| rng.random_bool(0.5)) {
-                    Some(q) => Pixel {
-                        u: q.u - f64::from(other.offset_x) + x0,
-                        v: q.v,
-                    },
-                    None => Pixel {
-                        u: x0 + rng.random_range(0.0..f64::from(cam.width) - 1.0),
-                        v: rng.random_range(0.0..f64::from(cam.height) - 1.0),
-                    },
-                }
-            } else {
-                Pixel {
-                    u: truth.u + noise.sample(rng),
-                    v: truth.v + noise.sample(rng),
-                }
-            };
-            out.push(Correspondence {
-                view,
-                point: *p,
-                pixel,
-                weight: None,
-            });
-        }
-    }
-    out
-}
-
-fn omni_lens() -> Lens {
-    Lens::OmniRadtan {
-        xi: 1.6,
-        fx: 780.0,
-        fy: 777.0,
-        cx: 640.3,
-        cy: 478.9,
-        k1: -0.12,
-        k2: 0.03,
-        p1: 2e-4,
-        p2: -1e-4,
-    }
-}
-
-/// The default rig with the omni lens given as a user's intrinsics.
-fn omni_rig() -> Rig {
-    let mut rig = Rig::mmaud_default();
-    for cam in &mut rig.cameras {
-        cam.lens = omni_lens();
-    }
-    rig
-}
 
 fn rotation_error_deg(a: &Rig, b: &Rig, view: usize) -> f64 {
     let ra = a.cameras[view].extrinsics.rotation();
@@ -302,68 +178,61 @@ fn too_few_points_name_the_view() {
     );
 }
 
-#[test]
-fn degenerate_data_say_why() {
+/// `n` points spread over the parallelogram `centre ± a/2 ± b/2`.
+fn patch(centre: [f64; 3], a: Vector3<f64>, b: Vector3<f64>, n: usize) -> Vec<Point> {
+    (0..n)
+        .map(|i| {
+            let s = i as f64 / n as f64 - 0.5;
+            let t = ((i * 7919) % n) as f64 / n as f64 - 0.5;
+            Point::from(Vector3::from(centre) + a * s + b * t)
+        })
+        .collect()
+}
+
+/// Fits the default rig's left view to exact views of `points`.
+fn fit_left(points: &[Point], free: Option<Free>) -> Result<mmuav_camera::Fit, EstimateError> {
     let rig = Rig::mmaud_default();
-    let around = |centre: Vector3<f64>, a: Vector3<f64>, b: Vector3<f64>, n: usize| -> Vec<Point> {
-        (0..n)
-            .map(|i| {
-                let s = i as f64 / n as f64 - 0.5;
-                let t = ((i * 7919) % n) as f64 / n as f64 - 0.5;
-                Point::from(centre + a * s + b * t)
-            })
-            .collect()
+    let options = FitOptions {
+        free,
+        ..FitOptions::default()
     };
-    let fit = |points: &[Point], free: Option<Free>| {
-        let options = FitOptions {
-            free,
-            ..FitOptions::default()
-        };
-        fit_view(&rig, 0, &exact(&rig, points), &options).unwrap_err()
-    };
-    // Hovering in one spot 40 m away: the rays are nearly one.
-    let hover = around(
-        Vector3::new(20.0, 5.0, 34.0),
-        Vector3::x() * 0.5,
-        Vector3::y() * 0.5,
-        80,
-    );
-    let e = fit(&hover, Some(Free::EXTRINSICS));
+    fit_view(&rig, 0, &exact(&rig, points), &options)
+}
+
+#[test]
+fn rays_near_one_direction_are_degenerate() {
+    // Hovering in one spot 40 m away, within half a metre (under a degree): no sample of
+    // three spans two directions.
+    let (x, y) = (Vector3::x(), Vector3::y());
+    let e = fit_left(&patch([20.0, 5.0, 34.0], x * 0.5, y * 0.5, 80), None).unwrap_err();
     assert!(
         matches!(e, EstimateError::Degenerate { view: 0, .. }),
         "{e}"
     );
+    let text = e.to_string();
+    assert!(text.contains("collinear") && text.contains("left"), "{e}");
+    // Within two metres: samples span, but the rays lie within 2° (RMS) of one; the square's
+    // 0.82 m RMS offset is 0.76 m across the line of sight, 1.1° at 40 m.
+    let hover = patch([20.0, 5.0, 34.0], x * 2.0, y * 2.0, 80);
+    let e = fit_left(&hover, Some(Free::EXTRINSICS)).unwrap_err();
+    let text = e.to_string();
     assert!(
-        e.to_string().contains("collinear") && e.to_string().contains("left"),
+        text.contains("within 1.1") && text.contains("collinear"),
         "{e}"
     );
+}
+
+#[test]
+fn intrinsics_need_points_across_the_view() {
+    let (x, y) = (Vector3::x(), Vector3::y());
     // A patch of sky some 12° across: enough for the rotation, not for focal and centre.
-    let patch = around(
-        Vector3::new(10.0, 5.0, 30.0),
-        Vector3::x() * 6.0,
-        Vector3::y() * 6.0,
-        80,
-    );
-    assert!(fit_view(
-        &rig,
-        0,
-        &exact(&rig, &patch),
-        &FitOptions {
-            free: Some(Free::EXTRINSICS),
-            ..FitOptions::default()
-        }
-    )
-    .is_ok());
-    let e = fit(&patch, None);
+    let sky = patch([10.0, 5.0, 30.0], x * 6.0, y * 6.0, 80);
+    assert!(fit_left(&sky, Some(Free::EXTRINSICS)).is_ok());
+    let e = fit_left(&sky, None).unwrap_err();
     assert!(e.to_string().contains("small part of the view"), "{e}");
     // Straight across overhead: a line through the image.
-    let line = around(
-        Vector3::new(0.0, 0.0, 20.0),
-        Vector3::x() * 60.0,
-        Vector3::y() * 0.01,
-        80,
-    );
-    let e = fit(&line, None);
+    let line = patch([0.0, 0.0, 20.0], x * 60.0, y * 0.01, 80);
+    let e = fit_left(&line, None).unwrap_err();
     assert!(e.to_string().contains("along a line"), "{e}");
 }
 
@@ -416,6 +285,14 @@ fn bad_input_is_named_or_counted() {
             .contains("equidistant lens has no parameter xi"),
         "{e}"
     );
+    let e = fit_view(&rig, 3, &data, &FitOptions::default()).unwrap_err();
+    assert_eq!(e, EstimateError::NoView { view: 3, views: 2 });
+    let options = FitOptions {
+        inlier_sigmas: f64::NAN,
+        ..FitOptions::default()
+    };
+    let e = fit_view(&rig, 0, &data, &options).unwrap_err();
+    assert!(e.to_string().contains("inlier_sigmas"), "{e}");
 }
 
 #[test]

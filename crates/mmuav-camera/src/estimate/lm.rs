@@ -31,12 +31,14 @@ pub(super) struct Problem<'a> {
     pub prior: Option<Prior>,
 }
 
-/// Where the minimisation stopped: the model, the iterations it took and the (reweighted)
-/// normal matrix there, for the conditioning check and the standard errors.
+/// Where the minimisation stopped: the model, the iterations it took, the (reweighted)
+/// normal matrix there (for the conditioning check and the standard errors) and whether it
+/// converged.
 pub(super) struct Solved {
     pub model: Model,
     pub iterations: usize,
     pub normal: DMatrix<f64>,
+    pub converged: bool,
 }
 
 impl Problem<'_> {
@@ -129,13 +131,8 @@ fn jacobian_row(probes: &[(Model, Model, f64)], o: &Obs, ju: &mut [f64], jv: &mu
     true
 }
 
-/// Minimises the problem from `start`; `Err` with where it got to when it has not converged
-/// after `max_iterations` linearisations.
-pub(super) fn minimise(
-    problem: &Problem,
-    start: Model,
-    max_iterations: usize,
-) -> Result<Solved, Solved> {
+/// Minimises the problem from `start`, for at most `max_iterations` linearisations.
+pub(super) fn minimise(problem: &Problem, start: Model, max_iterations: usize) -> Solved {
     let layout = problem.layout;
     let mut m = start;
     let mut cost = problem.cost(&m);
@@ -144,11 +141,12 @@ pub(super) fn minimise(
         let (a, g) = problem.linearise(&m);
         let Some((next, next_cost, delta)) = descend(problem, &m, cost, &a, &g, &mut lambda) else {
             // No step lowers the cost: a minimum, to the precision of the arithmetic.
-            return Ok(Solved {
+            return Solved {
                 model: m,
                 iterations: it,
                 normal: a,
-            });
+                converged: true,
+            };
         };
         let small_step = delta
             .iter()
@@ -159,19 +157,21 @@ pub(super) fn minimise(
         cost = next_cost;
         if small_step || small_gain {
             let (normal, _) = problem.linearise(&m);
-            return Ok(Solved {
+            return Solved {
                 model: m,
                 iterations: it,
                 normal,
-            });
+                converged: true,
+            };
         }
     }
     let (normal, _) = problem.linearise(&m);
-    Err(Solved {
+    Solved {
         model: m,
         iterations: max_iterations,
         normal,
-    })
+        converged: false,
+    }
 }
 
 /// A damped step that lowers the cost, raising the damping until one does; `None` when none
