@@ -12,6 +12,7 @@
 //! camera geometry in `mmuav-camera`.
 
 pub mod blobs;
+pub mod calibrate;
 pub mod fusion;
 pub mod keyframes;
 pub mod onnx;
