@@ -55,12 +55,31 @@ impl Modality {
         }
     }
 
-    /// File extension of one message.
+    /// File extension of one message, the one the simulator writes (the first of
+    /// [`Modality::extensions`]).
     pub fn extension(self) -> &'static str {
         match self {
             Modality::Image => "png",
             _ => "npy",
         }
+    }
+
+    /// Every file extension accepted when reading, most preferred first: where two files of one
+    /// folder share a time (`t.png` and `t.jpg`), the index keeps the one whose extension comes
+    /// first here. Images may be JPEG (`jpg`, `jpeg`): users convert the challenge's PNGs to save
+    /// space; the lossless PNG is preferred.
+    pub fn extensions(self) -> &'static [&'static str] {
+        match self {
+            Modality::Image => &["png", "jpg", "jpeg"],
+            _ => &["npy"],
+        }
+    }
+
+    /// Whether the extensions are matched ignoring ASCII case when reading: true for images
+    /// (cameras and converters write `.PNG`, `.JPG`), false for the `.npy` folders, which are
+    /// read exactly as named.
+    pub fn extensions_any_case(self) -> bool {
+        self == Modality::Image
     }
 
     /// Short name for tables and flags.

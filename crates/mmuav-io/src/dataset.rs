@@ -5,6 +5,11 @@
 //! that are not `<timestamp>.<ext>` (hidden files, other extensions, non-numeric stems) and
 //! duplicate times are skipped and counted in [`Stream::skipped`], never silently.
 //!
+//! Extensions: each modality accepts [`Modality::extensions`]: `.npy` exactly for the point
+//! clouds and labels; `.png`, `.jpg` and `.jpeg` in any case for `Image/`. Where two files share
+//! a time, the one whose extension comes first in that list is kept (a `.png` over a `.jpg`:
+//! the lossless original over a conversion), then the first by path; the others are skips.
+//!
 //! Entries that are not regular files (FIFOs, sockets, devices, folders, links to those, broken
 //! links) are skipped and counted the same way; a link to a regular file is indexed (see
 //! [`crate::file`]). A modality name that is not a folder (a file called `lidar_360`) is a
@@ -75,7 +80,7 @@ impl Sequence {
         let mut not_folders = Vec::new();
         for m in Modality::ALL {
             if let Some(folder) = modality_folder(path, m, &mut not_folders) {
-                streams.insert(m, index_folder(&folder, m.extension())?);
+                streams.insert(m, index_folder(&folder, m)?);
             }
         }
         if streams.is_empty() {
@@ -110,6 +115,24 @@ impl Sequence {
 
     pub fn has(&self, m: Modality) -> bool {
         self.streams.contains_key(&m)
+    }
+
+    /// The index of the frame of `m` nearest in time to `t`, where one lies within
+    /// `tolerance_us` microseconds of it (inclusive); `None` where none does or the folder is
+    /// missing. Exact integer arithmetic, a binary search over the sorted frames; of two frames
+    /// equally near, the earlier. Sensors run on their own clocks, so a lookup by time needs a
+    /// tolerance (half a frame period, ~16 ms for the 30 Hz cameras, finds the nearest one).
+    pub fn nearest_frame(&self, m: Modality, t: Timestamp, tolerance_us: u64) -> Option<usize> {
+        let frames = self.frames(m);
+        let after = frames.partition_point(|f| f.t < t);
+        let candidates = [after.checked_sub(1), Some(after)];
+        candidates
+            .into_iter()
+            .flatten()
+            .filter_map(|i| frames.get(i).map(|f| (f.t.abs_diff(t), i)))
+            .filter(|(d, _)| *d <= tolerance_us)
+            .min()
+            .map(|(_, i)| i)
     }
 
     /// All skipped files over all modalities, then the modality names that are not folders.
@@ -191,7 +214,31 @@ fn modality_folder(seq: &Path, m: Modality, not_folders: &mut Vec<Skip>) -> Opti
     folder
 }
 
-fn index_folder(folder: &Path, ext: &str) -> Result<Stream, IoError> {
+/// The stem of `name` and the rank of its extension among those `m` accepts (0 is preferred).
+fn split_extension(name: &str, m: Modality) -> Option<(&str, usize)> {
+    let (stem, ext) = name.rsplit_once('.')?;
+    let rank = m.extensions().iter().position(|e| {
+        if m.extensions_any_case() {
+            ext.eq_ignore_ascii_case(e)
+        } else {
+            ext == *e
+        }
+    })?;
+    Some((stem, rank))
+}
+
+/// "not a .npy file", "not a .png, .jpg or .jpeg file".
+fn not_extension_reason(m: Modality) -> String {
+    let dotted: Vec<String> = m.extensions().iter().map(|e| format!(".{e}")).collect();
+    match dotted.split_last() {
+        Some((last, rest)) if !rest.is_empty() => {
+            format!("not a {} or {last} file", rest.join(", "))
+        }
+        _ => format!("not a {} file", dotted.concat()),
+    }
+}
+
+fn index_folder(folder: &Path, m: Modality) -> Result<Stream, IoError> {
     let mut frames = Vec::new();
     let mut skipped = Vec::new();
     let entries = fs::read_dir(folder).map_err(|e| IoError::io(folder, e))?;
@@ -207,8 +254,8 @@ fn index_folder(folder: &Path, ext: &str) -> Result<Stream, IoError> {
             skipped.push(skip("hidden file".into()));
             continue;
         }
-        let Some(stem) = name.strip_suffix(&format!(".{ext}")) else {
-            skipped.push(skip(format!("not a .{ext} file")));
+        let Some((stem, rank)) = split_extension(&name, m) else {
+            skipped.push(skip(not_extension_reason(m)));
             continue;
         };
         let t = match Timestamp::parse(stem) {
@@ -219,13 +266,13 @@ fn index_folder(folder: &Path, ext: &str) -> Result<Stream, IoError> {
             }
         };
         match not_regular(&entry) {
-            None => frames.push(FrameRef { t, path }),
+            None => frames.push((FrameRef { t, path }, rank)),
             Some(why) => skipped.push(skip(why)),
         }
     }
-    frames.sort_by(|a, b| a.t.cmp(&b.t).then_with(|| a.path.cmp(&b.path)));
+    frames.sort_by(|(a, ra), (b, rb)| (a.t, ra).cmp(&(b.t, rb)).then_with(|| a.path.cmp(&b.path)));
     let mut unique: Vec<FrameRef> = Vec::with_capacity(frames.len());
-    for f in frames {
+    for (f, _) in frames {
         match unique.last() {
             Some(prev) if prev.t == f.t => skipped.push(Skip {
                 reason: format!("same time as {}", prev.path.display()),

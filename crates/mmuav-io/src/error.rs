@@ -32,6 +32,10 @@ pub enum IoError {
     NotRegular { path: PathBuf, kind: &'static str },
     #[error("{path}: {size} bytes, over the limit of {cap} bytes for this kind of file")]
     TooLarge { path: PathBuf, size: u64, cap: u64 },
+    /// An image frame that cannot be used: not a PNG or JPEG, truncated, corrupt, of the wrong
+    /// size, grey, over the decoder's limits, or a crop that does not fit it.
+    #[error("{path}: {reason}")]
+    Image { path: PathBuf, reason: String },
     #[error("{path}, line {line}: {reason}")]
     Csv {
         path: PathBuf,

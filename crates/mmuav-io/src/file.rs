@@ -18,6 +18,10 @@ use crate::IoError;
 /// The largest point-cloud frame read: 256 MiB (a real frame is about 0.5 MiB).
 pub const MAX_CLOUD_BYTES: u64 = 256 << 20;
 
+/// The largest image frame file read: 64 MiB (a real 2560×960 PNG is about 3–5 MiB, and even
+/// stored without compression it is 7.4 MiB).
+pub const MAX_IMAGE_BYTES: u64 = 64 << 20;
+
 /// The largest label file (a position or a class) read: 1 MiB (a real one is 152 bytes).
 pub const MAX_LABEL_BYTES: u64 = 1 << 20;
 

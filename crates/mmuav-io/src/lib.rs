@@ -1,5 +1,5 @@
-//! The MMAUD dataset layer: sequence folders, npy point clouds, labels, the query, truth and
-//! submission CSVs, statistics, and atomic writes.
+//! The MMAUD dataset layer: sequence folders, npy point clouds, image frames, labels, the
+//! query, truth and submission CSVs, statistics, and atomic writes.
 //!
 //! Layout (see `docs/mmaud-format.md` in the shared folder): a dataset root holds split folders
 //! (`train/`, `val/`, `test/`), a split holds sequence folders (`seq0001/`), and a sequence holds
@@ -10,6 +10,7 @@ pub mod csv;
 pub mod dataset;
 pub mod error;
 pub mod file;
+pub mod image;
 pub mod npy;
 pub mod stats;
 
