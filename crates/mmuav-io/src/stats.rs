@@ -1,5 +1,6 @@
 //! Per-modality statistics of a sequence or a whole split, so simulated and real data can be
-//! compared side by side (`mmuav stats`).
+//! compared side by side (`mmuav stats`). Camera frames are counted from the index, never
+//! decoded: only the first frame's header is read, for the frame size.
 
 use std::fmt::Write as _;
 use std::path::Path;
@@ -45,6 +46,21 @@ pub struct SequenceStats {
     pub truth_frames: usize,
     pub truth_rate_hz: f64,
     pub skipped_files: usize,
+    /// The camera frames, where at least one sequence has an `Image/` folder (absent from the
+    /// JSON otherwise).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub image: Option<ImageStats>,
+}
+
+/// The camera frames of the sequences that have an `Image/` folder, from the index alone.
+#[derive(Debug, Clone, Default, PartialEq, serde::Serialize)]
+pub struct ImageStats {
+    pub sequences: usize,
+    pub frames: usize,
+    /// Frames per second (per sequence, averaged).
+    pub rate_hz: f64,
+    /// Width and height of the first frame, from its header; `None` where there is no frame.
+    pub size: Option<(u32, u32)>,
 }
 
 impl SequenceStats {
@@ -132,7 +148,27 @@ pub fn stats_of(label: &str, seqs: &[Sequence]) -> Result<SequenceStats, IoError
     if !seqs.is_empty() {
         out.truth_rate_hz /= seqs.len() as f64;
     }
+    out.image = image_stats(seqs)?;
     Ok(out)
+}
+
+/// The image frames' count, rate and size, where any sequence has `Image/`.
+fn image_stats(seqs: &[Sequence]) -> Result<Option<ImageStats>, IoError> {
+    let mut st = ImageStats::default();
+    for s in seqs.iter().filter(|s| s.has(Modality::Image)) {
+        let frames = s.frames(Modality::Image);
+        st.sequences += 1;
+        st.frames += frames.len();
+        st.rate_hz += rate(frames.iter().map(|f| f.t));
+        if let (None, Some(first)) = (st.size, frames.first()) {
+            st.size = Some(crate::image::frame_size(&first.path)?);
+        }
+    }
+    if st.sequences == 0 {
+        return Ok(None);
+    }
+    st.rate_hz /= st.sequences as f64;
+    Ok(Some(st))
 }
 
 /// Messages per second of a time-sorted stream: (n - 1) over the span.
@@ -222,7 +258,31 @@ pub fn format_table(all: &[SequenceStats]) -> String {
             get(st, &|x| fmt3(&x.z_p1_50_95_99))
         });
     }
+    image_lines(&mut s, all, &line);
     s
+}
+
+/// One row of the table: a name, then one cell per column.
+type Line<'a> = dyn Fn(&mut String, &str, &dyn Fn(&SequenceStats) -> String) + 'a;
+
+/// The `[Image]` section, where any column has camera frames (none otherwise, so tables of
+/// sequences without images are as before).
+fn image_lines(s: &mut String, all: &[SequenceStats], line: &Line<'_>) {
+    if !all.iter().any(|st| st.image.is_some()) {
+        return;
+    }
+    let _ = writeln!(s, "[{}]", Modality::Image.folder());
+    let get = |st: &SequenceStats, f: &dyn Fn(&ImageStats) -> String| {
+        st.image.as_ref().map_or("-".to_string(), f)
+    };
+    line(s, "  frames (rate Hz)", &|st| {
+        get(st, &|x| format!("{} ({:.2})", x.frames, x.rate_hz))
+    });
+    line(s, "  frame size", &|st| {
+        get(st, &|x| {
+            x.size.map_or("-".into(), |(w, h)| format!("{w}x{h}"))
+        })
+    });
 }
 
 fn fmt3(v: &[f64]) -> String {

@@ -583,3 +583,40 @@ fn the_nearest_frame_is_found_within_the_tolerance() {
         .reason
         .contains("no image frame within 5000 µs"));
 }
+
+#[test]
+fn stats_count_the_frames_and_read_one_header() {
+    let (d, dir) = sequence();
+    for t in [T0, T0 + 33_333, T0 + 66_667] {
+        save(&pattern(W, H), &dir, &format!("{}.png", stem(t)));
+    }
+    // A broken later frame is not decoded by stats: only the first frame's header is read.
+    write(
+        &dir,
+        &format!("{}.png", stem(T0 + 100_000)),
+        b"not an image",
+    );
+    let st = mmuav_io::stats::sequence_stats(d.path()).unwrap();
+    let img = st.image.clone().unwrap();
+    assert_eq!((img.sequences, img.frames, img.size), (1, 4, Some((W, H))));
+    assert!((img.rate_hz - 30.0).abs() < 1e-9, "{}", img.rate_hz);
+    let table = mmuav_io::stats::format_table(std::slice::from_ref(&st));
+    assert!(table.contains("[Image]"), "{table}");
+    assert!(
+        table.contains("4 (30.00)") && table.contains("64x24"),
+        "{table}"
+    );
+    // Without Image/, no image section and no `image` in the JSON.
+    let plain = tempfile::tempdir().unwrap();
+    fs::create_dir_all(plain.path().join("lidar_360")).unwrap();
+    let st2 = mmuav_io::stats::sequence_stats(plain.path()).unwrap();
+    assert_eq!(st2.image, None);
+    assert!(!mmuav_io::stats::format_table(&[st2]).contains("Image"));
+    // Side by side, the column without images shows "-".
+    let both = mmuav_io::stats::format_table(&[
+        st,
+        mmuav_io::stats::sequence_stats(plain.path()).unwrap(),
+    ]);
+    let row = both.lines().find(|l| l.contains("frame size")).unwrap();
+    assert!(row.trim_end().ends_with('-'), "{row}");
+}

@@ -1,4 +1,5 @@
-//! `mmuav stats`: per-modality statistics, one column per path.
+//! `mmuav stats`: per-modality statistics (and, where `Image/` exists, the camera frames' count,
+//! rate and size, from the index and one header), one column per path.
 
 use std::path::PathBuf;
 
