@@ -56,16 +56,21 @@ pub enum Target {
     /// `mmuav_learn::Models::read_from` on a model set (the five files of a models folder)
     /// with one file mutated: the input is that file's index byte, then its content.
     Models,
+    /// `mmuav_io::image`: a camera frame (PNG or JPEG) decoded at the seeds' small size
+    /// ([`seeds::IMAGE_SIZE`], which the decoder's limits follow, so every input is cheap), cut
+    /// and shrunk, and its header read alone.
+    Image,
 }
 
 impl Target {
-    pub const ALL: [Target; 6] = [
+    pub const ALL: [Target; 7] = [
         Target::Points,
         Target::Position,
         Target::Class,
         Target::Results,
         Target::Index,
         Target::Models,
+        Target::Image,
     ];
 
     pub fn name(self) -> &'static str {
@@ -76,6 +81,7 @@ impl Target {
             Target::Results => "results csv",
             Target::Index => "dataset index",
             Target::Models => "model files",
+            Target::Image => "image frame",
         }
     }
 
@@ -84,6 +90,7 @@ impl Target {
             Target::Points | Target::Position | Target::Class => mutate::npy(rng, data),
             Target::Results => mutate::csv(rng, data),
             Target::Index => mutate::bytes(rng, data),
+            Target::Image => mutate::image(rng, data),
             Target::Models => {
                 // Mutate the file, not its index byte (mostly).
                 let mut body = data.split_off(1.min(data.len()));
@@ -126,6 +133,7 @@ impl Target {
                 let ext = match self {
                     Target::Results => "csv",
                     Target::Models => "bin",
+                    Target::Image => "png",
                     _ => "npy",
                 };
                 let p = dir.join(format!("input{n}.{ext}"));
@@ -169,7 +177,25 @@ impl Target {
                 };
                 drop(mmuav_learn::Models::read_from(&source));
             }
+            Target::Image => read_image(path),
         }
+    }
+}
+
+/// The image target's reads: the whole frame at the seeds' size, a crop at half size, the
+/// whole frame at an eighth, and the header alone.
+fn read_image(path: &Path) {
+    use mmuav_io::image::{frame_size, Crop, DecodedFrame, Downscale};
+    drop(frame_size(path));
+    if let Ok(frame) = DecodedFrame::open(path, Some(seeds::IMAGE_SIZE)) {
+        let crop = Crop {
+            x: 3,
+            y: 2,
+            w: 40,
+            h: 20,
+        };
+        drop(frame.cut(Some(crop), Downscale::X2));
+        drop(frame.cut(None, Downscale::X8));
     }
 }
 

@@ -1,8 +1,11 @@
 //! Structure-aware mutations. Every mutation is drawn from a seeded `ChaCha8Rng`, so a run is
 //! reproducible from its seed. Generic byte mutations (bit flips, interesting bytes, inserts,
 //! deletes, duplicated ranges, truncation) serve every format; the `.npy` mutator also edits
-//! the header's fields (magic, version, header length, `descr`, `fortran_order`, `shape`) and
-//! the CSV mutator edits lines and fields (huge, negative, non-finite, empty, quoted values).
+//! the header's fields (magic, version, header length, `descr`, `fortran_order`, `shape`), the
+//! CSV mutator edits lines and fields (huge, negative, non-finite, empty, quoted values), and
+//! the image mutator edits a PNG's header fields (size, bit depth, colour type) and chunk
+//! lengths, then often mends every chunk's CRC so the damage reaches past the checksums, or a
+//! JPEG's frame header (size, component count) and segment lengths, or cuts a JPEG at a marker.
 
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
@@ -198,6 +201,141 @@ pub fn csv(rng: &mut ChaCha8Rng, data: &mut Vec<u8>) {
     }
 }
 
+/// Sizes that have broken image readers: zero, one, the expected 64×24 and its neighbours,
+/// the largest side accepted, and huge.
+const IMAGE_SIDES: [u32; 9] = [0, 1, 23, 24, 64, 65, 16384, 60000, u32::MAX];
+
+/// CRC-32 (IEEE) as PNG computes it over a chunk's type and data; bit by bit (the seeds are a
+/// few kilobytes).
+pub fn crc32(bytes: &[u8]) -> u32 {
+    let mut c = 0xffff_ffffu32;
+    for &b in bytes {
+        c ^= u32::from(b);
+        for _ in 0..8 {
+            c = if c & 1 == 1 {
+                0xedb8_8320 ^ (c >> 1)
+            } else {
+                c >> 1
+            };
+        }
+    }
+    !c
+}
+
+/// The chunks of a PNG: (offset of the length field, data length), as far as they parse.
+fn png_chunks(data: &[u8]) -> Vec<(usize, usize)> {
+    let mut out = Vec::new();
+    if !data.starts_with(b"\x89PNG\r\n\x1a\n") {
+        return out;
+    }
+    let mut at = 8usize;
+    while let Some(len) = data.get(at..at + 4) {
+        let len = u32::from_be_bytes([len[0], len[1], len[2], len[3]]) as usize;
+        let end = at.saturating_add(12).saturating_add(len);
+        if end > data.len() {
+            break;
+        }
+        out.push((at, len));
+        at = end;
+    }
+    out
+}
+
+/// Recomputes the CRC of every whole chunk of a PNG.
+fn png_fix_crcs(data: &mut [u8]) {
+    for (at, len) in png_chunks(data) {
+        let body = at + 4..at + 8 + len;
+        let crc = crc32(&data[body.clone()]).to_be_bytes();
+        data[body.end..body.end + 4].copy_from_slice(&crc);
+    }
+}
+
+/// One PNG-aware mutation: a header field (width, height, bit depth, colour type, interlace) or
+/// a chunk's length, else a byte mutation; CRCs mended after most of them.
+fn png(rng: &mut ChaCha8Rng, data: &mut Vec<u8>) {
+    // IHDR's data starts at byte 16: width, height (4 bytes each), depth, colour, compression,
+    // filter, interlace.
+    match rng.random_range(0..8) {
+        0 | 1 if data.len() >= 33 => {
+            let side = IMAGE_SIDES[rng.random_range(0..IMAGE_SIDES.len())].to_be_bytes();
+            let at = 16 + 4 * rng.random_range(0..2);
+            data[at..at + 4].copy_from_slice(&side);
+        }
+        2 if data.len() >= 33 => {
+            let at = 24 + rng.random_range(0..5);
+            data[at] = [0u8, 1, 2, 3, 4, 6, 8, 16, 255][rng.random_range(0..9)];
+        }
+        3 => {
+            let chunks = png_chunks(data);
+            if !chunks.is_empty() {
+                let (at, _) = chunks[rng.random_range(0..chunks.len())];
+                let len = [0u32, 1, 13, 0x7fff_ffff, u32::MAX][rng.random_range(0..5)];
+                data[at..at + 4].copy_from_slice(&len.to_be_bytes());
+            }
+        }
+        _ => bytes(rng, data),
+    }
+    if rng.random_bool(0.8) {
+        png_fix_crcs(data);
+    }
+}
+
+/// The offsets of a JPEG's markers (`FF xx`, `xx` not 00 or FF).
+fn jpeg_markers(data: &[u8]) -> Vec<usize> {
+    data.windows(2)
+        .enumerate()
+        .filter(|(_, w)| w[0] == 0xff && w[1] != 0 && w[1] != 0xff)
+        .map(|(i, _)| i)
+        .collect()
+}
+
+/// One JPEG-aware mutation: the frame header's size or component count, a segment length, a
+/// cut at a marker, else a byte mutation.
+fn jpeg(rng: &mut ChaCha8Rng, data: &mut Vec<u8>) {
+    let markers = jpeg_markers(data);
+    let sof = markers
+        .iter()
+        .copied()
+        .find(|&i| matches!(data[i + 1], 0xc0..=0xc3))
+        .filter(|&i| i + 10 <= data.len());
+    match (rng.random_range(0..8), sof) {
+        (0 | 1, Some(i)) => {
+            // Height at i + 5, width at i + 7, 16 bits each.
+            let side = IMAGE_SIDES[rng.random_range(0..IMAGE_SIDES.len())].min(0xffff) as u16;
+            let at = i + 5 + 2 * rng.random_range(0..2);
+            data[at..at + 2].copy_from_slice(&side.to_be_bytes());
+        }
+        (2, Some(i)) => data[i + 9] = [0u8, 1, 2, 3, 4, 255][rng.random_range(0..6)],
+        (3, _) if !markers.is_empty() => {
+            let i = markers[rng.random_range(0..markers.len())];
+            if i + 4 <= data.len() {
+                let len = [0u16, 1, 2, 0x7fff, 0xffff][rng.random_range(0..5)];
+                data[i + 2..i + 4].copy_from_slice(&len.to_be_bytes());
+            }
+        }
+        (4, _) if !markers.is_empty() => {
+            let i = markers[rng.random_range(0..markers.len())];
+            data.truncate(i);
+            if rng.random_bool(0.5) {
+                // A cut-off file that still ends with an end-of-image marker.
+                data.extend_from_slice(&[0xff, 0xd9]);
+            }
+        }
+        _ => bytes(rng, data),
+    }
+}
+
+/// One image-aware mutation: PNG- or JPEG-aware by the input's signature, else bytes.
+pub fn image(rng: &mut ChaCha8Rng, data: &mut Vec<u8>) {
+    if data.starts_with(b"\x89PNG") {
+        png(rng, data);
+    } else if data.starts_with(&[0xff, 0xd8]) {
+        jpeg(rng, data);
+    } else {
+        bytes(rng, data);
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -216,6 +354,29 @@ mod tests {
         assert!(text.contains("'shape': (0, 0)"), "{text}");
         // The data after the header is untouched.
         assert_eq!(&d[e..], &orig[npy_header(&orig).unwrap().1..]);
+    }
+
+    #[test]
+    fn png_crcs_are_mended_after_a_header_edit() {
+        let png = crate::seeds::builtin(crate::Target::Image).remove(0);
+        assert!(png.starts_with(b"\x89PNG"));
+        let chunks = png_chunks(&png);
+        assert_eq!(&png[chunks[0].0 + 4..chunks[0].0 + 8], b"IHDR");
+        // The CRC function agrees with the encoder's CRCs.
+        let mut same = png.clone();
+        png_fix_crcs(&mut same);
+        assert_eq!(same, png);
+        // A size edit with the CRC mended reaches the size check, not the checksum.
+        let mut d = png.clone();
+        d[16..20].copy_from_slice(&32u32.to_be_bytes());
+        png_fix_crcs(&mut d);
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("a.png");
+        std::fs::write(&p, &d).unwrap();
+        let e = mmuav_io::image::read_frame(&p, &mmuav_io::image::ReadOptions::expecting(64, 24))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("wrong image size 32×24"), "{e}");
     }
 
     #[test]

@@ -1,5 +1,6 @@
-//! Seed inputs: small valid files of every format, written with the project's own writers,
-//! plus (when given) frames of a real sequence such as the shipped validation sample.
+//! Seed inputs: small valid files of every format, written with the project's own writers (the
+//! images with the `image` crate's encoders), plus (when given) frames of a real sequence such
+//! as the shipped validation sample.
 
 use std::path::Path;
 
@@ -24,6 +25,38 @@ pub fn tiny_cloud() -> Vec<u8> {
         Point::new(10.0, -1.0, 2.0),
     ];
     written(|p| write_points(p, &pts, 4)).unwrap_or_default()
+}
+
+/// The size of the image seeds, and the size the image target expects: small, so that the
+/// decoder's limits (which follow the expected size) make every input cheap.
+pub const IMAGE_SIZE: (u32, u32) = (64, 24);
+
+/// An image encoded as `format`; `None` where the encoder refuses it.
+fn encoded(img: &image::DynamicImage, format: image::ImageFormat) -> Option<Vec<u8>> {
+    let mut out = std::io::Cursor::new(Vec::new());
+    img.write_to(&mut out, format).ok()?;
+    Some(out.into_inner())
+}
+
+/// Image seeds: PNGs in RGB8, RGBA8, RGB16 and grey, and JPEGs in colour and grey, all
+/// [`IMAGE_SIZE`], with a sky-like gradient and a dark blob (a target) in it.
+fn image_seeds() -> Vec<Option<Vec<u8>>> {
+    use image::{DynamicImage, ImageFormat, Rgb, RgbImage};
+    let (w, h) = IMAGE_SIZE;
+    let rgb = RgbImage::from_fn(w, h, |x, y| {
+        let blob = x.abs_diff(40) < 4 && y.abs_diff(10) < 3;
+        let sky = [(90 + y * 3) as u8, (140 + y * 2) as u8, (230 - x / 4) as u8];
+        Rgb(if blob { [30, 30, 35] } else { sky })
+    });
+    let img = DynamicImage::ImageRgb8(rgb);
+    vec![
+        encoded(&img, ImageFormat::Png),
+        encoded(&DynamicImage::ImageRgba8(img.to_rgba8()), ImageFormat::Png),
+        encoded(&DynamicImage::ImageRgb16(img.to_rgb16()), ImageFormat::Png),
+        encoded(&DynamicImage::ImageLuma8(img.to_luma8()), ImageFormat::Png),
+        encoded(&img, ImageFormat::Jpeg),
+        encoded(&DynamicImage::ImageLuma8(img.to_luma8()), ImageFormat::Jpeg),
+    ]
 }
 
 /// The built-in seeds of `target`.
@@ -64,6 +97,7 @@ pub fn builtin(target: Target) -> Vec<Vec<u8>> {
                 Some(v)
             })
             .collect(),
+        Target::Image => image_seeds(),
     };
     out.into_iter().flatten().collect()
 }
