@@ -333,7 +333,7 @@ fn decode_error(path: &Path, format: ImageFormat, e: &ImageError) -> IoError {
 fn check_jpeg_end(path: &Path, bytes: &[u8]) -> Result<(), IoError> {
     let end = bytes.iter().rposition(|&b| b != 0).map_or(0, |i| i + 1);
     match bytes.get(..end) {
-        Some(b) if b.ends_with(&[0xff, 0xd9]) => Ok(()),
+        Some([.., 0xff, 0xd9]) => Ok(()),
         _ => Err(image_error(
             path,
             "truncated JPEG: no end-of-image marker at the end of the file".into(),
@@ -408,10 +408,16 @@ fn box_average(image: &RgbImage, crop: Crop, f: u32) -> Option<RgbImage> {
         for row in block_rows {
             let seg = row.get(x0..x1)?;
             for (a, block) in acc.chunks_exact_mut(3).zip(seg.chunks_exact(3 * f)) {
+                let mut sum = [0u32; 3];
                 for px in block.chunks_exact(3) {
-                    for (s, &v) in a.iter_mut().zip(px) {
-                        *s += u32::from(v);
+                    if let ([s0, s1, s2], [r, g, b]) = (&mut sum, px) {
+                        *s0 += u32::from(*r);
+                        *s1 += u32::from(*g);
+                        *s2 += u32::from(*b);
                     }
+                }
+                for (s, v) in a.iter_mut().zip(sum) {
+                    *s += v;
                 }
             }
         }
