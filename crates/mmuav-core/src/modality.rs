@@ -100,3 +100,18 @@ impl fmt::Display for Modality {
         f.write_str(self.short())
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_written_extension_is_the_preferred_one_read() {
+        for m in Modality::ALL {
+            assert_eq!(m.extensions().first(), Some(&m.extension()), "{m}");
+        }
+        assert_eq!(Modality::Image.extensions(), ["png", "jpg", "jpeg"]);
+        assert!(Modality::Image.extensions_any_case());
+        assert!(!Modality::Lidar360.extensions_any_case());
+    }
+}

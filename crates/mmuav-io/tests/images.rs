@@ -248,6 +248,12 @@ fn jpeg_frames_are_indexed_in_any_case_and_decode_within_jpeg_error() {
         assert!(diffs.iter().all(|&e| e <= 12), "{}", f.path.display());
     }
     assert_eq!(read_frame(&frames[2].path, &opts()).unwrap(), img);
+    // The point-cloud folders still match `.npy` exactly.
+    let lidar = d.path().join("lidar_360");
+    write(&lidar, "1706255621.600227.NPY", b"");
+    let seq = Sequence::open(d.path()).unwrap();
+    let s = &seq.stream(Modality::Lidar360).unwrap().skipped;
+    assert_eq!((s.len(), s[0].reason.as_str()), (1, "not a .npy file"));
 }
 
 #[test]
