@@ -146,7 +146,14 @@ fn crops_and_downscales_give_hand_computed_pixels() {
     assert_eq!(c.dimensions(), (2, 1));
     assert_eq!(c.get_pixel(0, 0).0, [17, 100, 254]);
     assert_eq!(c.get_pixel(1, 0).0, [21, 100, 250]);
-    // read_frame with the same options gives the same pixels as the cut.
+}
+
+#[test]
+fn read_frame_cuts_as_the_decoded_frame_does() {
+    let d = tempfile::tempdir().unwrap();
+    let img = RgbImage::from_fn(8, 5, |x, y| Rgb([(x + 10 * y) as u8, 100, (255 - x) as u8]));
+    let p = save(&img, d.path(), "1.0.png");
+    // The 2×2 blocks of columns 2..5, rows 0..1, as in the test above.
     let o = ReadOptions {
         expected: Some((8, 5)),
         crop: Some(Crop {
