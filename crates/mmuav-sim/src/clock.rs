@@ -42,6 +42,22 @@ pub const TRUTH_CLOCK: ClockSpec = ClockSpec {
     jitter_us: 1_000.0,
 };
 
+/// The fisheye camera at `hz` frames per second (the real one runs at ~30 Hz; the simulator
+/// defaults to 10 Hz, [`crate::config::CameraSimConfig::hz`]): its own offset, stamps
+/// jittering by ~0.5 ms. `hz` is clamped to (0, 60].
+pub fn camera_clock(hz: f64) -> ClockSpec {
+    let hz = if hz.is_finite() {
+        hz.clamp(0.1, crate::config::MAX_IMAGE_HZ)
+    } else {
+        10.0
+    };
+    ClockSpec {
+        period_us: (1e6 / hz).round() as i64,
+        offset_us: (2_000, 40_000),
+        jitter_us: 500.0,
+    }
+}
+
 /// The ticks of one stream within `[start, start + duration_us)` (strictly increasing).
 pub fn ticks<R: Rng>(
     start: Timestamp,
@@ -99,5 +115,16 @@ mod tests {
             assert!((60_000..73_000).contains(&d), "{d}");
         }
         assert!(ts[0] >= t0 && *ts.last().unwrap() < t0.offset(10_000_000));
+    }
+
+    #[test]
+    fn camera_clock_follows_its_rate() {
+        assert_eq!(camera_clock(10.0).period_us, 100_000);
+        assert_eq!(camera_clock(30.0).period_us, 33_333);
+        assert_eq!(camera_clock(f64::NAN).period_us, 100_000);
+        let mut r = crate::seed::rng(4);
+        let t0 = Timestamp::from_micros(1_706_255_621_000_000);
+        let ts = ticks(t0, 2_000_000, &camera_clock(5.0), &mut r);
+        assert!((9..=10).contains(&ts.len()), "{}", ts.len());
     }
 }

@@ -2,6 +2,7 @@
 //! how much clutter and how the radar is mounted. `SimConfig::default()` is the default
 //! simulator, calibrated against the real validation sample.
 
+use mmuav_camera::Rig;
 use serde::{Deserialize, Serialize};
 
 /// Which kind of flight the sequences get.
@@ -166,6 +167,94 @@ impl Default for DropoutConfig {
     }
 }
 
+/// The type whose body size every UAV gets with [`SimConfig::same_size`].
+pub const SAME_SIZE_UAV: mmuav_core::UavType = mmuav_core::UavType::Mavic3;
+
+/// The fisheye camera's frames (`Image/<stem>.png`, see [`crate::render`]).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct CameraSimConfig {
+    /// Render the frames (default on; `mmuav simulate --no-images` turns it off).
+    pub enabled: bool,
+    /// Frame rate, Hz. The real camera runs at ~30 Hz; the default 10 Hz bounds disk use
+    /// (about 1.3 MB a frame: ~13 MB per second of sequence).
+    pub hz: f64,
+    /// The calibration the frames are rendered with (`None`: [`Rig::mmaud_default`]). It is
+    /// the simulator's truth, recorded in `<split>/camera-truth.json`.
+    pub rig: Option<Rig>,
+    /// Sensor noise, grey levels (1 sigma, each channel, inside the image circle). It
+    /// decides the PNG size with the fast encoder: ~0.6 gives ~1.3 MB frames, 2 about 2 MB.
+    pub noise_sigma: f64,
+    /// Exposure time, milliseconds: the motion blur along the image-plane velocity.
+    pub exposure_ms: f64,
+    /// Mean number of birds per sequence that only the camera sees (Poisson), 8–50 m from
+    /// the rig; the world's birds ([`ClutterConfig::birds`]) are drawn as well.
+    pub birds: f64,
+    /// Vignetting: the brightness lost at the image circle's edge (0 = none).
+    pub vignetting: f64,
+    /// Consecutive sequences of a split that share a site (skyline, weather, sun): sequence
+    /// `i` is at site `i / sequences_per_site`. 1: every sequence its own site.
+    pub sequences_per_site: usize,
+}
+
+impl Default for CameraSimConfig {
+    fn default() -> Self {
+        Self {
+            enabled: true,
+            hz: 10.0,
+            rig: None,
+            noise_sigma: 0.6,
+            exposure_ms: 5.0,
+            birds: 0.5,
+            vignetting: 0.25,
+            sequences_per_site: 1,
+        }
+    }
+}
+
+/// Highest accepted [`CameraSimConfig::hz`].
+pub const MAX_IMAGE_HZ: f64 = 60.0;
+
+impl CameraSimConfig {
+    /// Whether every setting is the default's.
+    pub fn is_default(&self) -> bool {
+        *self == Self::default()
+    }
+
+    /// The calibration to render with.
+    pub fn rig(&self) -> Rig {
+        self.rig.clone().unwrap_or_else(Rig::mmaud_default)
+    }
+
+    /// Checks the settings; the message names the bad one.
+    pub fn validate(&self) -> Result<(), String> {
+        if !(self.hz.is_finite() && self.hz > 0.0 && self.hz <= MAX_IMAGE_HZ) {
+            return Err(format!(
+                "camera.hz must be in (0, {MAX_IMAGE_HZ}], got {}",
+                self.hz
+            ));
+        }
+        for (name, v, hi) in [
+            ("camera.noise_sigma", self.noise_sigma, 30.0),
+            ("camera.exposure_ms", self.exposure_ms, 100.0),
+            ("camera.birds", self.birds, 20.0),
+            ("camera.vignetting", self.vignetting, 1.0),
+        ] {
+            finite_nonneg(name, v)?;
+            if v > hi {
+                return Err(format!("{name} must be at most {hi}, got {v}"));
+            }
+        }
+        if self.sequences_per_site == 0 {
+            return Err("camera.sequences_per_site must be at least 1".into());
+        }
+        if let Some(rig) = &self.rig {
+            rig.check().map_err(|e| format!("camera.rig: {e}"))?;
+        }
+        Ok(())
+    }
+}
+
 /// Everything the simulator needs. Serialisable so a dataset can record how it was made.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default)]
@@ -218,6 +307,17 @@ pub struct SimConfig {
     /// The world this configuration was made from, and the ranges each sequence draws its
     /// world from (see [`crate::worlds`]).
     pub world: crate::worlds::WorldSpec,
+    /// The fisheye camera (`Image/`); written to the settings file only where it differs
+    /// from the default, so a dataset made with the default camera records the same settings
+    /// as before the camera existed.
+    #[serde(skip_serializing_if = "CameraSimConfig::is_default")]
+    pub camera: CameraSimConfig,
+    /// One body size for all four UAV types (the Mavic 3's, [`SAME_SIZE_UAV`]): the lidar
+    /// and radar returns cannot tell the types apart, only the images' shapes and colours
+    /// can. Off by default (each type its real size); written to the settings file only when
+    /// on.
+    #[serde(skip_serializing_if = "std::ops::Not::not")]
+    pub same_size: bool,
 }
 
 impl Default for SimConfig {
@@ -242,6 +342,8 @@ impl Default for SimConfig {
             flights: FlightOptions::default(),
             dropouts: DropoutConfig::default(),
             world: crate::worlds::WorldSpec::default(),
+            camera: CameraSimConfig::default(),
+            same_size: false,
         }
     }
 }
@@ -304,6 +406,7 @@ impl SimConfig {
             ));
         }
         self.validate_world_parts()?;
+        self.camera.validate()?;
         self.world.validate()?;
         prob("min_observed_fraction", self.min_observed_fraction)?;
         if !(1..=MAX_FLIGHT_ATTEMPTS).contains(&self.flight_attempts) {

@@ -1,5 +1,5 @@
-//! A simulator of the MMAUD rig with ground truth: scene, flights, clutter, Mid-360, Avia and
-//! radar. It is the project's source of labelled data and writes the exact dataset layout
+//! A simulator of the MMAUD rig with ground truth: scene, flights, clutter, Mid-360, Avia,
+//! radar and the fisheye camera's images. It is the project's source of labelled data and writes the exact dataset layout
 //! (see `shared/docs/mmaud-format.md`).
 //!
 //! - [`simulate_sequence`] builds one sequence in memory ([`SimSequence`]);
@@ -18,7 +18,8 @@
 //! [`scene`] (static world and ray casting), [`flight`] (UAV trajectories), [`actors`]
 //! (walkers, cars, birds), [`world`] (one sequence's world, lidar bias), [`sensors`] (one
 //! module per sensor), [`observe`] (how well the UAV is observed), [`sequence`] (in-memory
-//! sequences), [`worlds`] (named worlds and world ranges), [`writer`] (the dataset on disk).
+//! sequences), [`worlds`] (named worlds and world ranges), [`writer`] (the dataset on disk),
+//! [`render`] (the fisheye camera's images).
 
 pub mod actors;
 pub mod clock;
@@ -26,6 +27,7 @@ pub mod config;
 pub mod fixtures;
 pub mod flight;
 pub mod observe;
+pub mod render;
 pub mod scene;
 pub mod seed;
 pub mod sensors;
@@ -34,7 +36,7 @@ pub mod world;
 pub mod worlds;
 pub mod writer;
 
-pub use config::{ClutterConfig, FlightProfile, RadarConfig, SimConfig};
+pub use config::{CameraSimConfig, ClutterConfig, FlightProfile, RadarConfig, SimConfig};
 pub use flight::{FlightKind, Trajectory};
 pub use observe::observed_fraction;
 pub use seed::Split;
@@ -60,6 +62,12 @@ pub enum SimError {
         path: PathBuf,
         #[source]
         source: std::io::Error,
+    },
+    #[error("{path}: cannot encode the image: {source}")]
+    Image {
+        path: PathBuf,
+        #[source]
+        source: image::ImageError,
     },
     #[error("{path}: {source}")]
     Json {

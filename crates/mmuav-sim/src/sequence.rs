@@ -56,6 +56,14 @@ pub struct SimSequence {
     pub world_values: std::collections::BTreeMap<String, f64>,
     /// Sensor frames removed by dropouts, per modality (Mid-360, Avia, radar).
     pub dropped_frames: [usize; 3],
+    /// The sequence's own seed (from the master seed, split and index).
+    pub seed: u64,
+    /// The camera's frame times (its own clock, [`crate::clock::camera_clock`]); empty with
+    /// the camera off.
+    pub image_times: Vec<Timestamp>,
+    /// The site the sequence was recorded at ([`crate::render::site_of`]): sequences of one
+    /// site share their skyline and weather in the images.
+    pub site: usize,
 }
 
 impl SimSequence {
@@ -255,6 +263,11 @@ fn plan_and_check(
     let mut world = World {
         scene,
         uav,
+        uav_diagonal_m: if cfg.same_size {
+            crate::config::SAME_SIZE_UAV.diagonal_m()
+        } else {
+            uav.diagonal_m()
+        },
         flight,
         trajectory,
         actors,
@@ -389,6 +402,14 @@ pub fn simulate_sequence(cfg: &SimConfig, split: Split, index: usize) -> SimSequ
     );
     let times: Vec<Timestamp> = plan.truth.iter().map(|s| s.t).collect();
     let observed_fraction = observe::observed_fraction(&times, &lidar_360, &avia, &radar);
+    let camera = &plan.config.camera;
+    let image_times = if camera.enabled {
+        let mut rng = seed::rng(seed::stream_seed(plan.seed, "camera-clock"));
+        let spec = clock::camera_clock(camera.hz);
+        clock::ticks(plan.start, plan.duration_us, &spec, &mut rng)
+    } else {
+        Vec::new()
+    };
     SimSequence {
         split: plan.split,
         index: plan.index,
@@ -407,6 +428,9 @@ pub fn simulate_sequence(cfg: &SimConfig, split: Split, index: usize) -> SimSequ
         observability_fallback: plan.observability_fallback,
         world_values: crate::worlds::values_of(&plan.config),
         dropped_frames,
+        seed: plan.seed,
+        image_times,
+        site: crate::render::site_of(camera, plan.index),
     }
 }
 

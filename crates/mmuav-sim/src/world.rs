@@ -16,6 +16,10 @@ pub const UAV_LIDAR_REFLECT: f64 = 0.6;
 pub struct World {
     pub scene: Scene,
     pub uav: UavType,
+    /// The UAV's body diagonal without propellers, metres: its type's
+    /// ([`UavType::diagonal_m`]), or one size for all types
+    /// ([`crate::SimConfig::same_size`]). The lidar's, the radar's and the camera's UAV.
+    pub uav_diagonal_m: f64,
     pub flight: FlightKind,
     pub trajectory: Trajectory,
     pub actors: Vec<Actor>,
@@ -35,7 +39,11 @@ pub struct World {
 /// Semi-axes of the UAV's body ellipsoid: the horizontal extent follows the diagonal, the
 /// body is flat.
 pub fn uav_semi_axes(uav: UavType) -> Vec3 {
-    let d = uav.diagonal_m();
+    semi_axes_of_diagonal(uav.diagonal_m())
+}
+
+/// Semi-axes of the body ellipsoid of a UAV with body diagonal `d` (metres).
+pub fn semi_axes_of_diagonal(d: f64) -> Vec3 {
     Vec3::new(0.32 * d, 0.32 * d, 0.15 * d)
 }
 
@@ -70,7 +78,7 @@ impl World {
         DynObject::new(
             Shape::Ellipsoid {
                 c: self.uav_at(t),
-                r: uav_semi_axes(self.uav),
+                r: semi_axes_of_diagonal(self.uav_diagonal_m),
             },
             HitKind::Uav,
             self.uav_reflect,

@@ -3,8 +3,12 @@
 //! train also `ground_truth/<stem>.npy` (float64 (3,)) and `class/<stem>.npy` (int64 (1,)),
 //! for val and test `DIR/{split}_timestamps.csv` (query rows) and `DIR/{split}_truth.csv`
 //! (filled in). The settings are recorded in `DIR/mmuav_sim_config.json`, and the world each
-//! split was drawn from in `DIR/<split>/world.json` ([`WorldRecord`]). Every file is
-//! written atomically; sequences are simulated and written in parallel.
+//! split was drawn from in `DIR/<split>/world.json` ([`WorldRecord`]). With the camera on
+//! (the default) every sequence also gets `Image/<stem>.png` ([`crate::render`]) and each
+//! split `DIR/<split>/camera-truth.json`, the calibration the images were rendered with (the
+//! simulator's truth: `mmuav train` and `mmuav run` must never read it). Every file is
+//! written atomically; sequences are simulated and written in parallel (a sequence's frames
+//! one after another on its worker).
 
 use crate::config::SimConfig;
 use crate::flight::FlightKind;
@@ -47,6 +51,12 @@ pub struct SequenceSummary {
     /// The sequence's world: every knob's value ([`crate::worlds::KNOBS`]).
     #[serde(default)]
     pub world: std::collections::BTreeMap<String, f64>,
+    /// Camera frames written (`Image/`).
+    #[serde(default)]
+    pub image_frames: usize,
+    /// The site the sequence was recorded at ([`crate::render::site_of`]).
+    #[serde(default)]
+    pub site: usize,
 }
 
 fn one() -> usize {
@@ -62,7 +72,7 @@ pub struct DatasetSummary {
     pub files: usize,
 }
 
-fn io_err(path: &Path, source: std::io::Error) -> SimError {
+pub(crate) fn io_err(path: &Path, source: std::io::Error) -> SimError {
     SimError::Io {
         path: path.to_path_buf(),
         source,
@@ -176,6 +186,24 @@ fn write_world_file(
     Ok(1)
 }
 
+/// Writes `<split_dir>/camera-truth.json`, the calibration the split's images were rendered
+/// with (removes a stale one when the camera is off); returns the files written.
+fn write_camera_truth(
+    cfg: &SimConfig,
+    rig: &mmuav_camera::Rig,
+    split_dir: &Path,
+) -> Result<usize, SimError> {
+    let path = split_dir.join(crate::render::CAMERA_TRUTH_FILE);
+    if !cfg.camera.enabled {
+        if path.exists() {
+            std::fs::remove_file(&path).map_err(|e| io_err(&path, e))?;
+        }
+        return Ok(0);
+    }
+    mmuav_io::atomic::write_bytes(&path, rig.to_json().as_bytes())?;
+    Ok(1)
+}
+
 /// Simulates and writes the whole dataset under `out`. `on_sequence_done` is called with
 /// `split/seqNNNN` after each sequence is on disk (from worker threads, in any order).
 /// Byte-identical output for the same settings, whatever the thread count.
@@ -195,13 +223,15 @@ pub fn write_dataset(
         .iter()
         .flat_map(|&(s, n)| (0..n).map(move |i| (s, i)))
         .collect();
+    let rig = cfg.camera.rig();
     type Done = (SequenceSummary, Vec<ResultRow>, Vec<ResultRow>);
     let done: Vec<Done> = jobs
         .par_iter()
         .map(|&(split, index)| -> Result<Done, SimError> {
             let seq = simulate_sequence(cfg, split, index);
             let dir: PathBuf = out.join(split.name()).join(&seq.name);
-            let files = write_sequence(&seq, &dir, cfg.pad)?;
+            let images = crate::render::write_images(&seq, cfg, &rig, &dir)?;
+            let files = write_sequence(&seq, &dir, cfg.pad)? + images;
             let (q, t) = if split.has_labels() {
                 (Vec::new(), Vec::new())
             } else {
@@ -224,6 +254,8 @@ pub fn write_dataset(
                     observability_fallback: seq.observability_fallback,
                     dropped_frames: seq.dropped_frames,
                     world: seq.world_values.clone(),
+                    image_frames: images,
+                    site: seq.site,
                 },
                 q,
                 t,
@@ -253,6 +285,7 @@ pub fn write_dataset(
     for &(split, n) in &counts {
         if n > 0 {
             files += write_world_file(cfg, split, &done, out)?;
+            files += write_camera_truth(cfg, &rig, &out.join(split.name()))?;
         }
     }
     let cp = out.join(CONFIG_FILE);

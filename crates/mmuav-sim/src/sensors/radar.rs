@@ -11,7 +11,7 @@ use super::{Frame, PointSensor};
 use crate::clock::{ClockSpec, RADAR_CLOCK};
 use crate::config::RadarConfig;
 use crate::scene::HitKind;
-use crate::world::{uav_semi_axes, World};
+use crate::world::{semi_axes_of_diagonal, World};
 use mmuav_core::{Modality, Point, Timestamp, Vec3};
 use rand::seq::SliceRandom;
 use rand::Rng;
@@ -136,13 +136,13 @@ impl PointSensor for Radar {
         let s = world.secs(t);
         // The UAV: scatterers on its body.
         let c = world.uav_at(t);
-        let size = world.uav.diagonal_m();
+        let size = world.uav_diagonal_m;
         if self.in_view(&c, 0.0) {
             let r = c.coords.norm();
             let pd = (Self::detection_prob(size, r) * self.cfg.pd_scale).min(0.98);
             if rng.random::<f64>() < pd {
                 let n = 1 + poisson((30.0 * size * 3.0 / r.max(1.0)).min(14.0), rng);
-                let ax = uav_semi_axes(world.uav);
+                let ax = semi_axes_of_diagonal(size);
                 for _ in 0..n {
                     let off = Vec3::new(
                         rng.random_range(-1.0..1.0) * ax.x,
