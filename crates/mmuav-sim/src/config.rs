@@ -177,13 +177,14 @@ pub struct CameraSimConfig {
     /// Render the frames (default on; `mmuav simulate --no-images` turns it off).
     pub enabled: bool,
     /// Frame rate, Hz. The real camera runs at ~30 Hz; the default 10 Hz bounds disk use
-    /// (about 1.3 MB a frame: ~13 MB per second of sequence).
+    /// (about 1.5 MB a frame: ~15 MB per second of sequence).
     pub hz: f64,
     /// The calibration the frames are rendered with (`None`: [`Rig::mmaud_default`]). It is
     /// the simulator's truth, recorded in `<split>/camera-truth.json`.
     pub rig: Option<Rig>,
     /// Sensor noise, grey levels (1 sigma, each channel, inside the image circle). It
-    /// decides the PNG size with the fast encoder: ~0.6 gives ~1.3 MB frames, 2 about 2 MB.
+    /// decides the PNG size with the fast encoder: 0.35 gives ~1.45 MB frames, 0 ~0.9 MB,
+    /// 1 ~1.9 MB.
     pub noise_sigma: f64,
     /// Exposure time, milliseconds: the motion blur along the image-plane velocity.
     pub exposure_ms: f64,
@@ -203,7 +204,7 @@ impl Default for CameraSimConfig {
             enabled: true,
             hz: 10.0,
             rig: None,
-            noise_sigma: 0.6,
+            noise_sigma: 0.35,
             exposure_ms: 5.0,
             birds: 0.5,
             vignetting: 0.25,

@@ -1,5 +1,5 @@
 //! Same settings and seed give byte-identical datasets (whatever the thread count); another
-//! seed gives a different one.
+//! seed gives a different one. (For the camera's images: render.rs.)
 #![allow(clippy::unwrap_used, clippy::expect_used)] // test and tool code: a panic is the report
 
 mod common;
@@ -13,6 +13,8 @@ fn small(seed: u64) -> SimConfig {
         test: 1,
         seconds: 1.0,
         seed,
+        // The images' determinism is tested in render.rs.
+        camera: common::no_images(),
         ..SimConfig::default()
     }
 }

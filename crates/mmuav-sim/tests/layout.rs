@@ -38,6 +38,10 @@ fn padded_dataset_has_the_real_layout() {
         test: 1,
         seconds: 1.5,
         seed: 3,
+        camera: mmuav_sim::CameraSimConfig {
+            hz: 2.0,
+            ..mmuav_sim::CameraSimConfig::default()
+        },
         ..SimConfig::default()
     };
     let dir = tempfile::tempdir().unwrap();
@@ -110,7 +114,7 @@ fn entries(dir: &Path) -> Vec<String> {
 /// One sequence folder: its sensor folders (and the labels of a `train` one) in the real
 /// layout.
 fn check_sequence_dir(sdir: &Path, train: bool) {
-    let mut want = vec!["lidar_360", "livox_avia", "radar_enhance_pcl"];
+    let mut want = vec!["Image", "lidar_360", "livox_avia", "radar_enhance_pcl"];
     if train {
         want.extend(["ground_truth", "class"]);
     }
@@ -119,9 +123,30 @@ fn check_sequence_dir(sdir: &Path, train: bool) {
     check_mid360(&sdir.join("lidar_360"));
     check_avia(&sdir.join("livox_avia"));
     check_radar(&sdir.join("radar_enhance_pcl"));
+    check_images(&sdir.join("Image"));
     if train {
         check_labels(sdir);
     }
+}
+
+/// Camera frames: `<stem>.png` with exact stems, 2560x960 RGB.
+fn check_images(dir: &Path) {
+    let mut names: Vec<String> = std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    names.sort();
+    assert!(!names.is_empty(), "{dir:?} empty");
+    for n in &names {
+        let stem = n.strip_suffix(".png").unwrap();
+        let t = Timestamp::parse(stem).unwrap();
+        assert_eq!(t.to_string(), stem, "stem not in 6-decimal form");
+    }
+    let img = image::open(dir.join(&names[0])).unwrap();
+    assert_eq!(
+        (img.width(), img.height(), img.color()),
+        (2560, 960, image::ColorType::Rgb8)
+    );
 }
 
 /// Mid-360 frames: `(N, 3)` float64 with a real row count, a few thousand real points.
@@ -219,6 +244,7 @@ fn unpadded_frames_hold_only_real_points() {
         seconds: 1.0,
         seed: 5,
         pad: false,
+        camera: common::no_images(),
         ..SimConfig::default()
     };
     let dir = tempfile::tempdir().unwrap();

@@ -188,6 +188,10 @@ fn summaries_report_the_observed_fraction() {
         test: 0,
         seconds: 3.0,
         pad: false,
+        camera: mmuav_sim::CameraSimConfig {
+            enabled: false,
+            ..Default::default()
+        },
         ..SimConfig::default()
     };
     let dir = tempfile::tempdir().unwrap();

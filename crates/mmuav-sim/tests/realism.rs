@@ -64,6 +64,10 @@ fn easy_sequence_looks_like_the_real_sample() {
         seed: 2024,
         flight: FlightProfile::Easy,
         uav: Some(UavType::Mavic3),
+        camera: mmuav_sim::CameraSimConfig {
+            enabled: false,
+            ..Default::default()
+        },
         ..SimConfig::default()
     };
     let dir = tempfile::tempdir().unwrap();

@@ -28,7 +28,7 @@ const CURVE: f64 = 0.7;
 /// One open-sky pixel of the whole image: where clouds blend in.
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct CloudPixel {
-    /// Pixel index in the view.
+    /// Pixel index in the whole image, at the part's first view.
     idx: u32,
     /// Texture coordinates, fixed point (`TEX_FRAC` fraction bits).
     tu: u16,
@@ -138,7 +138,7 @@ impl Background {
             let part = match firsts.iter().position(|&j| same_view(&rig.cameras[j], cam)) {
                 Some(p) => p,
                 None => {
-                    parts.push(view_part(cam, sky, skyline, vignetting));
+                    parts.push(view_part(cam, width, sky, skyline, vignetting));
                     firsts.push(i);
                     parts.len() - 1
                 }
@@ -159,24 +159,35 @@ impl Background {
         (self.width, self.height)
     }
 
-    /// Writes the background at `secs` (seconds since the sequence start) into `out`,
-    /// replacing its contents: black, then every view's static image with the clouds blended
-    /// in.
+    /// Writes the background at `secs` (seconds since the sequence start) into `out`: every
+    /// view's static image with the clouds blended in. `out` must be empty (it is then sized
+    /// and blackened) or hold an earlier frame of this background: what lies outside every
+    /// view is left as it is, black.
     pub fn paint(&self, secs: f64, out: &mut Vec<u8>) {
-        out.clear();
-        out.resize(self.width * self.height * 3, 0);
+        let len = self.width * self.height * 3;
+        if out.len() != len {
+            out.clear();
+            out.resize(len, 0);
+        }
         let shift = self.field.shift(secs);
-        let mut scratch = Vec::new();
         for (p, part) in self.parts.iter().enumerate() {
-            scratch.clear();
-            scratch.extend_from_slice(&part.rgb);
-            blend_clouds(&mut scratch, &part.clouds, &self.field.texture, shift);
+            let mut places = self.views.iter().filter(|v| v.0 == p).map(|v| v.1);
+            let Some(first) = places.next() else {
+                continue;
+            };
             let row = 3 * part.width;
-            for &(_, x0) in self.views.iter().filter(|v| v.0 == p) {
-                for (y, src) in scratch.chunks_exact(row).enumerate() {
-                    let start = 3 * (y * self.width + x0);
-                    if let Some(dst) = out.get_mut(start..start + row) {
-                        dst.copy_from_slice(src);
+            for (y, src) in part.rgb.chunks_exact(row).enumerate() {
+                let start = 3 * (y * self.width + first);
+                if let Some(dst) = out.get_mut(start..start + row) {
+                    dst.copy_from_slice(src);
+                }
+            }
+            blend_clouds(out, &part.clouds, &self.field.texture, shift);
+            for x0 in places {
+                for y in 0..self.height.min(part.rgb.len() / row.max(1)) {
+                    let (a, b) = (3 * (y * self.width + first), 3 * (y * self.width + x0));
+                    if b + row <= out.len() && a + row <= out.len() {
+                        out.copy_within(a..a + row, b);
                     }
                 }
             }
@@ -231,8 +242,14 @@ fn blend_clouds(rgb: &mut [u8], clouds: &[CloudPixel], tex: &[u8], (du, dv): (u1
     }
 }
 
-/// One view's background.
-fn view_part(cam: &Camera, sky: &Sky, skyline: &Skyline, vignetting: f32) -> ViewPart {
+/// One view's background; its cloud pixels indexed in the whole image (`width` wide).
+fn view_part(
+    cam: &Camera,
+    width: usize,
+    sky: &Sky,
+    skyline: &Skyline,
+    vignetting: f32,
+) -> ViewPart {
     let (w, h) = (cam.width as usize, cam.height as usize);
     let to_rig = cam.extrinsics.rotation().inverse();
     let max_angle = cam.max_angle_deg.to_radians();
@@ -263,7 +280,7 @@ fn view_part(cam: &Camera, sky: &Sky, skyline: &Skyline, vignetting: f32) -> Vie
             part.rgb[3 * i..3 * i + 3].copy_from_slice(&to_u8(rgb));
             if let Some((tu, tv, weight, rgb)) = cloud {
                 part.clouds.push(CloudPixel {
-                    idx: i as u32,
+                    idx: (y * width + cam.offset_x as usize + x) as u32,
                     tu,
                     tv,
                     weight,

@@ -96,10 +96,10 @@ fn footprint(cam: &Camera, obj: &Object) -> Option<Footprint> {
 /// Samples per pixel side for a footprint of this half-size (pixels).
 fn samples_per_side(half: f64) -> usize {
     match half {
-        h if h < 4.0 => 5,
-        h if h < 10.0 => 4,
-        h if h < 16.0 => 3,
-        h if h < 60.0 => 2,
+        h if h < 3.0 => 5,
+        h if h < 6.0 => 4,
+        h if h < 10.0 => 3,
+        h if h < 40.0 => 2,
         _ => 1,
     }
 }

@@ -120,9 +120,19 @@ impl<'a> SequenceCamera<'a> {
 
     /// Frame `k` of the sequence's camera clock ([`SimSequence::image_times`]), RGB.
     pub fn frame(&self, k: usize) -> Option<Vec<u8>> {
-        let t = *self.seq.image_times.get(k)?;
+        let mut img = Vec::new();
+        self.frame_into(k, &mut img).then_some(img)
+    }
+
+    /// [`SequenceCamera::frame`] into `img` (empty or an earlier frame); `false` when there
+    /// is no frame `k`.
+    pub fn frame_into(&self, k: usize, img: &mut Vec<u8>) -> bool {
+        let Some(&t) = self.seq.image_times.get(k) else {
+            return false;
+        };
         let secs = t.secs_since(self.seq.start);
-        Some(self.scene.render(secs, &self.objects_at(t), k))
+        self.scene.render_into(secs, &self.objects_at(t), k, img);
+        true
     }
 }
 
@@ -192,9 +202,10 @@ pub fn write_images(
     std::fs::create_dir_all(&sub).map_err(|e| crate::writer::io_err(&sub, e))?;
     let camera = SequenceCamera::new(seq, cfg, rig);
     let (w, h) = camera.scene.size();
+    let mut rgb = Vec::new();
     for (k, &t) in seq.image_times.iter().enumerate() {
         let path = sub.join(mmuav_io::stem_file_name(t, Modality::Image.extension()));
-        let rgb = camera.frame(k).unwrap_or_default();
+        camera.frame_into(k, &mut rgb);
         let png = super::sensor::encode_png(&rgb, w as u32, h as u32).map_err(|source| {
             SimError::Image {
                 path: path.clone(),

@@ -509,7 +509,8 @@ mod tests {
         }
         let big = uav_model(UavType::M300, UavType::M300.diagonal_m());
         let small = uav_model(UavType::M300, UavType::Mavic3.diagonal_m());
-        assert!((small.radius / big.radius - 0.38 / 0.895).abs() < 1e-9);
+        let k = UavType::Mavic3.diagonal_m() / UavType::M300.diagonal_m();
+        assert!((small.radius / big.radius - k).abs() < 1e-9);
         assert!(bird_model(0.6, 0.3, [0.1; 3]).radius < 0.6);
     }
 }

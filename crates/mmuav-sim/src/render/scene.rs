@@ -56,7 +56,14 @@ impl CameraScene {
     /// RGB, row-major.
     pub fn render(&self, secs: f64, objects: &[Object], k: usize) -> Vec<u8> {
         let mut img = Vec::new();
-        self.background.paint(secs, &mut img);
+        self.render_into(secs, objects, k, &mut img);
+        img
+    }
+
+    /// [`CameraScene::render`] into `img`, which must be empty or hold an earlier frame of
+    /// this scene (reusing it saves clearing and allocating 7 MB a frame).
+    pub fn render_into(&self, secs: f64, objects: &[Object], k: usize, img: &mut Vec<u8>) {
+        self.background.paint(secs, img);
         let mut order: Vec<&Object> = objects.iter().collect();
         order.sort_by(|a, b| {
             let d = |o: &Object| o.pose.position.coords.norm();
@@ -65,12 +72,10 @@ impl CameraScene {
         let width = self.background.size().0;
         for obj in order {
             for (view, cam) in self.rig.cameras.iter().enumerate() {
-                draw(&mut img, width, &self.background, view, cam, obj, &self.sky);
+                draw(img, width, &self.background, view, cam, obj, &self.sky);
             }
         }
         let mut rng = seed::frame_rng(self.frame_seed, k);
-        self.noise
-            .apply(&mut img, self.background.lit_spans(), &mut rng);
-        img
+        self.noise.apply(img, self.background.lit_spans(), &mut rng);
     }
 }

@@ -2,6 +2,9 @@
 //! (inside the image circles), drawn once per sequence into a table that each frame reads
 //! from its own random offsets (a frame costs an add per byte, not a Gaussian draw), and the
 //! PNG encoding with the `image` crate's fast (fdeflate) compression.
+//!
+//! The noise decides the file size with that encoder (a 2560×960 frame, clear sky): no noise
+//! ~0.9 MB, sigma 0.35 ~1.45 MB, 0.6 ~1.7 MB, 1 ~1.9 MB.
 
 use image::codecs::png::{CompressionType, FilterType, PngEncoder};
 use image::{ExtendedColorType, ImageEncoder};

@@ -36,6 +36,9 @@ impl SkyKind {
     }
 }
 
+/// Fraction of the light from above that the ground sends back up.
+const GROUND_REFLECTANCE: f32 = 0.4;
+
 /// Angular radius of the sun's saturated core (the disc with the lens's glare), radians.
 const SUN_CORE_RAD: f64 = 0.012;
 
@@ -196,18 +199,24 @@ impl Sky {
     }
 
     /// The light falling on a surface with unit normal `n` (rig frame): skylight from above,
-    /// light bounced off the ground from below, the sun where it faces it. An albedo times
-    /// this is the surface's colour in the image.
+    /// light bounced off the ground from below (a bright ground, so an underside keeps some
+    /// colour), the sun where the surface faces it. An albedo times this is the surface's
+    /// colour in the image.
     pub fn light_on(&self, n: &Vector3<f64>) -> Rgb {
         let up = n.z as f32;
-        let sky = scale(
-            mix(self.zenith, self.horizon, 0.5),
-            0.6 * (0.55 + 0.45 * up),
-        );
-        let ground = scale([0.5, 0.5, 0.45], 0.9 * (0.5 - 0.5 * up));
+        let sun_strength = if self.disc { 1.0 } else { 0.3 };
+        let skylight = scale(mix(self.zenith, self.horizon, 0.5), 0.8);
+        let sun_down = scale(self.sun_colour, sun_strength * self.sun.z.max(0.0) as f32);
+        let ground = scale(add(skylight, sun_down), GROUND_REFLECTANCE);
         let facing = n.dot(&self.sun).max(0.0) as f32;
-        let sun = scale(self.sun_colour, facing * if self.disc { 0.8 } else { 0.25 });
-        scale(add(add(sky, ground), sun), self.brightness)
+        let light = add(
+            add(
+                scale(skylight, 0.5 + 0.5 * up),
+                scale(ground, 0.5 - 0.5 * up),
+            ),
+            scale(self.sun_colour, sun_strength * facing),
+        );
+        scale(light, 0.75 * self.brightness)
     }
 
     /// The exposure factor of an object seen in direction `view`: darker against the sun's

@@ -4,6 +4,14 @@
 #![allow(dead_code)]
 
 use std::collections::BTreeMap;
+
+/// Camera settings for tests that are not about the images: none rendered.
+pub fn no_images() -> mmuav_sim::CameraSimConfig {
+    mmuav_sim::CameraSimConfig {
+        enabled: false,
+        ..mmuav_sim::CameraSimConfig::default()
+    }
+}
 use std::path::{Path, PathBuf};
 
 /// dtype descr and shape from a .npy file's header (parsed here, independently of mmuav-io).
