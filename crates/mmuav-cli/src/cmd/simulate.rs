@@ -1,4 +1,5 @@
-//! `mmuav simulate`: a dataset with ground truth from the project's simulator.
+//! `mmuav simulate`: a dataset with ground truth from the project's simulator, camera images
+//! included (`--no-images` leaves them out).
 
 use std::path::PathBuf;
 
@@ -39,6 +40,35 @@ pub struct Args {
     /// Applied on top of --config; recorded in each split's world.json.
     #[arg(long)]
     pub world: Option<String>,
+    /// Write no camera images (Image/ and <split>/camera-truth.json); the other files are
+    /// the same with or without them.
+    #[arg(long)]
+    pub no_images: bool,
+    /// Camera frames per second [default: 10, to bound disk use, about 1.5 MB a frame; the
+    /// real camera runs at ~30 Hz].
+    #[arg(long, value_name = "HZ")]
+    pub image_hz: Option<f64>,
+    /// Render the images with this calibration file (mmuav-camera's JSON) instead of the
+    /// default rig; recorded as the split's camera-truth.json.
+    #[arg(long, value_name = "FILE")]
+    pub camera: Option<PathBuf>,
+    /// Sensor noise of the images, grey levels (1 sigma) [default: 0.35].
+    #[arg(long, value_name = "SIGMA")]
+    pub image_noise: Option<f64>,
+    /// Exposure time of the images, milliseconds: the motion blur [default: 5].
+    #[arg(long, value_name = "MS")]
+    pub exposure_ms: Option<f64>,
+    /// Mean number of birds per sequence that only the camera sees [default: 0.5].
+    #[arg(long, value_name = "MEAN")]
+    pub image_birds: Option<f64>,
+    /// Consecutive sequences of a split recorded at one site (same skyline and weather in
+    /// the images) [default: 1].
+    #[arg(long, value_name = "N")]
+    pub sequences_per_site: Option<usize>,
+    /// One body size (the Mavic 3's) for all four UAV types, so that the lidar and radar
+    /// returns cannot tell the types apart and only the images can.
+    #[arg(long)]
+    pub same_size: bool,
 }
 
 #[derive(Clone, Copy, clap::ValueEnum)]
@@ -82,7 +112,30 @@ pub fn config_of(a: &Args) -> Result<SimConfig> {
     cfg.seed = a.seed;
     cfg.flight = a.flight.into();
     cfg.pad = !a.no_pad;
+    camera_of(a, &mut cfg)?;
     Ok(cfg)
+}
+
+/// The camera flags over `cfg`'s camera settings (each only where given).
+fn camera_of(a: &Args, cfg: &mut SimConfig) -> Result<()> {
+    let cam = &mut cfg.camera;
+    if a.no_images {
+        cam.enabled = false;
+    }
+    if let Some(p) = &a.camera {
+        let rig =
+            mmuav_sim::render::Rig::load(p).with_context(|| format!("--camera {}", p.display()))?;
+        cam.rig = Some(rig);
+    }
+    cam.hz = a.image_hz.unwrap_or(cam.hz);
+    cam.noise_sigma = a.image_noise.unwrap_or(cam.noise_sigma);
+    cam.exposure_ms = a.exposure_ms.unwrap_or(cam.exposure_ms);
+    cam.birds = a.image_birds.unwrap_or(cam.birds);
+    cam.sequences_per_site = a.sequences_per_site.unwrap_or(cam.sequences_per_site);
+    if a.same_size {
+        cfg.same_size = true;
+    }
+    Ok(())
 }
 
 pub fn run(a: Args) -> Result<()> {
@@ -116,6 +169,13 @@ pub fn simulate(cfg: &SimConfig, out: &std::path::Path) -> Result<mmuav_sim::Dat
         out.display(),
         summary.files
     );
+    let frames: usize = summary.sequences.iter().map(|s| s.image_frames).sum();
+    if cfg.camera.enabled {
+        eprintln!(
+            "{frames} camera frames (Image/, {} Hz); the calibration they were rendered with is each split's camera-truth.json (the simulator's truth: train and run must not read it)",
+            cfg.camera.hz
+        );
+    }
     let fr: Vec<f64> = summary
         .sequences
         .iter()

@@ -37,6 +37,8 @@ pub mod sky;
 
 pub use draw::Object;
 pub use frames::{site_of, write_images, SequenceCamera};
+/// The calibration the frames are rendered with (re-exported for the simulator's users).
+pub use mmuav_camera::Rig;
 pub use model::{bird_model, uav_model, Model};
 pub use pose::Pose;
 pub use scene::CameraScene;
