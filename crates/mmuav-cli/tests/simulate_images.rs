@@ -61,13 +61,9 @@ fn png_size(bytes: &[u8]) -> (u32, u32) {
 }
 
 #[test]
-fn images_on_off_and_another_calibration() {
+fn images_on_and_off() {
     let d = tempfile::tempdir().unwrap();
-    let (on, off, turned) = (
-        d.path().join("on"),
-        d.path().join("off"),
-        d.path().join("turned"),
-    );
+    let (on, off) = (d.path().join("on"), d.path().join("off"));
     let (ok, err) = simulate(&on, &["--image-hz", "4"]);
     assert!(ok, "{err}");
     assert!(err.contains("camera frames"), "{err}");
@@ -109,7 +105,15 @@ fn images_on_off_and_another_calibration() {
         other(&a) == other(&b),
         "the sensors' files differ with images off"
     );
+}
 
+#[test]
+fn another_calibration_is_rendered_and_recorded() {
+    let d = tempfile::tempdir().unwrap();
+    let (on, turned) = (d.path().join("on"), d.path().join("turned"));
+    let (ok, err) = simulate(&on, &["--image-hz", "4"]);
+    assert!(ok, "{err}");
+    let a = files(&on);
     let mut rig = Rig::mmaud_default();
     rig.cameras[1].extrinsics.rotation_vector_rad = [0.0, 0.2, 0.0];
     let file = d.path().join("rig.json");

@@ -204,6 +204,47 @@ fn write_camera_truth(
     Ok(1)
 }
 
+/// A written sequence's summary, and its query and truth rows (empty for labelled splits).
+type Done = (SequenceSummary, Vec<ResultRow>, Vec<ResultRow>);
+
+/// Simulates sequence `index` of `split` and writes it (images through `rig`) under `out`.
+fn simulate_and_write(
+    cfg: &SimConfig,
+    rig: &mmuav_camera::Rig,
+    split: Split,
+    index: usize,
+    out: &Path,
+) -> Result<Done, SimError> {
+    let seq = simulate_sequence(cfg, split, index);
+    let dir: PathBuf = out.join(split.name()).join(&seq.name);
+    let images = crate::render::write_images(&seq, cfg, rig, &dir)?;
+    let files = write_sequence(&seq, &dir, cfg.pad)? + images;
+    let (q, t) = if split.has_labels() {
+        (Vec::new(), Vec::new())
+    } else {
+        csv_rows(&seq)
+    };
+    let summary = SequenceSummary {
+        split,
+        name: seq.name.clone(),
+        uav: seq.uav,
+        flight: seq.flight,
+        lidar_360_frames: seq.lidar_360.len(),
+        avia_frames: seq.avia.len(),
+        radar_frames: seq.radar.len(),
+        truth_samples: seq.truth.len(),
+        files,
+        observed_fraction: seq.observed_fraction,
+        flight_attempts: seq.flight_attempts,
+        observability_fallback: seq.observability_fallback,
+        dropped_frames: seq.dropped_frames,
+        world: seq.world_values.clone(),
+        image_frames: images,
+        site: seq.site,
+    };
+    Ok((summary, q, t))
+}
+
 /// Simulates and writes the whole dataset under `out`. `on_sequence_done` is called with
 /// `split/seqNNNN` after each sequence is on disk (from worker threads, in any order).
 /// Byte-identical output for the same settings, whatever the thread count.
@@ -224,44 +265,14 @@ pub fn write_dataset(
         .flat_map(|&(s, n)| (0..n).map(move |i| (s, i)))
         .collect();
     let rig = cfg.camera.rig();
-    type Done = (SequenceSummary, Vec<ResultRow>, Vec<ResultRow>);
     let done: Vec<Done> = jobs
         .par_iter()
-        .map(|&(split, index)| -> Result<Done, SimError> {
-            let seq = simulate_sequence(cfg, split, index);
-            let dir: PathBuf = out.join(split.name()).join(&seq.name);
-            let images = crate::render::write_images(&seq, cfg, &rig, &dir)?;
-            let files = write_sequence(&seq, &dir, cfg.pad)? + images;
-            let (q, t) = if split.has_labels() {
-                (Vec::new(), Vec::new())
-            } else {
-                csv_rows(&seq)
-            };
-            on_sequence_done(&format!("{}/{}", split.name(), seq.name));
-            Ok((
-                SequenceSummary {
-                    split,
-                    name: seq.name.clone(),
-                    uav: seq.uav,
-                    flight: seq.flight,
-                    lidar_360_frames: seq.lidar_360.len(),
-                    avia_frames: seq.avia.len(),
-                    radar_frames: seq.radar.len(),
-                    truth_samples: seq.truth.len(),
-                    files,
-                    observed_fraction: seq.observed_fraction,
-                    flight_attempts: seq.flight_attempts,
-                    observability_fallback: seq.observability_fallback,
-                    dropped_frames: seq.dropped_frames,
-                    world: seq.world_values.clone(),
-                    image_frames: images,
-                    site: seq.site,
-                },
-                q,
-                t,
-            ))
+        .map(|&(split, index)| {
+            let done = simulate_and_write(cfg, &rig, split, index, out)?;
+            on_sequence_done(&format!("{}/{}", split.name(), done.0.name));
+            Ok(done)
         })
-        .collect::<Result<_, _>>()?;
+        .collect::<Result<_, SimError>>()?;
 
     let mut files: usize = done.iter().map(|d| d.0.files).sum();
     for &(split, n) in &counts {

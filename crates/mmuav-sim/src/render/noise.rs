@@ -78,7 +78,7 @@ pub fn fractal_texture<R: Rng>(size: usize, cells: &[usize], gain: f32, rng: &mu
     let mut amp = 1.0f32;
     let mut total = 0.0f32;
     for &cell in cells {
-        if cell == 0 || size % cell != 0 {
+        if cell == 0 || !size.is_multiple_of(cell) {
             continue;
         }
         add_octave(&mut out, size, cell, amp, &Noise2::new(size / cell, rng));
