@@ -18,6 +18,11 @@
 //!   ([`draw`]); and birds, the world's and a few only the camera sees, flapping;
 //! - **sensor noise** and the PNG encoding ([`sensor`]).
 //!
+//! Written by hand: a small purpose-built ray tracer (three analytic primitives, rays from
+//! the calibration's own lens models, a per-sequence precomputed sky). A general renderer
+//! crate would bring a GPU or a scene graph the simulator does not need, and would not use
+//! [`mmuav_camera::Lens`] for its rays.
+//!
 //! Everything draws from streams of its own (`camera`, `camera-clock`, `camera-scene`,
 //! `camera-frame` of the sequence's seed, and the site's seed), so the other sensors' data
 //! are the same with images on or off. The images are rendered, nothing is measured from

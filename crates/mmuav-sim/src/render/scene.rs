@@ -34,7 +34,11 @@ impl CameraScene {
         let sky = site.sky.varied(&mut rng);
         let clouds = Clouds::draw(sky.cover, &mut rng);
         let noise = SensorNoise::new(cfg.noise_sigma, &mut rng);
-        let vignetting = cfg.vignetting.clamp(0.0, 1.0) as f32;
+        let vignetting = if cfg.vignetting.is_finite() {
+            cfg.vignetting.clamp(0.0, 1.0) as f32
+        } else {
+            0.0
+        };
         let background = Background::new(&rig, &sky, &site.skyline, clouds, vignetting);
         CameraScene {
             rig,

@@ -245,9 +245,8 @@ impl Skyline {
         let hill = mix(scale(self.hill, light), sky.horizon, 0.55);
         layer(hill, cover(self.hills[b]), &mut c);
         let top = self.building[b];
-        if top > 0.0 {
-            let (colour, floor) =
-                self.facades[usize::from(self.building_id[b]).min(self.facades.len() - 1)];
+        let facade = self.facades.get(usize::from(self.building_id[b]));
+        if let (true, Some(&(colour, floor))) = (top > 0.0, facade) {
             let lit =
                 light * (0.7 + 0.3 * (-(az - sky.sun.y.atan2(sky.sun.x)).cos()).max(0.0) as f32);
             let window = if floor > 0.0 && (el32 / floor).fract() < 0.35 {
