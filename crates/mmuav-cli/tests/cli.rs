@@ -85,6 +85,7 @@ fn report_of_a_simulated_split_renders_with_scores() {
     let sim = d.path().join("sim");
     let (ok, _, err) = mmuav(&[
         "simulate",
+        "--no-images",
         "--out",
         s(&sim),
         "--train",
@@ -194,6 +195,7 @@ fn stats_shows_real_and_simulated_side_by_side() {
     let sim = d.path().join("sim");
     let (ok, _, err) = mmuav(&[
         "simulate",
+        "--no-images",
         "--out",
         s(&sim),
         "--train",

@@ -13,7 +13,16 @@ fn simulate_prints_and_records_its_world_and_refuses_an_unknown_one() {
     let out = dir.path().join("d");
     let o = out.to_str().unwrap();
     let args = [
-        "simulate", "--out", o, "--train", "0", "--val", "0", "--test", "1",
+        "simulate",
+        "--no-images",
+        "--out",
+        o,
+        "--train",
+        "0",
+        "--val",
+        "0",
+        "--test",
+        "1",
     ];
     let (ok, _, err) = mmuav(
         &[

@@ -31,6 +31,10 @@ fn trained(root: &Path) -> PipelineModels {
         test: 0,
         seconds: 6.0,
         pad: false,
+        camera: mmuav_sim::config::CameraSimConfig {
+            enabled: false,
+            ..Default::default()
+        },
         ..SimConfig::default()
     };
     simulate(
@@ -60,6 +64,10 @@ fn trains_runs_and_beats_the_original_on_unseen_sequences() {
         pad: false,
         seed: 12,
         flight: FlightProfile::Easy,
+        camera: mmuav_sim::config::CameraSimConfig {
+            enabled: false,
+            ..Default::default()
+        },
         ..SimConfig::default()
     };
     simulate(&dir.path().join("b"), test);
@@ -141,6 +149,10 @@ fn training_without_ground_truth_is_a_clear_error() {
             seconds: 2.0,
             pad: false,
             seed: 5,
+            camera: mmuav_sim::config::CameraSimConfig {
+                enabled: false,
+                ..Default::default()
+            },
             ..SimConfig::default()
         },
     );

@@ -24,6 +24,10 @@ fn the_full_steps_oracle_is_no_worse_and_its_figures_are_shares() {
         pad: false,
         seed: 21,
         flight: FlightProfile::Easy,
+        camera: mmuav_sim::config::CameraSimConfig {
+            enabled: false,
+            ..Default::default()
+        },
         ..SimConfig::default()
     };
     mmuav_sim::write_dataset(&sim, dir.path(), &|_| {}).unwrap();

@@ -193,8 +193,11 @@ pub struct CameraSimConfig {
     pub birds: f64,
     /// Vignetting: the brightness lost at the image circle's edge (0 = none).
     pub vignetting: f64,
-    /// Consecutive sequences of a split that share a site (skyline, weather, sun): sequence
-    /// `i` is at site `i / sequences_per_site`. 1: every sequence its own site.
+    /// Consecutive sequences of a split cut from one recording, as the challenge's short
+    /// sequences were: they share the site (skyline, weather, sun) and the UAV's type, and
+    /// follow each other with gaps (see `start_time`); sequence `i` is of recording
+    /// `i / sequences_per_site`. Each piece's flight is drawn on its own. 1: every sequence
+    /// its own recording.
     pub sequences_per_site: usize,
 }
 

@@ -203,6 +203,22 @@ pub fn sensor_models(cfg: &SimConfig) -> (Mid360, Avia, Radar) {
     (mid, avia, radar)
 }
 
+/// The UAV type of a recording cut into several sequences: drawn once for the recording,
+/// from a stream of its first sequence, so every piece carries it; `None` where each sequence
+/// is its own recording (its own draw stands, as before recordings existed).
+fn recording_type(dataset: &SimConfig, split: Split, index: usize) -> Option<UavType> {
+    let per = dataset.camera.sequences_per_site;
+    if per <= 1 {
+        return None;
+    }
+    let first = crate::render::site_of(&dataset.camera, index) * per;
+    let mut rng = seed::rng(seed::stream_seed(
+        seed::sequence_seed(dataset.seed, split, first),
+        "recording",
+    ));
+    Some(UavType::ALL[rng.random_range(0..UavType::ALL.len())])
+}
+
 /// Draws the world and ground truth of sequence `index` (0-based) of `split`, without
 /// running the sensors over the whole sequence (the observability check, when enabled, casts
 /// rays at the UAV and runs the frames that may see it). Deterministic in (config, split,
@@ -229,7 +245,9 @@ fn plan_and_check(
     let duration_us = (seconds * 1e6).round() as i64;
     let start = start_time(cfg, split, index, meta.random_range(0..1_000_000));
     let drawn = UavType::ALL[meta.random_range(0..UavType::ALL.len())];
-    let uav = cfg.uav.unwrap_or(drawn);
+    let uav = cfg
+        .uav
+        .unwrap_or_else(|| recording_type(dataset, split, index).unwrap_or(drawn));
     let departures = Departures::draw(cfg, sseed);
     let flight = if departures.agile {
         FlightKind::Agile

@@ -398,3 +398,30 @@ fn one_size_for_all_types_hides_the_type_from_the_lidar() {
         .uav_diagonal_m;
     assert_eq!(own, UavType::M300.diagonal_m());
 }
+
+#[test]
+fn pieces_of_one_recording_carry_one_type() {
+    let mut cfg = SimConfig {
+        seed: 77,
+        ..SimConfig::default()
+    };
+    let types = |cfg: &SimConfig| -> Vec<UavType> {
+        (0..12)
+            .map(|i| mmuav_sim::plan_sequence(cfg, Split::Train, i).uav)
+            .collect()
+    };
+    let alone = types(&cfg);
+    cfg.camera.sequences_per_site = 3;
+    let cut = types(&cfg);
+    for piece in cut.chunks(3) {
+        assert!(piece.iter().all(|t| *t == piece[0]), "{cut:?}");
+    }
+    // Four recordings, drawn independently: not all one type.
+    let distinct: std::collections::BTreeSet<_> = cut.iter().collect();
+    assert!(distinct.len() >= 2, "{cut:?}");
+    // Each sequence alone keeps its own draw, which varies within any three.
+    assert!(
+        alone.chunks(3).any(|p| p.iter().any(|t| *t != p[0])),
+        "{alone:?}"
+    );
+}

@@ -52,6 +52,10 @@ pub fn run(a: Args) -> Result<()> {
         test: a.test,
         seconds: a.seconds,
         seed: a.seed,
+        camera: mmuav_sim::config::CameraSimConfig {
+            enabled: false,
+            ..Default::default()
+        },
         ..SimConfig::default()
     };
     super::simulate::simulate(&sim, &data)?;

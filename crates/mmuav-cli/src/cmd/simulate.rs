@@ -61,8 +61,9 @@ pub struct Args {
     /// Mean number of birds per sequence that only the camera sees [default: 0.5].
     #[arg(long, value_name = "MEAN")]
     pub image_birds: Option<f64>,
-    /// Consecutive sequences of a split recorded at one site (same skyline and weather in
-    /// the images) [default: 1].
+    /// Consecutive sequences of a split cut from one recording: the same site (skyline and
+    /// weather in the images) and the same UAV type, as the challenge's short sequences
+    /// were cut from longer ones [default: 1].
     #[arg(long, value_name = "N")]
     pub sequences_per_site: Option<usize>,
     /// One body size (the Mavic 3's) for all four UAV types, so that the lidar and radar

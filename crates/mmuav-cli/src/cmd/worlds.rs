@@ -72,6 +72,10 @@ pub fn run(a: Args) -> Result<()> {
     let base = SimConfig {
         val: 0,
         seconds: a.seconds,
+        camera: mmuav_sim::config::CameraSimConfig {
+            enabled: false,
+            ..Default::default()
+        },
         ..SimConfig::default()
     };
     let train_cfg = worlds::named(&base, &a.train_world).map_err(anyhow::Error::msg)?;
