@@ -18,10 +18,15 @@ use crate::error::{LearnError, Result};
 use crate::store::{save_tensors, Blob};
 
 /// How a parameter is initialised when training starts.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Init {
     /// Uniform in ±1/sqrt(fan_in).
     FanIn(usize),
+    /// He (Kaiming) uniform for layers followed by a ReLU: uniform in ±sqrt(6/fan_in), so that
+    /// activations keep their scale through a stack of layers.
+    He(usize),
+    /// Every element `v` (e.g. a detector's heat-map bias at the logit of a small prior).
+    Const(f32),
     /// All zeros.
     Zeros,
     /// LSTM gate bias, gate order `[i, f, o, g]`: 1 for the forget gate, 0 elsewhere.
@@ -134,7 +139,12 @@ fn draw(rng: &mut ChaCha8Rng, shape: &[usize], init: Init) -> Vec<f32> {
             let a = 1.0 / (fan_in.max(1) as f32).sqrt();
             (0..n).map(|_| rng.random_range(-a..=a)).collect()
         }
+        Init::He(fan_in) => {
+            let a = (6.0 / fan_in.max(1) as f32).sqrt();
+            (0..n).map(|_| rng.random_range(-a..=a)).collect()
+        }
         Init::Zeros => vec![0.0; n],
+        Init::Const(v) => vec![v; n],
         Init::LstmBias(h) => (0..n)
             .map(|i| if (h..2 * h).contains(&i) { 1.0 } else { 0.0 })
             .collect(),

@@ -3,6 +3,8 @@
 //! * [`lstm`]: the LSTM recurrence and its fused step, and the [`Lstm`] layer;
 //! * [`attention`]: attention pooling over padded sequences, and the [`Attention`] layer;
 //! * [`linear`]: affine layers, [`Linear`] and the two-layer [`Mlp`];
+//! * [`conv`]: channels-last convolution ([`Conv2d`], on an im2col custom op), 2×2 max pooling
+//!   and global average pooling, for the image networks of [`crate::vision`];
 //! * [`loss`]: weighted binary cross-entropy and the mean squared error;
 //! * [`fast`]: the branch-free `exp`/logistic/`tanh` the LSTM and attention use.
 //!
@@ -23,12 +25,14 @@
 //! of real steps never see the padding, and attention pooling masks the padded ones out.
 
 pub mod attention;
+pub mod conv;
 pub mod fast;
 pub mod linear;
 pub mod loss;
 pub mod lstm;
 
 pub use attention::{attention_pool, Attention, MASKED};
+pub use conv::{global_avg_pool, max_pool2, BiasRelu, Conv2d, ConvSpec, Im2Col, MaxPool2};
 pub use fast::{fast_exp, fast_sigmoid, fast_tanh, tanh, FastTanh};
 pub use linear::{Linear, Mlp};
 pub use lstm::{lstm_sequence, Lstm, LstmCell};
