@@ -360,6 +360,7 @@ impl Objective<CentreNet> for CentreObjective<'_> {
             loss,
             metrics: None,
             rmse: Some(rmse),
+            accuracy: None,
         })
     }
 }

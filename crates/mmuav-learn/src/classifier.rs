@@ -463,6 +463,7 @@ impl Objective<ClassifierNet> for ClassifierObjective<'_> {
                 self.train.threshold,
             )),
             rmse: None,
+            accuracy: None,
         })
     }
 }

@@ -46,6 +46,9 @@ pub enum LearnError {
     /// The training data cannot be used (empty, one class only, non-finite values).
     #[error("invalid training data: {0}")]
     Data(String),
+    /// An input to inference cannot be used (an empty image, a target outside its image).
+    #[error("invalid input: {0}")]
+    Input(String),
     /// The bias regression could not be solved.
     #[error("bias model: {0}")]
     Solve(String),

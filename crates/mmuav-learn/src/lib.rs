@@ -1,6 +1,7 @@
 //! Learned parts of mmuav, in candle on the CPU: the attention-LSTM cluster classifier
-//! ([`classifier`]), the PointNet-style centre regressor ([`centre`]) and the polynomial bias
-//! model ([`bias`], plain least squares).
+//! ([`classifier`]), the PointNet-style centre regressor ([`centre`]), the polynomial bias
+//! model ([`bias`], plain least squares), and the image networks ([`vision`]): the UAV-type
+//! classifier of region-of-interest crops and the UAV spotter of fisheye views.
 //!
 //! The networks share their scaffolding: layers ([`nn`]) built from a named parameter store
 //! ([`params`]), one training loop ([`train`]), and one model-file format ([`model`]:
@@ -8,7 +9,8 @@
 //! [`Network`] and an objective, and gets training, saving and loading from these.
 //!
 //! Every model saves into a models directory (`classifier.safetensors` + `classifier.json`,
-//! `centre.safetensors` + `centre.json`, `bias.json`) with atomic writes, and loads from a
+//! `centre.safetensors` + `centre.json`, `bias.json`, `crop-classifier.safetensors` +
+//! `crop-classifier.json`, `spotter.safetensors` + `spotter.json`) with atomic writes, and loads from a
 //! folder or from bytes in memory ([`ModelSource`]); loading errors name the file. Training is
 //! deterministic: every random draw comes from a `ChaCha8Rng` seeded by the training schedule,
 //! and training reports progress through a callback (the library never prints).
@@ -22,6 +24,7 @@ pub mod nn;
 pub mod params;
 mod store;
 pub mod train;
+pub mod vision;
 
 pub use bias::{BiasModel, BIAS_CONFIG, N_MONOMIALS};
 pub use centre::{
@@ -36,6 +39,7 @@ pub use error::{LearnError, Result};
 pub use model::{Network, Trained, MODEL_FORMAT};
 pub use store::{Blob, DirSource, MemorySource, ModelSource, SubSource};
 pub use train::{ClassMetrics, EpochReport, Schedule, TrainEvent};
+pub use vision::{CropClassifier, Spotter};
 
 use std::path::Path;
 
@@ -45,6 +49,10 @@ pub struct Models {
     pub classifier: Option<Classifier>,
     pub centre: Option<CentreRegressor>,
     pub bias: Option<BiasModel>,
+    /// The UAV-type classifier of image crops ([`vision::crops`]).
+    pub crop_classifier: Option<CropClassifier>,
+    /// The UAV spotter of fisheye views ([`vision::spotter`]).
+    pub spotter: Option<Spotter>,
 }
 
 impl Models {
@@ -60,6 +68,8 @@ impl Models {
             classifier: Classifier::read_from(source)?,
             centre: CentreRegressor::read_from(source)?,
             bias: BiasModel::read_from(source)?,
+            crop_classifier: CropClassifier::read_from(source)?,
+            spotter: Spotter::read_from(source)?,
         })
     }
 
@@ -77,6 +87,12 @@ impl Models {
         }
         if let Some(b) = &self.bias {
             b.save(dir)?;
+        }
+        if let Some(c) = &self.crop_classifier {
+            c.save(dir)?;
+        }
+        if let Some(s) = &self.spotter {
+            s.save(dir)?;
         }
         Ok(())
     }

@@ -27,6 +27,7 @@ fn models_dir_round_trip() {
         classifier: None,
         centre: Some(centre),
         bias: Some(bias.clone()),
+        ..Models::default()
     };
     let sub = dir.path().join("models");
     models.save(&sub).unwrap();

@@ -28,6 +28,11 @@ impl ClassMetrics {
                 (false, true) => fn_ += 1,
             }
         }
+        Self::from_counts(tp, fp, tn, fn_)
+    }
+
+    /// Metrics of the counts of true/false positives and negatives.
+    pub fn from_counts(tp: usize, fp: usize, tn: usize, fn_: usize) -> Self {
         let ratio = |a: usize, b: usize| if b == 0 { 0.0 } else { a as f32 / b as f32 };
         Self {
             precision: ratio(tp, tp + fp),
@@ -52,10 +57,14 @@ pub struct EpochReport {
     pub train_loss: f32,
     /// Loss on the validation split (none without one).
     pub val_loss: Option<f32>,
-    /// Classifier only: validation precision/recall/accuracy.
+    /// Cluster classifier: validation precision/recall/accuracy; spotter: of its candidates
+    /// against the true targets (see [`crate::vision::spotter`]).
     pub val_metrics: Option<ClassMetrics>,
-    /// Centre regressor only: validation RMS centre error, metres.
+    /// Centre regressor: validation RMS centre error, metres; spotter: RMS position error of
+    /// the found targets, pixels.
     pub val_rmse: Option<f32>,
+    /// Crop classifier only: validation accuracy over the four types.
+    pub val_accuracy: Option<f32>,
     /// Whether this epoch is the best so far (its weights are kept).
     pub best: bool,
 }

@@ -80,6 +80,8 @@ pub(crate) struct Validation {
     pub loss: f32,
     pub metrics: Option<ClassMetrics>,
     pub rmse: Option<f32>,
+    /// Multi-class accuracy (the crop classifier).
+    pub accuracy: Option<f32>,
 }
 
 /// What a model trains on: sample indices in, a loss out.
@@ -179,6 +181,7 @@ pub(crate) fn fit<N: Network>(
             val_loss,
             val_metrics: val.and_then(|v| v.metrics),
             val_rmse: val.and_then(|v| v.rmse),
+            val_accuracy: val.and_then(|v| v.accuracy),
             best: is_best,
         }));
         if let (Some(p), Some(b)) = (schedule.patience, &best) {
@@ -280,6 +283,7 @@ mod tests {
                 loss,
                 metrics: None,
                 rmse: None,
+                accuracy: None,
             })
         }
     }
