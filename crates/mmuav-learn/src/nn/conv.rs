@@ -527,7 +527,10 @@ mod tests {
                 let (a, b) = (flat(a), flat(b));
                 assert_eq!(a.len(), b.len());
                 for (u, v) in a.iter().zip(&b) {
-                    assert!((u - v).abs() < 1e-4, "{u} vs {v} (stride {stride}, pad {pad})");
+                    assert!(
+                        (u - v).abs() < 1e-4,
+                        "{u} vs {v} (stride {stride}, pad {pad})"
+                    );
                 }
             };
             close(&ours, &theirs);
@@ -552,7 +555,9 @@ mod tests {
         };
         let conv = Conv2d::new(&mut p, "c", spec).unwrap();
         let dims = (2, 7, 6, 2);
-        let x0: Vec<f32> = (0..2 * 7 * 6 * 2).map(|i| ((i * 37) % 11) as f32 / 11.0).collect();
+        let x0: Vec<f32> = (0..2 * 7 * 6 * 2)
+            .map(|i| ((i * 37) % 11) as f32 / 11.0)
+            .collect();
         let x = Var::from_tensor(&t4(x0.clone(), dims)).unwrap();
         let y = conv.forward(&x).unwrap();
         // Rows 0..=2, 2..=4, 4..=6; columns 0..=2, 2..=4.
@@ -570,7 +575,11 @@ mod tests {
             let mut xi = x0.clone();
             xi[i] += 1.0;
             let d = loss(&t4(xi, dims)) - base;
-            assert!((d - f64::from(g[i])).abs() < 1e-3, "input {i}: {d} vs {}", g[i]);
+            assert!(
+                (d - f64::from(g[i])).abs() < 1e-3,
+                "input {i}: {d} vs {}",
+                g[i]
+            );
         }
         let col5 = |i: usize| (i / 2) % 6 == 5;
         assert!((0..g.len()).filter(|&i| col5(i)).all(|i| g[i] == 0.0));
@@ -605,7 +614,10 @@ mod tests {
     #[test]
     fn global_average_pool_by_hand() {
         // 1x2x2x2: channel 0 = 1,2,3,4, channel 1 = 10,20,30,40.
-        let x = t4(vec![1.0, 10.0, 2.0, 20.0, 3.0, 30.0, 4.0, 40.0], (1, 2, 2, 2));
+        let x = t4(
+            vec![1.0, 10.0, 2.0, 20.0, 3.0, 30.0, 4.0, 40.0],
+            (1, 2, 2, 2),
+        );
         assert_eq!(flat(&global_avg_pool(&x).unwrap()), vec![2.5, 25.0]);
     }
 

@@ -198,7 +198,11 @@ impl Photometric {
         if self.blur_prob > 0.0 && rng.random_bool(self.blur_prob) {
             *img = blurred(img);
         }
-        let c = uniform(rng, 1.0 - f64::from(self.contrast), 1.0 + f64::from(self.contrast));
+        let c = uniform(
+            rng,
+            1.0 - f64::from(self.contrast),
+            1.0 + f64::from(self.contrast),
+        );
         let b = uniform(rng, -f64::from(self.brightness), f64::from(self.brightness));
         let (c, b) = (c as f32, b as f32);
         let noise = self.noise;
@@ -271,17 +275,32 @@ mod tests {
     #[test]
     fn warps_move_pixels_where_the_geometry_says() {
         let img = dot(1, 3);
-        assert_eq!(Jitter::none().apply(&img, &mut ChaCha8Rng::seed_from_u64(1)), img);
+        assert_eq!(
+            Jitter::none().apply(&img, &mut ChaCha8Rng::seed_from_u64(1)),
+            img
+        );
         // Output (u, v) reads the source at c + R(−θ)·(p − c): for a quarter turn, output
         // centre (0.5, 1.5) reads (1.5, 3.5), so the dot at (1, 3) lands at (0, 1).
         let quarter = std::f32::consts::FRAC_PI_2;
-        close(&warp(quarter, 1.0, [0.0; 2], (false, false)).apply(&img), &dot(0, 1));
+        close(
+            &warp(quarter, 1.0, [0.0; 2], (false, false)).apply(&img),
+            &dot(0, 1),
+        );
         // Both mirrors are a half turn: (1, 3) -> (2, 0).
-        close(&warp(0.0, 1.0, [0.0; 2], (true, true)).apply(&img), &dot(2, 0));
-        close(&warp(2.0 * quarter, 1.0, [0.0; 2], (false, false)).apply(&img), &dot(2, 0));
+        close(
+            &warp(0.0, 1.0, [0.0; 2], (true, true)).apply(&img),
+            &dot(2, 0),
+        );
+        close(
+            &warp(2.0 * quarter, 1.0, [0.0; 2], (false, false)).apply(&img),
+            &dot(2, 0),
+        );
         // A shift of one pixel right and one up: (1, 2) -> (2, 1) (the bottom row, read from
         // outside, replicates the black edge).
-        close(&warp(0.0, 1.0, [1.0, -1.0], (false, false)).apply(&dot(1, 2)), &dot(2, 1));
+        close(
+            &warp(0.0, 1.0, [1.0, -1.0], (false, false)).apply(&dot(1, 2)),
+            &dot(2, 1),
+        );
         // Zoom 2 about the centre (2, 2): output centre (2.5, 2.5) reads (2.25, 2.25), a blend
         // of source pixels (1..2, 1..2) weighted 1/16, 3/16, 3/16, 9/16.
         let z = warp(0.0, 2.0, [0.0; 2], (false, false)).apply(&dot(2, 2));

@@ -280,7 +280,11 @@ fn balanced(idx: &[usize], target: usize, rng: &mut ChaCha8Rng) -> Vec<usize> {
 }
 
 /// The capped, split and class-balanced selection (see the module docs).
-fn select(samples: &[CropSample], train: &CropTrainConfig, rng: &mut ChaCha8Rng) -> Result<Selection> {
+fn select(
+    samples: &[CropSample],
+    train: &CropTrainConfig,
+    rng: &mut ChaCha8Rng,
+) -> Result<Selection> {
     let kept = capped_groups(samples, train.max_per_group, rng);
     let mut units: BTreeMap<(u8, u32), Vec<usize>> = BTreeMap::new();
     for i in kept {
@@ -394,13 +398,21 @@ impl CropObjective<'_> {
 }
 
 impl Objective<CropNet> for CropObjective<'_> {
-    fn loss(&mut self, net: &CropNet, ids: &[usize], rng: &mut ChaCha8Rng) -> Result<Option<Tensor>> {
+    fn loss(
+        &mut self,
+        net: &CropNet,
+        ids: &[usize],
+        rng: &mut ChaCha8Rng,
+    ) -> Result<Option<Tensor>> {
         let mut crops = Vec::with_capacity(ids.len());
         for &i in ids {
             crops.push(self.augment.apply(self.crop(i)?, rng));
         }
         let refs: Vec<&Pixels> = crops.iter().collect();
-        let labels: Vec<u32> = ids.iter().map(|&i| u32::from(self.samples[i].uav.index())).collect();
+        let labels: Vec<u32> = ids
+            .iter()
+            .map(|&i| u32::from(self.samples[i].uav.index()))
+            .collect();
         let y = Tensor::from_vec(labels, ids.len(), &Device::Cpu)?;
         let z = net.forward(&self.norm.tensor(&refs)?)?;
         Ok(Some(candle_nn::loss::cross_entropy(&z, &y)?))
@@ -412,7 +424,11 @@ impl Objective<CropNet> for CropObjective<'_> {
             crops.push(self.crop(i)?);
         }
         let z = logits_of(net, self.norm, &crops)?;
-        let labels: Vec<usize> = self.val.iter().map(|&i| usize::from(self.samples[i].uav.index())).collect();
+        let labels: Vec<usize> = self
+            .val
+            .iter()
+            .map(|&i| usize::from(self.samples[i].uav.index()))
+            .collect();
         let (loss, accuracy) = ce_accuracy(&z, &labels);
         Ok(Validation {
             loss,
@@ -457,7 +473,15 @@ impl Trained<CropNet> {
             augment: &train.augment,
             val: sel.val,
         };
-        let net = fit(config, &train.schedule, sel.train, n_val, &mut rng, &mut objective, progress)?;
+        let net = fit(
+            config,
+            &train.schedule,
+            sel.train,
+            n_val,
+            &mut rng,
+            &mut objective,
+            progress,
+        )?;
         Ok(Trained::new(config.clone(), norm, net))
     }
 
@@ -531,16 +555,30 @@ mod tests {
         distinct.dedup();
         assert!(distinct.iter().filter(|&&i| s[i].group == 0).count() <= 4);
         // Balanced: as many M30 entries (3 distinct, repeated) as Mavic ones.
-        let m30 = sel.train.iter().filter(|&&i| s[i].uav == UavType::M30).count();
+        let m30 = sel
+            .train
+            .iter()
+            .filter(|&&i| s[i].uav == UavType::M30)
+            .count();
         assert_eq!(m30 * 2, sel.train.len());
-        assert_eq!(sel, select(&s, &cfg, &mut ChaCha8Rng::seed_from_u64(2)).unwrap());
+        assert_eq!(
+            sel,
+            select(&s, &cfg, &mut ChaCha8Rng::seed_from_u64(2)).unwrap()
+        );
     }
 
     #[test]
     fn one_class_is_refused() {
         let s: Vec<CropSample> = (0..5).map(|g| sample(UavType::M300, g)).collect();
-        let e = select(&s, &CropTrainConfig::default(), &mut ChaCha8Rng::seed_from_u64(0));
-        assert!(e.unwrap_err().to_string().contains("at least two UAV types"));
+        let e = select(
+            &s,
+            &CropTrainConfig::default(),
+            &mut ChaCha8Rng::seed_from_u64(0),
+        );
+        assert!(e
+            .unwrap_err()
+            .to_string()
+            .contains("at least two UAV types"));
     }
 
     #[test]

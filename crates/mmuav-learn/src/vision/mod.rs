@@ -80,7 +80,11 @@ impl Pixels {
         let mut data = Vec::with_capacity(width * height * 3);
         for y in y0..y0 + height {
             let row = (y * w + x0) * 3;
-            data.extend(raw[row..row + width * 3].iter().map(|&v| f32::from(v) / 255.0));
+            data.extend(
+                raw[row..row + width * 3]
+                    .iter()
+                    .map(|&v| f32::from(v) / 255.0),
+            );
         }
         Self {
             width,

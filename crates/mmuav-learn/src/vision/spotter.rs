@@ -359,7 +359,11 @@ fn check_sample(i: usize, s: &SpotterSample) -> Result<()> {
         )));
     }
     for t in &s.targets {
-        if !(t[0].is_finite() && t[1].is_finite() && (0.0..w).contains(&t[0]) && (0.0..h).contains(&t[1])) {
+        if !(t[0].is_finite()
+            && t[1].is_finite()
+            && (0.0..w).contains(&t[0])
+            && (0.0..h).contains(&t[1]))
+        {
             return Err(LearnError::Input(format!(
                 "spotter sample {i}: target ({}, {}) lies outside the {w}x{h} view",
                 t[0], t[1]
@@ -499,7 +503,10 @@ fn draw_patch(
         (rng.random_range(0..=w - pw), rng.random_range(0..=h - ph))
     };
     let (fx, fy) = if cfg.augment.flip_prob > 0.0 {
-        (rng.random_bool(cfg.augment.flip_prob), rng.random_bool(cfg.augment.flip_prob))
+        (
+            rng.random_bool(cfg.augment.flip_prob),
+            rng.random_bool(cfg.augment.flip_prob),
+        )
     } else {
         (false, false)
     };
@@ -548,8 +555,12 @@ fn match_targets(cands: &[Candidate], targets: &[[f32; 2]]) -> (usize, usize, us
 fn heat_maps(net: &SpotterNet, x: &Tensor, width: usize, height: usize) -> Result<Vec<HeatMap>> {
     let (z, o) = net.forward(x)?;
     let (n, rows, cols) = z.dims3()?;
-    let p = candle_nn::ops::sigmoid(&z)?.flatten_all()?.to_vec1::<f32>()?;
-    let o = candle_nn::ops::sigmoid(&o)?.flatten_all()?.to_vec1::<f32>()?;
+    let p = candle_nn::ops::sigmoid(&z)?
+        .flatten_all()?
+        .to_vec1::<f32>()?;
+    let o = candle_nn::ops::sigmoid(&o)?
+        .flatten_all()?
+        .to_vec1::<f32>()?;
     let cells = rows * cols;
     Ok((0..n)
         .map(|b| HeatMap {
@@ -592,7 +603,12 @@ impl SpotterObjective<'_> {
 }
 
 impl Objective<SpotterNet> for SpotterObjective<'_> {
-    fn loss(&mut self, net: &SpotterNet, ids: &[usize], rng: &mut ChaCha8Rng) -> Result<Option<Tensor>> {
+    fn loss(
+        &mut self,
+        net: &SpotterNet,
+        ids: &[usize],
+        rng: &mut ChaCha8Rng,
+    ) -> Result<Option<Tensor>> {
         let mut patches = Vec::with_capacity(ids.len());
         let mut labels = Vec::with_capacity(ids.len());
         for &i in ids {
@@ -670,7 +686,11 @@ impl Trained<SpotterNet> {
             check_sample(i, s)?;
         }
         let mut rng = ChaCha8Rng::seed_from_u64(train.schedule.seed);
-        let parts = split::shuffled((0..samples.len()).collect(), train.schedule.val_fraction, &mut rng);
+        let parts = split::shuffled(
+            (0..samples.len()).collect(),
+            train.schedule.val_fraction,
+            &mut rng,
+        );
         check_sizes(samples, &parts.train, train.patch)?;
         let views: Vec<&RgbImage> = parts.train.iter().map(|&i| &samples[i].image).collect();
         let norm = norm_of(&views);
@@ -685,7 +705,15 @@ impl Trained<SpotterNet> {
             train,
             val: parts.val,
         };
-        let net = fit(config, &train.schedule, order, n_val, &mut rng, &mut objective, progress)?;
+        let net = fit(
+            config,
+            &train.schedule,
+            order,
+            n_val,
+            &mut rng,
+            &mut objective,
+            progress,
+        )?;
         Ok(Trained::new(config.clone(), norm, net))
     }
 
@@ -717,7 +745,9 @@ impl Trained<SpotterNet> {
 /// A data error unless the training views fit the patch (or share one size for whole views).
 fn check_sizes(samples: &[SpotterSample], train: &[usize], patch: usize) -> Result<()> {
     let Some(&first) = train.first() else {
-        return Err(LearnError::Data("the spotter needs at least one training view".into()));
+        return Err(LearnError::Data(
+            "the spotter needs at least one training view".into(),
+        ));
     };
     let size0 = samples[first].image.dimensions();
     for &i in train {
@@ -810,7 +840,10 @@ mod tests {
         let l = Labels::new(&[[2.0, 4.0]], 2, 1, 1e-3);
         let z = Tensor::zeros((1, 1, 2), candle_core::DType::F32, &Device::Cpu).unwrap();
         let o = Tensor::zeros((1, 1, 2, 2), candle_core::DType::F32, &Device::Cpu).unwrap();
-        let v = spotter_loss(&z, &o, &l, 2.0).unwrap().to_scalar::<f32>().unwrap();
+        let v = spotter_loss(&z, &o, &l, 2.0)
+            .unwrap()
+            .to_scalar::<f32>()
+            .unwrap();
         let want = 0.5 * 2f32.ln() + 2.0 * 0.25f32.powi(2);
         assert!((v - want).abs() < 1e-6, "{v} vs {want}");
     }
@@ -831,12 +864,18 @@ mod tests {
             targets: vec![[3.0, 16.0]],
         };
         let e = check_sample(4, &s).unwrap_err().to_string();
-        assert!(e.contains("spotter sample 4: target (3, 16) lies outside the 16x16 view"), "{e}");
+        assert!(
+            e.contains("spotter sample 4: target (3, 16) lies outside the 16x16 view"),
+            "{e}"
+        );
         let s = SpotterSample {
             image: RgbImage::new(16, 4),
             targets: vec![],
         };
-        assert!(check_sample(0, &s).unwrap_err().to_string().contains("smaller than one 8x8 cell"));
+        assert!(check_sample(0, &s)
+            .unwrap_err()
+            .to_string()
+            .contains("smaller than one 8x8 cell"));
     }
 
     #[test]
@@ -859,7 +898,10 @@ mod tests {
             let (px, t) = draw_patch(&s, &cfg, &mut rng);
             assert_eq!((px.width, px.height), (16, 16));
             assert_eq!(t.len(), 1);
-            assert!(t[0].iter().all(|v| (MARGIN..=16.0 - MARGIN).contains(v)), "{t:?}");
+            assert!(
+                t[0].iter().all(|v| (MARGIN..=16.0 - MARGIN).contains(v)),
+                "{t:?}"
+            );
         }
     }
 }
