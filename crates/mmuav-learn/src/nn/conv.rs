@@ -21,7 +21,7 @@
 
 use candle_core::{CpuStorage, CustomOp1, CustomOp2, Layout, Shape, Tensor};
 
-use super::fast::f32_slice;
+use super::fast::{f32_slice, with_values};
 use crate::error::{LearnError, Result};
 use crate::params::{Init, Params};
 
@@ -128,16 +128,17 @@ impl CustomOp1 for Im2Col {
         let d = self.dims(arg.shape())?;
         let [n, h, w, c, _, _] = d;
         let k = self.kh * self.kw * c;
-        let g = grad_res.flatten_all()?.to_vec1::<f32>()?;
         let mut dx = vec![0f32; n * h * w * c];
-        for (r, row) in g.chunks_exact(k).enumerate() {
-            self.runs(d, r, |run| {
-                let dst = &mut dx[run.src..run.src + run.len];
-                for (a, &b) in dst.iter_mut().zip(&row[run.dst..run.dst + run.len]) {
-                    *a += b;
-                }
-            });
-        }
+        with_values(grad_res, |g| {
+            for (r, row) in g.chunks_exact(k).enumerate() {
+                self.runs(d, r, |run| {
+                    let dst = &mut dx[run.src..run.src + run.len];
+                    for (a, &b) in dst.iter_mut().zip(&row[run.dst..run.dst + run.len]) {
+                        *a += b;
+                    }
+                });
+            }
+        })?;
         Ok(Some(Tensor::from_vec(dx, (n, h, w, c), arg.device())?))
     }
 }
@@ -201,22 +202,25 @@ impl CustomOp1 for MaxPool2 {
         _res: &Tensor,
         grad_res: &Tensor,
     ) -> candle_core::Result<Option<Tensor>> {
-        let x = arg.flatten_all()?.to_vec1::<f32>()?;
-        let g = grad_res.flatten_all()?.to_vec1::<f32>()?;
         let c = arg.dims4()?.3;
-        let mut dx = vec![0f32; x.len()];
-        Self::windows(arg.shape(), |o, win| {
-            for ch in 0..c {
-                // The first maximum of the window, in the order top-left .. bottom-right.
-                let mut best = win[0] + ch;
-                for &i in &win[1..] {
-                    if x[i + ch] > x[best] {
-                        best = i + ch;
+        let pass = |x: &[f32], g: &[f32]| {
+            let mut dx = vec![0f32; x.len()];
+            Self::windows(arg.shape(), |o, win| {
+                for ch in 0..c {
+                    // The first maximum of the window, in the order top-left .. bottom-right.
+                    let mut best = win[0] + ch;
+                    for &i in &win[1..] {
+                        if x[i + ch] > x[best] {
+                            best = i + ch;
+                        }
                     }
+                    dx[best] += g[o + ch];
                 }
-                dx[best] += g[o + ch];
-            }
-        })?;
+            })
+            .map(|()| dx)
+        };
+        // One `?` for each borrowed tensor, one for the pass.
+        let dx = with_values(arg, |x| with_values(grad_res, |g| pass(x, g)))???;
         Ok(Some(Tensor::from_vec(dx, arg.shape(), arg.device())?))
     }
 }
@@ -264,17 +268,18 @@ impl CustomOp2 for BiasRelu {
         grad_res: &Tensor,
     ) -> candle_core::Result<(Option<Tensor>, Option<Tensor>)> {
         let (_, c) = x.dims2()?;
-        let r = res.flatten_all()?.to_vec1::<f32>()?;
         let mut g = grad_res.flatten_all()?.to_vec1::<f32>()?;
         let mut db = vec![0f32; c];
-        for (gr, rr) in g.chunks_exact_mut(c).zip(r.chunks_exact(c)) {
-            for ((gv, &rv), d) in gr.iter_mut().zip(rr).zip(db.iter_mut()) {
-                if rv <= 0.0 {
-                    *gv = 0.0;
+        with_values(res, |r| {
+            for (gr, rr) in g.chunks_exact_mut(c).zip(r.chunks_exact(c)) {
+                for ((gv, &rv), d) in gr.iter_mut().zip(rr).zip(db.iter_mut()) {
+                    if rv <= 0.0 {
+                        *gv = 0.0;
+                    }
+                    *d += *gv;
                 }
-                *d += *gv;
             }
-        }
+        })?;
         Ok((
             Some(Tensor::from_vec(g, x.shape(), x.device())?),
             Some(Tensor::from_vec(db, b.shape(), b.device())?),

@@ -59,6 +59,21 @@ pub(crate) fn f32_slice<'a>(
     Ok(&v[a..b])
 }
 
+/// Runs `f` on the values of `t` in row-major order: on its storage where that is contiguous
+/// `f32` on the CPU (no copy), else on a copy.
+pub(crate) fn with_values<R>(t: &Tensor, f: impl FnOnce(&[f32]) -> R) -> candle_core::Result<R> {
+    {
+        let (storage, layout) = t.storage_and_layout();
+        if let candle_core::Storage::Cpu(CpuStorage::F32(v)) = &*storage {
+            if let Some((a, b)) = layout.contiguous_offsets() {
+                return Ok(f(&v[a..b]));
+            }
+        }
+    }
+    let v = t.flatten_all()?.to_vec1::<f32>()?;
+    Ok(f(&v))
+}
+
 /// Element-wise [`fast_tanh`] with its gradient `1 − tanh²`.
 #[derive(Debug, Clone, Copy)]
 pub struct FastTanh;

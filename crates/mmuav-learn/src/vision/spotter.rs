@@ -551,14 +551,14 @@ fn match_targets(cands: &[Candidate], targets: &[[f32; 2]]) -> (usize, usize, us
     (tp, cands.len() - tp, targets.len() - tp, sq)
 }
 
-/// The heat map of standardised, padded views of one size.
-fn heat_maps(net: &SpotterNet, x: &Tensor, width: usize, height: usize) -> Result<Vec<HeatMap>> {
-    let (z, o) = net.forward(x)?;
+/// The heat maps of the network's outputs (heat logits `z`, offset logits `o`) for views of
+/// `width × height` pixels.
+fn heat_maps(z: &Tensor, o: &Tensor, width: usize, height: usize) -> Result<Vec<HeatMap>> {
     let (n, rows, cols) = z.dims3()?;
-    let p = candle_nn::ops::sigmoid(&z)?
+    let p = candle_nn::ops::sigmoid(z)?
         .flatten_all()?
         .to_vec1::<f32>()?;
-    let o = candle_nn::ops::sigmoid(&o)?
+    let o = candle_nn::ops::sigmoid(o)?
         .flatten_all()?
         .to_vec1::<f32>()?;
     let cells = rows * cols;
@@ -596,7 +596,7 @@ impl SpotterObjective<'_> {
         let (_, rows, cols) = z.dims3()?;
         let labels = Labels::new(&s.targets, cols, rows, self.train.sigma);
         let loss = spotter_loss(&z, &o, &labels, self.train.offset_weight)?;
-        let map = heat_maps(net, &x, w, h)?.into_iter().next();
+        let map = heat_maps(&z, &o, w, h)?.into_iter().next();
         let map = map.ok_or_else(|| LearnError::Data("empty heat map".into()))?;
         Ok((loss.to_scalar::<f32>()?, map))
     }
@@ -730,7 +730,8 @@ impl Trained<SpotterNet> {
         let px = Pixels::from_rgb(view).padded_to(SPOTTER_STRIDE);
         let x = self.norm.tensor(&[&px])?;
         let (w, h) = (view.width() as usize, view.height() as usize);
-        heat_maps(&self.net, &x, w, h)?
+        let (z, o) = self.net.forward(&x)?;
+        heat_maps(&z, &o, w, h)?
             .into_iter()
             .next()
             .ok_or_else(|| LearnError::Data("empty heat map".into()))
