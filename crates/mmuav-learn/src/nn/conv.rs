@@ -617,6 +617,25 @@ mod tests {
     }
 
     #[test]
+    fn bias_relu_by_hand() {
+        // Rows (1, -2) and (-1, 0.5), bias (0.5, 1): relu -> (1.5, 0), (0, 1.5).
+        let x = Var::from_tensor(&Tensor::new(&[[1f32, -2.0], [-1.0, 0.5]], &Device::Cpu).unwrap())
+            .unwrap();
+        let b = Var::from_tensor(&Tensor::new(&[0.5f32, 1.0], &Device::Cpu).unwrap()).unwrap();
+        let y = x.apply_op2(&b, BiasRelu).unwrap();
+        assert_eq!(
+            y.to_vec2::<f32>().unwrap(),
+            vec![vec![1.5, 0.0], vec![0.0, 1.5]]
+        );
+        // d/dx of Σ y·r passes r where y > 0; d/db sums it over rows.
+        let r = Tensor::new(&[[1f32, 2.0], [3.0, 4.0]], &Device::Cpu).unwrap();
+        let g = (y * r).unwrap().sum_all().unwrap().backward().unwrap();
+        let gx = g.get(&x).unwrap().to_vec2::<f32>().unwrap();
+        assert_eq!(gx, vec![vec![1.0, 0.0], vec![0.0, 4.0]]);
+        assert_eq!(g.get(&b).unwrap().to_vec1::<f32>().unwrap(), vec![1.0, 4.0]);
+    }
+
+    #[test]
     fn global_average_pool_by_hand() {
         // 1x2x2x2: channel 0 = 1,2,3,4, channel 1 = 10,20,30,40.
         let x = t4(

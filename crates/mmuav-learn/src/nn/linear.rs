@@ -37,6 +37,11 @@ impl Linear {
     pub fn forward(&self, x: &Tensor) -> Result<Tensor> {
         linear(x, &self.w, &self.b)
     }
+
+    /// The weight `[in, out]` and the bias `[out]`.
+    pub fn params(&self) -> (&Tensor, &Tensor) {
+        (&self.w, &self.b)
+    }
 }
 
 /// Two affine layers with a ReLU between: `prefix.w1`, `prefix.b1`, `prefix.w2`, `prefix.b2`.

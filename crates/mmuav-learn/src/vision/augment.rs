@@ -74,8 +74,8 @@ impl Jitter {
 
     /// One draw of the warp for a `width × height` image.
     pub fn draw(&self, width: usize, height: usize, rng: &mut ChaCha8Rng) -> Warp {
-        let flip_x = self.flip_prob > 0.0 && rng.random_bool(self.flip_prob);
-        let flip_y = self.flip_prob > 0.0 && rng.random_bool(self.flip_prob);
+        let flip_x = chance(rng, self.flip_prob);
+        let flip_y = chance(rng, self.flip_prob);
         let rotation = uniform(rng, -self.max_rotation, self.max_rotation) as f32;
         let scale = uniform(rng, self.scale[0], self.scale[1]) as f32;
         let tx = uniform(rng, -self.max_shift, self.max_shift) as f32 * width as f32;
@@ -130,6 +130,12 @@ impl Warp {
             data,
         }
     }
+}
+
+/// True with probability `p` (never for `p ≤ 0`, always for `p ≥ 1`); draws nothing for
+/// `p ≤ 0`.
+pub(crate) fn chance(rng: &mut ChaCha8Rng, p: f64) -> bool {
+    p > 0.0 && rng.random::<f64>() < p
 }
 
 /// Uniform in `[lo, hi]` (`lo` when the range is empty).
@@ -195,7 +201,7 @@ impl Photometric {
 
     /// Applies one draw to `img` in place.
     pub fn apply(&self, img: &mut Pixels, rng: &mut ChaCha8Rng) {
-        if self.blur_prob > 0.0 && rng.random_bool(self.blur_prob) {
+        if chance(rng, self.blur_prob) {
             *img = blurred(img);
         }
         let c = uniform(

@@ -54,15 +54,28 @@ pub fn input_schema() -> FeatureSchema {
 }
 
 /// An RGB image as `f32` in [0, 1]: rows top to bottom, pixels interleaved `r, g, b`
-/// (the layout of one image in a `[N, H, W, 3]` tensor).
+/// (the layout of one image in a `[N, H, W, 3]` tensor). Always `width · height · 3` values.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Pixels {
-    pub width: usize,
-    pub height: usize,
-    pub data: Vec<f32>,
+    pub(crate) width: usize,
+    pub(crate) height: usize,
+    pub(crate) data: Vec<f32>,
 }
 
 impl Pixels {
+    pub fn width(&self) -> usize {
+        self.width
+    }
+
+    pub fn height(&self) -> usize {
+        self.height
+    }
+
+    /// The values, `r, g, b` per pixel, row by row.
+    pub fn data(&self) -> &[f32] {
+        &self.data
+    }
+
     /// The image's bytes scaled to [0, 1].
     pub fn from_rgb(img: &RgbImage) -> Self {
         Self {
@@ -74,7 +87,13 @@ impl Pixels {
 
     /// A `width × height` rectangle of `img` from `(x0, y0)` (which must lie inside it), scaled
     /// to [0, 1].
-    pub fn crop_of(img: &RgbImage, x0: usize, y0: usize, width: usize, height: usize) -> Self {
+    pub(crate) fn crop_of(
+        img: &RgbImage,
+        x0: usize,
+        y0: usize,
+        width: usize,
+        height: usize,
+    ) -> Self {
         let w = img.width() as usize;
         let raw = img.as_raw();
         let mut data = Vec::with_capacity(width * height * 3);
@@ -93,8 +112,12 @@ impl Pixels {
         }
     }
 
-    /// The pixel `(x, y)` with coordinates clamped into the image (edge replication).
+    /// The pixel `(x, y)` with coordinates clamped into the image (edge replication); black
+    /// for an empty image.
     fn at(&self, x: isize, y: isize) -> [f32; 3] {
+        if self.width == 0 || self.height == 0 {
+            return [0.0; 3];
+        }
         let x = x.clamp(0, self.width as isize - 1) as usize;
         let y = y.clamp(0, self.height as isize - 1) as usize;
         let i = (y * self.width + x) * 3;
@@ -119,8 +142,9 @@ impl Pixels {
         out
     }
 
-    /// Edge-replicated padding on the right and bottom up to multiples of `m`.
+    /// Edge-replicated padding on the right and bottom up to multiples of `m` (≥ 1).
     pub fn padded_to(&self, m: usize) -> Self {
+        let m = m.max(1);
         let (w, h) = (self.width.div_ceil(m) * m, self.height.div_ceil(m) * m);
         if (w, h) == (self.width, self.height) {
             return self.clone();
@@ -222,8 +246,8 @@ impl ChannelNorm {
                 )));
             }
             for px in img.data.chunks_exact(3) {
-                for c in 0..3 {
-                    data.push((px[c] - self.mean[c]) / self.std[c]);
+                for ((v, m), s) in px.iter().zip(&self.mean).zip(&self.std) {
+                    data.push((v - m) / s);
                 }
             }
         }

@@ -5,7 +5,7 @@
 //! followed by 2×2 max pooling, one more 3×3 convolution (16, 16, 32, 32 channels, ReLU), then
 //! two 1×1 heads on the resulting grid of 8×8-pixel cells ([`SPOTTER_STRIDE`]): one logit per
 //! cell (is a target's centre in this cell?) and an in-cell offset (two logits, through a
-//! sigmoid to [0, 1) of the cell). The receptive field of a cell is about 50 px, enough for a
+//! sigmoid to [0, 1) of the cell). The receptive field of a cell is 38 px, enough for a
 //! few-pixel UAV and its surroundings (a bird, a roof edge, a cloud rim). The view is padded
 //! on the right and bottom (edge replicated) to a multiple of 8; candidates are in the input's
 //! pixel coordinates (pixel `(i, j)` covers `[i, i+1) × [j, j+1)`).
@@ -37,7 +37,7 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
-use super::augment::Photometric;
+use super::augment::{chance, Photometric};
 use super::{input_schema, ChannelNorm, Pixels};
 use crate::error::{LearnError, Result};
 use crate::model::{positive_sizes, Network, Trained};
@@ -185,17 +185,40 @@ impl Default for DetectParams {
 /// offset (fractions of a cell), row-major.
 #[derive(Debug, Clone, PartialEq)]
 pub struct HeatMap {
-    /// Cells across and down.
-    pub cols: usize,
-    pub rows: usize,
-    pub prob: Vec<f32>,
-    pub offset: Vec<[f32; 2]>,
-    /// The input's size, pixels (candidates are clamped into it).
-    pub width: usize,
-    pub height: usize,
+    pub(crate) cols: usize,
+    pub(crate) rows: usize,
+    pub(crate) prob: Vec<f32>,
+    pub(crate) offset: Vec<[f32; 2]>,
+    pub(crate) width: usize,
+    pub(crate) height: usize,
 }
 
 impl HeatMap {
+    /// Cells across.
+    pub fn cols(&self) -> usize {
+        self.cols
+    }
+
+    /// Cells down.
+    pub fn rows(&self) -> usize {
+        self.rows
+    }
+
+    /// Probability of a target in each cell, row-major (`cols · rows` values).
+    pub fn prob(&self) -> &[f32] {
+        &self.prob
+    }
+
+    /// In-cell offset `[x, y]` of each cell, fractions of a cell in [0, 1).
+    pub fn offset(&self) -> &[[f32; 2]] {
+        &self.offset
+    }
+
+    /// The input's size, pixels (candidates are clamped into it).
+    pub fn input_size(&self) -> (usize, usize) {
+        (self.width, self.height)
+    }
+
     /// Whether cell `i` is a local maximum (ties: the earlier cell wins).
     fn is_peak(&self, i: usize) -> bool {
         let (cx, cy) = ((i % self.cols) as isize, (i / self.cols) as isize);
@@ -333,7 +356,7 @@ impl SpotterTrainConfig {
         self.augment.photometric.validate()?;
         positive_sizes("patches_per_view", &[self.patches_per_view])?;
         let probs = [self.target_prob, self.augment.flip_prob];
-        let ok = self.patch % SPOTTER_STRIDE == 0
+        let ok = self.patch.is_multiple_of(SPOTTER_STRIDE)
             && probs.iter().all(|p| (0.0..=1.0).contains(p))
             && self.sigma.is_finite()
             && self.sigma > 0.0
@@ -495,21 +518,15 @@ fn draw_patch(
     } else {
         (cfg.patch, cfg.patch)
     };
-    let aim = !s.targets.is_empty() && rng.random_bool(cfg.target_prob);
+    let aim = !s.targets.is_empty() && chance(rng, cfg.target_prob);
     let (x0, y0) = if aim {
         let t = s.targets[rng.random_range(0..s.targets.len())];
         (origin_near(t[0], pw, w, rng), origin_near(t[1], ph, h, rng))
     } else {
         (rng.random_range(0..=w - pw), rng.random_range(0..=h - ph))
     };
-    let (fx, fy) = if cfg.augment.flip_prob > 0.0 {
-        (
-            rng.random_bool(cfg.augment.flip_prob),
-            rng.random_bool(cfg.augment.flip_prob),
-        )
-    } else {
-        (false, false)
-    };
+    let fx = chance(rng, cfg.augment.flip_prob);
+    let fy = chance(rng, cfg.augment.flip_prob);
     let mut px = Pixels::crop_of(&s.image, x0, y0, pw, ph).flipped(fx, fy);
     cfg.augment.photometric.apply(&mut px, rng);
     let (ox, oy) = (x0 as f32, y0 as f32);

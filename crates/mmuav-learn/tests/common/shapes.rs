@@ -19,10 +19,7 @@ pub fn sky(rng: &mut ChaCha8Rng, w: u32, h: u32, tint: f32) -> RgbImage {
             225.0 + 20.0 * t - 10.0 * tint,
         ];
         for x in 0..w {
-            let mut px = [0u8; 3];
-            for c in 0..3 {
-                px[c] = (base[c] + rng.random_range(-6.0..6.0)).clamp(0.0, 255.0) as u8;
-            }
+            let px = base.map(|b| (b + rng.random_range(-6.0..6.0)).clamp(0.0, 255.0) as u8);
             img.put_pixel(x, y, Rgb(px));
         }
     }
@@ -35,9 +32,8 @@ fn blend(img: &mut RgbImage, x: i64, y: i64, colour: [f32; 3], a: f32) {
         return;
     }
     let p = img.get_pixel_mut(x as u32, y as u32);
-    for c in 0..3 {
-        let v = f32::from(p.0[c]) * (1.0 - a) + colour[c] * a;
-        p.0[c] = v.clamp(0.0, 255.0) as u8;
+    for (v, c) in p.0.iter_mut().zip(colour) {
+        *v = (f32::from(*v) * (1.0 - a) + c * a).clamp(0.0, 255.0) as u8;
     }
 }
 
