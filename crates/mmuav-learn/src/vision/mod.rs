@@ -23,14 +23,14 @@ pub mod crops;
 pub mod onnx;
 pub mod spotter;
 
-pub use augment::{Jitter, Photometric};
+pub use augment::{Jitter, Photometric, Warp};
 pub use crops::{
     soft_vote, CropAugment, CropClassifier, CropConfig, CropNet, CropSample, CropTrainConfig,
     CROP_CONFIG, CROP_SIZE, CROP_WEIGHTS,
 };
 pub use spotter::{
-    Candidate, DetectParams, Spotter, SpotterAugment, SpotterConfig, SpotterNet, SpotterSample,
-    SpotterTrainConfig, SPOTTER_CONFIG, SPOTTER_STRIDE, SPOTTER_WEIGHTS,
+    Candidate, DetectParams, HeatMap, Spotter, SpotterAugment, SpotterConfig, SpotterNet,
+    SpotterSample, SpotterTrainConfig, SPOTTER_CONFIG, SPOTTER_STRIDE, SPOTTER_WEIGHTS,
 };
 
 use candle_core::{Device, Tensor};
@@ -51,6 +51,33 @@ pub fn input_schema() -> FeatureSchema {
         version: VISION_INPUT_VERSION,
         columns: ["r", "g", "b"].iter().map(|c| (*c).to_string()).collect(),
     }
+}
+
+/// `view` shrunk by an integer `factor` (e.g. a 1280×960 fisheye view ×4 to the spotter's
+/// 320×240): each output pixel is the rounded mean of a `factor × factor` block; a trailing
+/// partial block is dropped. Positions scale back as `x_full = x · factor`.
+pub fn downscale(view: &RgbImage, factor: u32) -> Result<RgbImage> {
+    let (w, h) = (view.width() / factor.max(1), view.height() / factor.max(1));
+    if factor == 0 || w == 0 || h == 0 {
+        return Err(LearnError::Input(format!(
+            "cannot shrink a {}x{} view by {factor}",
+            view.width(),
+            view.height()
+        )));
+    }
+    let n = factor * factor;
+    Ok(RgbImage::from_fn(w, h, |x, y| {
+        let mut sum = [0u32; 3];
+        for dy in 0..factor {
+            for dx in 0..factor {
+                let p = view.get_pixel(x * factor + dx, y * factor + dy).0;
+                for (s, v) in sum.iter_mut().zip(p) {
+                    *s += u32::from(v);
+                }
+            }
+        }
+        image::Rgb(sum.map(|s| ((s + n / 2) / n) as u8))
+    }))
 }
 
 /// An RGB image as `f32` in [0, 1]: rows top to bottom, pixels interleaved `r, g, b`
@@ -301,6 +328,20 @@ mod tests {
         let f = p.flipped(true, true);
         assert_eq!(f.at(0, 0), [2.0, 1.0, 0.0]);
         assert_eq!(f.flipped(true, true), p);
+    }
+
+    #[test]
+    fn downscale_averages_blocks() {
+        // 5x2, factor 2: blocks x 0..2 and 2..4 (column 4 dropped), one row of blocks.
+        let img = RgbImage::from_fn(5, 2, |x, y| {
+            image::Rgb([(10 * x + y) as u8, 100, 7 * x as u8])
+        });
+        let d = downscale(&img, 2).unwrap();
+        assert_eq!(d.dimensions(), (2, 1));
+        // (0 + 1 + 10 + 11) / 4 = 5.5 -> 6; (20 + 21 + 30 + 31) / 4 = 25.5 -> 26.
+        assert_eq!(d.get_pixel(0, 0).0, [6, 100, 4]);
+        assert_eq!(d.get_pixel(1, 0).0, [26, 100, 18]);
+        assert!(downscale(&img, 0).is_err() && downscale(&img, 3).is_err());
     }
 
     #[test]
