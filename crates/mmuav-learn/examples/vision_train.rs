@@ -3,7 +3,8 @@
 //! (180 with a blob, 20 empty). Targets on one core: ≤ 2 min each. Prints the epochs run, the
 //! time and the last validation numbers. Run with
 //! `RAYON_NUM_THREADS=1 taskset -c 0 cargo run -p mmuav-learn --release --example vision_train`
-//! (arguments `crops` or `spotter` run one of the two).
+//! (arguments `crops` or `spotter` run one of the two; `EPOCHS=n` caps the epochs, e.g. for a
+//! profile).
 #![allow(clippy::unwrap_used, clippy::expect_used)] // test and tool code: a panic is the report
 
 #[path = "../tests/common/shapes.rs"]

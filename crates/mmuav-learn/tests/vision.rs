@@ -162,7 +162,8 @@ fn the_spotter_finds_blobs_and_leaves_empty_sky_alone() {
         let img = shapes::empty_view(&mut rng, 96, 72);
         false_cands += model.detect(&img, &params).unwrap().len();
     }
-    // Reached: 19 of 20 found, no candidate on the empty skies (of 12·9 cells each).
+    // Reached: 20 of 20 found, no candidate on the empty skies (12·9 cells each, about half
+    // of them inside a fisheye rim).
     eprintln!("spotter: found {found}/20, {false_cands} candidates on 20 empty skies");
     assert!(found >= 16, "found {found} of 20");
     assert!(false_cands <= 4, "{false_cands} false candidates");

@@ -12,8 +12,10 @@
 //! convolution is an explicit im2col ([`Im2Col`], a custom op: channels-last, so one kernel row
 //! of a patch is one contiguous copy; its backward is the matching col2im scatter-add) followed
 //! by one gemm matmul with the weight seen as `[kh·kw·C_in, C_out]`, whose backward candle
-//! already has (it gives the weight gradient). The figures of the networks built on it are in
-//! `benches/vision.rs` and the crate's vision module docs.
+//! already has (it gives the weight gradient). The ReLU after a convolution is fused with its
+//! bias ([`BiasRelu`]). Same network and batch: forward 21–31 ms, forward + backward 116–138 ms
+//! on the loaded box (about 4× faster in training); the figures of the networks built on it are
+//! in [`crate::vision`].
 //!
 //! Weights are stored `[kh, kw, C_in, C_out]` ("HWIO"): the reshape to the matmul's
 //! `[kh·kw·C_in, C_out]` is free. (ONNX's `Conv` wants `[C_out, C_in, kh, kw]`; the exporter

@@ -17,6 +17,13 @@
 //! ["r", "g", "b"] }`: a file with another layout or version is refused on load, naming it.
 //! Training goes through the shared loop of [`crate::train`]: every random draw (weights,
 //! split, sampling, augmentation) comes from the schedule's seeded `ChaCha8Rng`.
+//!
+//! # Speed (one core, `taskset -c 0`, `RAYON_NUM_THREADS=1`, on a shared 2-core box)
+//! `benches/vision.rs`: the crop classifier on a batch of 16 crops 2.2 ms, the spotter on one
+//! 320×240 view 4.2 ms (4.7 ms and 13 ms while the box was busier). `examples/vision_train.rs`
+//! with the default configs on synthetic data: the classifier on 2,000 crops, 25 epochs, 24 s;
+//! the spotter on 200 views of 320×240, 1.25 s per epoch (17 epochs before early stopping,
+//! 21 s; at most 30).
 
 pub mod augment;
 pub mod crops;

@@ -177,18 +177,48 @@ pub fn uav_crop(rng: &mut ChaCha8Rng, kind: UavType, tint: f32) -> RgbImage {
     img
 }
 
-/// A `w × h` view with one dark blob (radius 1.5–3.5 px) somewhere at least 6 px inside, and
-/// a cloud or two; returns the view and the blob's centre.
+/// Darkens everything outside the ellipse inscribed in the view, as the black surround of a
+/// fisheye image circle (with a little noise).
+pub fn fisheye_rim(rng: &mut ChaCha8Rng, img: &mut RgbImage) {
+    let (w, h) = (img.width() as f32, img.height() as f32);
+    for (x, y, p) in img.enumerate_pixels_mut() {
+        let u = (x as f32 + 0.5 - w / 2.0) / (w / 2.0);
+        let v = (y as f32 + 0.5 - h / 2.0) / (h / 2.0);
+        if u * u + v * v > 1.0 {
+            p.0 = [(); 3].map(|()| rng.random_range(5u8..15));
+        }
+    }
+}
+
+/// Normalised elliptic radius of `(x, y)` in a `w × h` view (1 on the inscribed ellipse).
+fn radius(x: f32, y: f32, w: u32, h: u32) -> f32 {
+    let (hw, hh) = (w as f32 / 2.0, h as f32 / 2.0);
+    (((x - hw) / hw).powi(2) + ((y - hh) / hh).powi(2)).sqrt()
+}
+
+/// A `w × h` view ([`empty_view`]) with one dark blob (radius 1.5–3.5 px) at least 6 px inside
+/// the view (and inside the image circle where there is a rim); returns the view and the
+/// blob's centre.
 pub fn spotter_view(rng: &mut ChaCha8Rng, w: u32, h: u32) -> (RgbImage, [f32; 2]) {
-    let mut img = empty_view(rng, w, h);
-    let x = rng.random_range(6.0..w as f32 - 6.0);
-    let y = rng.random_range(6.0..h as f32 - 6.0);
+    let (mut img, rim) = view(rng, w, h);
+    let (x, y) = loop {
+        let x = rng.random_range(6.0..w as f32 - 6.0);
+        let y = rng.random_range(6.0..h as f32 - 6.0);
+        if !rim || radius(x, y, w, h) < 0.8 {
+            break (x, y);
+        }
+    };
     draw_blob(&mut img, x, y, rng.random_range(1.5..3.5));
     (img, [x, y])
 }
 
-/// A `w × h` sky with a cloud or two and no UAV.
+/// A `w × h` sky with a cloud or two, half the time inside a fisheye rim, and no UAV.
 pub fn empty_view(rng: &mut ChaCha8Rng, w: u32, h: u32) -> RgbImage {
+    view(rng, w, h).0
+}
+
+/// [`empty_view`] and whether it has a rim.
+fn view(rng: &mut ChaCha8Rng, w: u32, h: u32) -> (RgbImage, bool) {
     let tint = rng.random_range(-1.0..1.0);
     let mut img = sky(rng, w, h, tint);
     for _ in 0..rng.random_range(1..3) {
@@ -198,5 +228,9 @@ pub fn empty_view(rng: &mut ChaCha8Rng, w: u32, h: u32) -> RgbImage {
         );
         draw_cloud(&mut img, x, y, rng.random_range(8.0..25.0));
     }
-    img
+    let rim = rng.random_bool(0.5);
+    if rim {
+        fisheye_rim(rng, &mut img);
+    }
+    (img, rim)
 }
