@@ -28,6 +28,7 @@ pub mod sensors;
 pub mod stage;
 pub mod train;
 pub mod uavtype;
+pub mod vision;
 
 pub use config::{Finish, Method, PipelineConfig};
 pub use error::PipelineError;

@@ -276,6 +276,8 @@ mod tests {
             track: vec![Stamped::new(t(1_000_000), Point::origin())],
             fallback: None,
             timings: crate::run::Timings::default(),
+            lidar_type: None,
+            type_stage: None,
         };
         let row = |x: f64| ResultRow {
             sequence: "a".to_string(),

@@ -1,6 +1,7 @@
 //! The models directory: the full method's models in `DIR/full/`, the original method's in
 //! `DIR/original/` (they were trained on the original clustering's clusters), and the UAV-type
-//! model in `DIR/uav_type.json`.
+//! model in `DIR/uav_type.json`, the type stage's (cameras, crop classifier, vote) in
+//! `DIR/vision/`.
 //!
 //! The default models, trained on simulated data (see the README for the command that
 //! reproduces them), live in the repository's `models/default/` and are embedded in the
@@ -50,6 +51,8 @@ pub struct PipelineModels {
     pub full: Models,
     pub original: Models,
     pub uav_type: TypeModel,
+    /// The type stage's models ([`crate::vision`]), from `DIR/vision/`.
+    pub vision: Option<crate::vision::VisionModels>,
 }
 
 /// Where the default models live in the source tree (what [`DEFAULT_FILES`] embeds). Only
@@ -98,10 +101,15 @@ impl PipelineModels {
             })?,
             None => TypeModel::default(),
         };
+        let vision = crate::vision::read_from(&SubSource {
+            inner: source,
+            folder: "vision",
+        })?;
         Ok(Self {
             full,
             original,
             uav_type,
+            vision,
         })
     }
 
@@ -111,6 +119,9 @@ impl PipelineModels {
         let text = serde_json::to_string_pretty(&self.uav_type)
             .map_err(|e| PipelineError::Data(e.to_string()))?;
         mmuav_io::atomic::write_bytes(&dir.join(TYPE_MODEL), text.as_bytes())?;
+        if let Some(v) = &self.vision {
+            crate::vision::save(v, &dir.join("vision"))?;
+        }
         Ok(())
     }
 

@@ -53,6 +53,10 @@ pub struct SequenceResult {
     pub track: Vec<Stamped<Point>>,
     pub fallback: Option<String>,
     pub timings: Timings,
+    /// The lidar cue's probability per type (the size signature, [`crate::uavtype`]).
+    pub lidar_type: Option<[f64; 4]>,
+    /// What the type stage saw and decided ([`crate::vision`]); `None` when it did not run.
+    pub type_stage: Option<crate::vision::TypeOutcome>,
 }
 
 fn us(since: Instant) -> u64 {
@@ -189,6 +193,7 @@ pub fn finish_scored(
         .map(|(d, _)| d.clone())
         .collect();
     let class = models.uav_type.predict(&uav_lidar);
+    let lidar_type = models.uav_type.probabilities(&uav_lidar);
     timings.finish_us = us(clock);
     Ok(SequenceResult {
         name: name.to_string(),
@@ -200,6 +205,8 @@ pub fn finish_scored(
         track,
         fallback,
         timings,
+        lidar_type,
+        type_stage: None,
     })
 }
 
@@ -310,9 +317,11 @@ pub fn run_dataset(
     models: &PipelineModels,
     on_done: &(dyn Fn(&str) + Sync),
 ) -> Result<Vec<SequenceResult>, PipelineError> {
-    each_sequence(seqs, queries, on_done, &|s, q| {
+    let mut out = each_sequence(seqs, queries, on_done, &|s, q| {
         run_sequence(s, q, cfg, models)
-    })
+    })?;
+    crate::vision::apply(seqs, out.iter_mut().collect(), models)?;
+    Ok(out)
 }
 
 /// [`run_dataset`] with each sequence's ground ([`run_sequence_with_ground`]).
@@ -323,9 +332,11 @@ pub fn run_dataset_with_ground(
     models: &PipelineModels,
     on_done: &(dyn Fn(&str) + Sync),
 ) -> Result<Vec<(SequenceResult, Option<GroundMap>)>, PipelineError> {
-    each_sequence(seqs, queries, on_done, &|s, q| {
+    let mut out = each_sequence(seqs, queries, on_done, &|s, q| {
         run_sequence_with_ground(s, q, cfg, models)
-    })
+    })?;
+    crate::vision::apply(seqs, out.iter_mut().map(|(r, _)| r).collect(), models)?;
+    Ok(out)
 }
 
 type RunOne<'a, T> = dyn Fn(&Sequence, &[Timestamp]) -> Result<T, PipelineError> + Sync + 'a;

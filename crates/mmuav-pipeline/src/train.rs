@@ -42,6 +42,12 @@ pub struct TrainOptions {
     pub seed: u64,
     /// Also train the original method's models (the baseline row of every report).
     pub original: bool,
+    /// Train the type stage from the sequences' `Image/` frames ([`crate::vision`]).
+    pub images: bool,
+    /// A camera calibration file to use as it is, instead of estimating one from the split.
+    pub camera: Option<std::path::PathBuf>,
+    /// Epochs of the crop classifier.
+    pub image_epochs: usize,
 }
 
 impl TrainOptions {
@@ -66,6 +72,9 @@ impl Default for TrainOptions {
             centre_epochs: 25,
             seed: 7,
             original: true,
+            images: true,
+            camera: None,
+            image_epochs: 25,
         }
     }
 }
@@ -81,6 +90,8 @@ pub enum TrainProgress {
         model: &'static str,
         event: TrainEvent,
     },
+    /// A step of the type stage's training.
+    Vision(String),
 }
 
 /// What one sequence contributes.
@@ -114,6 +125,8 @@ pub struct TrainReport {
     pub full: SetReport,
     pub original: Option<SetReport>,
     pub type_prior: Option<String>,
+    /// The type stage's training, where the split has images.
+    pub vision: Option<crate::vision::VisionTrainReport>,
 }
 
 /// Labels one sequence's candidates under a detection config.
@@ -288,6 +301,7 @@ fn train_set(
             classifier: Some(classifier),
             centre: centre_model,
             bias,
+            ..Models::default()
         },
         rep,
     ))
@@ -322,10 +336,12 @@ pub fn train(
             .collect()
     };
     let full_samples = gather("full", &DetectConfig::default())?;
-    let type_data: Vec<(UavType, Vec<Detection>)> = full_samples
+    // Per labelled sequence, its type and UAV detections (where it has a type).
+    let per_seq: Vec<Option<(UavType, Vec<Detection>)>> = full_samples
         .iter()
-        .filter_map(|s| s.class.map(|c| (c, s.uav.clone())))
+        .map(|s| s.class.map(|c| (c, s.uav.clone())))
         .collect();
+    let type_data: Vec<(UavType, Vec<Detection>)> = per_seq.iter().flatten().cloned().collect();
     let uav_type = TypeModel::fit(&type_data);
     let (full, full_rep) = train_set(
         "full",
@@ -347,17 +363,81 @@ pub fn train(
     } else {
         (Models::default(), None)
     };
+    let (vision, vision_rep) = if opts.images {
+        match train_type_stage(&labelled, &per_seq, opts, progress)? {
+            Some((m, r)) => (Some(m), Some(r)),
+            None => (None, None),
+        }
+    } else {
+        (None, None)
+    };
     let report = TrainReport {
         full: full_rep,
         original: original_rep,
         type_prior: uav_type.prior.map(|t| t.name().to_string()),
+        vision: vision_rep,
     };
     Ok((
         PipelineModels {
             full,
             original,
             uav_type,
+            vision,
         },
         report,
     ))
+}
+
+/// The type stage from the labelled sequences with images; the lidar cue of each sequence
+/// comes from a size model fitted without it (leave one out), as it would at run time.
+fn train_type_stage(
+    labelled: &[&Sequence],
+    per_seq: &[Option<(UavType, Vec<Detection>)>],
+    opts: &TrainOptions,
+    progress: &(dyn Fn(TrainProgress) + Sync),
+) -> Result<
+    Option<(
+        crate::vision::VisionModels,
+        crate::vision::VisionTrainReport,
+    )>,
+    PipelineError,
+> {
+    use crate::vision::{train_vision, VisionInput, VisionTrainOptions};
+    let calibration = match &opts.camera {
+        Some(p) => {
+            Some(mmuav_camera::Rig::load(p).map_err(|e| PipelineError::Data(e.to_string()))?)
+        }
+        None => None,
+    };
+    let mut inputs = Vec::new();
+    for (i, (s, own)) in labelled.iter().zip(per_seq).enumerate() {
+        let Some((uav, own)) = own else {
+            continue;
+        };
+        let truth = s
+            .ground_truth()
+            .map_err(|e| PipelineError::from(e).in_sequence(&s.name))?;
+        let others: Vec<(UavType, Vec<Detection>)> = per_seq
+            .iter()
+            .enumerate()
+            .filter(|(k, _)| *k != i)
+            .filter_map(|(_, d)| d.clone())
+            .collect();
+        let lidar = TypeModel::fit(&others).probabilities(own);
+        inputs.push(VisionInput {
+            seq: s,
+            truth,
+            uav: *uav,
+            lidar,
+        });
+    }
+    let mut vopts = VisionTrainOptions {
+        calibration,
+        ..VisionTrainOptions::default()
+    };
+    vopts.crop_train.schedule.epochs = opts.image_epochs;
+    vopts.crop_train.schedule.seed = opts.seed;
+    train_vision(&inputs, &vopts, &|m: &str| {
+        progress(TrainProgress::Vision(m.to_string()))
+    })
 }

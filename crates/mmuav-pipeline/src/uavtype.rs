@@ -1,4 +1,4 @@
-//! The UAV type from the pose pipeline's own evidence, until the image classifier lands: a
+//! The lidar cue to the UAV's type (the type stage's second voter, [`crate::vision`]): a
 //! bigger airframe returns more lidar points at the same range (the cross-section drives the
 //! returns), so `ln(points · range²)` of the confident UAV detections, per sensor, is a size
 //! signature. Training stores each type's mean signature per sensor; a sequence gets the type
@@ -79,8 +79,27 @@ impl TypeModel {
         Self { prior, signatures }
     }
 
-    /// The type of a sequence from its UAV detections.
-    pub fn predict(&self, dets: &[Detection]) -> Option<UavType> {
+    /// Each type's probability from the UAV detections (a softmax of minus half the
+    /// signature cost, i.e. Gaussian likelihoods with one spread per sensor and a flat prior);
+    /// `None` without evidence. This is the lidar cue's ballot in the type stage's vote.
+    pub fn probabilities(&self, dets: &[Detection]) -> Option<[f64; 4]> {
+        let costs = self.costs(dets);
+        if costs.is_empty() {
+            return None;
+        }
+        let best = costs.values().copied().fold(f64::INFINITY, f64::min);
+        let mut p = [0.0; 4];
+        for (t, c) in &costs {
+            if let Some(slot) = p.get_mut(usize::from(*t)) {
+                *slot = (-(c - best) / 2.0).exp();
+            }
+        }
+        let sum: f64 = p.iter().sum();
+        (sum > 0.0).then(|| p.map(|x| x / sum))
+    }
+
+    /// The signature cost of each type that every sensor with evidence has seen.
+    fn costs(&self, dets: &[Detection]) -> BTreeMap<u8, f64> {
         let med = medians(dets);
         let mut cost: BTreeMap<u8, (f64, usize)> = BTreeMap::new();
         for (s, v) in &med {
@@ -99,11 +118,20 @@ impl TypeModel {
                 e.1 += 1;
             }
         }
-        let best = cost
-            .iter()
-            .filter(|(_, (_, n))| *n == med.len().min(self.signatures.len()).max(1))
-            .min_by(|a, b| a.1 .0.total_cmp(&b.1 .0).then(a.0.cmp(b.0)))
-            .and_then(|(t, _)| UavType::from_index(i64::from(*t)).ok());
+        let need = med.len().min(self.signatures.len()).max(1);
+        cost.into_iter()
+            .filter(|(_, (_, n))| *n == need)
+            .map(|(t, (c, _))| (t, c))
+            .collect()
+    }
+
+    /// The type of a sequence from its UAV detections.
+    pub fn predict(&self, dets: &[Detection]) -> Option<UavType> {
+        let best = self
+            .costs(dets)
+            .into_iter()
+            .min_by(|a, b| a.1.total_cmp(&b.1).then(a.0.cmp(&b.0)))
+            .and_then(|(t, _)| UavType::from_index(i64::from(t)).ok());
         best.or(self.prior)
     }
 }
@@ -146,5 +174,14 @@ mod tests {
             Some(UavType::M300),
             "no evidence: the prior"
         );
+        let p = m.probabilities(&small).unwrap();
+        assert!((p.iter().sum::<f64>() - 1.0).abs() < 1e-12);
+        assert!(p[usize::from(UavType::Mavic3.index())] > p[usize::from(UavType::M300.index())]);
+        assert_eq!(
+            p[usize::from(UavType::M30.index())],
+            0.0,
+            "a type never seen has no say"
+        );
+        assert!(m.probabilities(&[]).is_none());
     }
 }

@@ -37,6 +37,8 @@ pub struct Candidate {
     pub confidence: f64,
     /// Distance from the camera, where known (track candidates).
     pub range_m: Option<f64>,
+    /// The object's expected span in pixels, where known (track candidates).
+    pub span_px: Option<f64>,
     pub source: Source,
 }
 
@@ -52,6 +54,15 @@ pub struct Framing {
     pub min_side: f64,
     /// Candidates whose object spans fewer pixels are not worth reading.
     pub min_span_px: f64,
+    /// Candidates farther off the view's axis than this, degrees, are left out: low over the
+    /// horizon the UAV is squeezed against the rim and hidden behind the skyline (trees,
+    /// roofs), and the report found only UAVs near the image centre.
+    #[serde(default = "default_off_axis")]
+    pub max_off_axis_deg: f64,
+}
+
+fn default_off_axis() -> f64 {
+    65.0
 }
 
 impl Default for Framing {
@@ -61,13 +72,15 @@ impl Default for Framing {
             context: 1.5,
             min_side: 16.0,
             min_span_px: 6.0,
+            max_off_axis_deg: default_off_axis(),
         }
     }
 }
 
 /// One candidate per frame from a 3-D track: the view that sees the track's position nearest
-/// its axis, the box of [`Framing`] around it, and the object's span in pixels as the
-/// confidence. `position_at` gives the track's position at a time (`None` where there is no
+/// its axis, the box of [`Framing`] around it, and as the confidence the object's span in
+/// pixels times the cosine of its angle off the axis (overhead, the UAV is seen against open
+/// sky and undistorted). `position_at` gives the track's position at a time (`None` where there is no
 /// track).
 pub fn track_candidates(
     rig: &Rig,
@@ -84,6 +97,11 @@ pub fn track_candidates(
             continue;
         };
         let cam = &rig.cameras[view];
+        let v = cam.extrinsics.to_camera(&p);
+        let off_axis = v.x.hypot(v.y).atan2(v.z);
+        if off_axis.to_degrees() > framing.max_off_axis_deg {
+            continue;
+        }
         let Some(span) = cam.pixels_across(&p, framing.size_m) else {
             continue;
         };
@@ -98,8 +116,9 @@ pub fn track_candidates(
             t,
             view,
             roi,
-            confidence: span,
+            confidence: span * off_axis.cos(),
             range_m: Some(cam.range(&p)),
+            span_px: Some(span),
             source: Source::Track,
         });
     }
@@ -164,6 +183,24 @@ mod tests {
     }
 
     #[test]
+    fn low_over_the_horizon_is_left_out() {
+        let rig = Rig::mmaud_default();
+        let times = [ts(0), ts(100)];
+        // 5 m out: 60 degrees up (30 off axis), then 15 degrees up (75 off axis).
+        let at = |t: Timestamp| {
+            let up = if t.micros() == 0 { 60f64 } else { 15.0 }.to_radians();
+            Some(Point::new(5.0 * up.cos(), 0.0, 0.3 + 5.0 * up.sin()))
+        };
+        let c = track_candidates(&rig, &times, at, &Framing::default());
+        assert_eq!(c.iter().map(|c| c.frame).collect::<Vec<_>>(), vec![0]);
+        let wide = Framing {
+            max_off_axis_deg: 80.0,
+            ..Framing::default()
+        };
+        assert_eq!(track_candidates(&rig, &times, at, &wide).len(), 2);
+    }
+
+    #[test]
     fn selection_spreads_in_time() {
         let cand = |ms: i64, conf: f64| Candidate {
             frame: ms as usize,
@@ -177,6 +214,7 @@ mod tests {
             },
             confidence: conf,
             range_m: None,
+            span_px: None,
             source: Source::Spotter,
         };
         let all = vec![

@@ -17,4 +17,5 @@ pub mod fusion;
 pub mod keyframes;
 pub mod onnx;
 pub mod onnx_build;
+pub mod refine;
 pub mod vote;

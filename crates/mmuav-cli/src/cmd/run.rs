@@ -115,10 +115,40 @@ pub fn write_outputs(results: &[SequenceResult], out: &Path, trace: Option<&Path
     for f in &fallbacks {
         eprintln!("  fallback in {f}");
     }
+    eprintln!("{}", type_summary(results));
     if let Some(t) = trace {
         let text = serde_json::to_string(results)?;
         mmuav_io::atomic::write_bytes(t, text.as_bytes())?;
         eprintln!("wrote the trace to {}", t.display());
     }
     Ok(())
+}
+
+/// One line on where the types came from.
+pub fn type_summary(results: &[SequenceResult]) -> String {
+    let staged: Vec<_> = results
+        .iter()
+        .filter_map(|r| r.type_stage.as_ref())
+        .collect();
+    if staged.is_empty() {
+        return "type: from the lidar cue (no camera models, or no Image/)".into();
+    }
+    let with_images = staged.iter().filter(|o| o.evidence.frames > 0).count();
+    let keyframes: usize = staged.iter().map(|o| o.evidence.keyframes.len()).sum();
+    let skipped: usize = staged.iter().map(|o| o.evidence.skipped.len()).sum();
+    let mut groups: Vec<usize> = staged.iter().map(|o| o.group).collect();
+    groups.sort_unstable();
+    groups.dedup();
+    let mut by: std::collections::BTreeMap<String, usize> = Default::default();
+    for o in &staged {
+        *by.entry(format!("{:?}", o.decision.evidence)).or_default() += 1;
+    }
+    let by: Vec<String> = by.iter().map(|(k, n)| format!("{n} by {k}")).collect();
+    format!(
+        "type: {with_images} of {} sequences with images, {keyframes} keyframes voted, {} fused groups; decided {}{}",
+        staged.len(),
+        groups.len(),
+        by.join(", "),
+        if skipped > 0 { format!("; {skipped} frames skipped (see the trace)") } else { String::new() }
+    )
 }

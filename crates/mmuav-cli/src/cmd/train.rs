@@ -28,6 +28,16 @@ pub struct Args {
     /// Skip the original method's models (then `--method original` cannot run with these).
     #[arg(long)]
     pub no_original: bool,
+    /// Do not train the type stage from Image/ (the type then comes from the lidar cue).
+    #[arg(long)]
+    pub no_images: bool,
+    /// A camera calibration file (JSON, see `mmuav simulate --camera`) to use as it is;
+    /// without it the calibration is estimated from the split's images and ground truth.
+    #[arg(long, value_name = "FILE")]
+    pub camera: Option<PathBuf>,
+    /// Epochs of the crop classifier.
+    #[arg(long, default_value_t = 25)]
+    pub image_epochs: usize,
 }
 
 pub fn run(a: Args) -> Result<()> {
@@ -37,6 +47,9 @@ pub fn run(a: Args) -> Result<()> {
         classifier_epochs: a.epochs,
         centre_epochs: a.epochs,
         original: !a.no_original,
+        images: !a.no_images,
+        camera: a.camera,
+        image_epochs: a.image_epochs,
         ..TrainOptions::default()
     };
     train_into(&a.data, &a.models, &opts)?;
@@ -99,6 +112,19 @@ pub fn train_into(data: &Path, models: &Path, opts: &TrainOptions) -> Result<Tra
                 TrainEvent::Batch { .. } => {}
             }
         }
+        TrainProgress::Vision(m) => {
+            collect_bar.finish_and_clear();
+            let Ok(mut guard) = model_bar.lock() else {
+                return;
+            };
+            if guard.is_none() {
+                *guard = Some(ProgressBar::new_spinner());
+            }
+            if let Some(b) = guard.as_ref() {
+                b.set_message(format!("type stage: {m}"));
+                b.tick();
+            }
+        }
     };
     let (trained, report) =
         train(&seqs, opts, &progress).with_context(|| format!("training on {}", data.display()))?;
@@ -120,6 +146,40 @@ pub fn train_into(data: &Path, models: &Path, opts: &TrainOptions) -> Result<Tra
     if let Some(o) = &report.original {
         line("original", o);
     }
+    match &report.vision {
+        Some(v) => print_vision(v),
+        None => eprintln!("    type: no Image/ frames (or --no-images): the lidar cue decides"),
+    }
     eprintln!("models written to {}", models.display());
     Ok(report)
+}
+
+fn print_vision(v: &mmuav_pipeline::vision::VisionTrainReport) {
+    eprintln!(
+        "    type: {} sequences with images; cameras {}",
+        v.sequences, v.calibration
+    );
+    for f in &v.views {
+        eprintln!(
+            "          {}: {} of {} correspondences inliers, reprojection median {:.2} px, p90 {:.2} px",
+            f.view, f.inliers, f.correspondences, f.median_px, f.p90_px
+        );
+    }
+    let pct = |x: Option<f64>| x.map_or("-".to_string(), |a| format!("{:.3}", a));
+    eprintln!(
+        "          {} crops (per type {:?}); fusion threshold {:.3}: purity {:.3}, completeness {:.3}, {} groups",
+        v.crops,
+        v.crops_per_type,
+        v.fusion_threshold,
+        v.fusion.purity,
+        v.fusion.completeness,
+        v.fusion.groups
+    );
+    eprintln!(
+        "          lidar weight {:.2}; held-out accuracy images {} vote {}; classifier val accuracy {}",
+        v.lidar_weight,
+        pct(v.heldout_images),
+        pct(v.heldout_vote),
+        pct(v.classifier_val_accuracy)
+    );
 }

@@ -1,0 +1,422 @@
+//! The type stage: the UAV's type from the fisheye images, the report's classification
+//! pipeline with the pose pipeline's own track as the main source of regions of interest.
+//!
+//! Per sequence ([`evidence`]): the track, interpolated at each image frame's time and
+//! projected through the rig's calibration, gives a candidate box per frame with the UAV's
+//! span in pixels as its confidence; the `k` best, spread in time, are the keyframes. Only the
+//! keyframes and a few frames for the sequence's look (its fusion descriptor) are decoded. The
+//! crop classifier scores each keyframe's crop. The lidar size cue ([`TypeModel`]) is a second
+//! voter.
+//!
+//! Over a split ([`decide`]): the sequences are grouped by their descriptors (sequence fusion,
+//! [`mmuav_vision::fusion`]), and each group's soft vote ([`mmuav_vision::vote`]) is copied to
+//! its members.
+//!
+//! The stage's models live in the models folder's `vision/`: the calibration
+//! (`cameras.json`), the crop classifier, the spotter and `vision.json` (the fusion threshold,
+//! the lidar weight, the framing and the keyframe count).
+
+use std::path::Path;
+
+use image::RgbImage;
+use mmuav_camera::{Rig, Roi};
+use mmuav_core::{Modality, Point, Stamped, Timestamp, UavType};
+use mmuav_io::image::{load_frames, Pick, ReadOptions};
+use mmuav_io::Sequence;
+use mmuav_learn::vision::CropClassifier;
+use mmuav_learn::ModelSource;
+use mmuav_vision::fusion::{frame_descriptor, mean_descriptor};
+use mmuav_vision::keyframes::{select, track_candidates, Candidate, Framing};
+use mmuav_vision::refine::{against_sky, Refine};
+use mmuav_vision::vote::{Ballots, Decision, Probs, Vote};
+use serde::{Deserialize, Serialize};
+
+use rayon::prelude::*;
+
+use crate::run::SequenceResult;
+use crate::{PipelineError, PipelineModels};
+
+pub mod train;
+
+pub use train::{train_vision, VisionInput, VisionTrainOptions, VisionTrainReport};
+
+/// File of the stage's settings in the models folder's `vision/`.
+pub const VISION_CONFIG: &str = "vision.json";
+/// File of the calibration in the models folder's `vision/`.
+pub const CAMERAS: &str = "cameras.json";
+
+/// The stage's learned and chosen settings.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct VisionConfig {
+    /// Sequences whose descriptors' centred cosine reaches this are one recording.
+    pub fusion_threshold: f64,
+    /// The lidar cue's weight in the vote, in keyframes.
+    pub lidar_weight: f64,
+    /// How track candidates are framed.
+    pub framing: Framing,
+    /// Keyframes per sequence.
+    pub keyframes: usize,
+    /// Least time between two keyframes, µs.
+    pub keyframe_gap_us: i64,
+    /// Frames decoded per sequence for its descriptor (besides the keyframes).
+    pub descriptor_frames: usize,
+    /// Where the calibration came from (for the report).
+    pub calibration: String,
+    /// How a candidate's box closes on the object before the crop.
+    #[serde(default)]
+    pub refine: Refine,
+}
+
+impl Default for VisionConfig {
+    fn default() -> Self {
+        VisionConfig {
+            fusion_threshold: 1.01,
+            lidar_weight: 1.0,
+            framing: Framing::default(),
+            keyframes: 12,
+            keyframe_gap_us: 200_000,
+            descriptor_frames: 4,
+            calibration: "the simulator's default rig".into(),
+            refine: Refine::default(),
+        }
+    }
+}
+
+/// The type stage's models.
+#[derive(Debug, Clone)]
+pub struct VisionModels {
+    pub rig: Rig,
+    pub crops: Option<CropClassifier>,
+    pub config: VisionConfig,
+}
+
+/// One keyframe's vote.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct KeyframeVote {
+    pub t: Timestamp,
+    pub view: usize,
+    pub roi: Roi,
+    /// The UAV's span in the frame, pixels.
+    pub span_px: f64,
+    pub range_m: Option<f64>,
+    pub probs: Probs,
+}
+
+/// What one sequence offers the vote.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct TypeEvidence {
+    pub name: String,
+    /// Image frames in the sequence.
+    pub frames: usize,
+    pub keyframes: Vec<KeyframeVote>,
+    /// The sequence's look, for fusion (none without decodable frames).
+    pub descriptor: Option<Vec<f32>>,
+    /// The lidar cue's probabilities, where it has evidence.
+    pub lidar: Option<Probs>,
+    /// Frames that would not decode, with why.
+    pub skipped: Vec<String>,
+}
+
+impl TypeEvidence {
+    /// The ballots of this sequence.
+    pub fn ballots(&self) -> Ballots {
+        Ballots {
+            keyframes: self.keyframes.iter().map(|k| k.probs).collect(),
+            lidar: self.lidar,
+        }
+    }
+}
+
+/// The position at `t` by linear interpolation of a time-sorted track, within its span only.
+pub fn interpolate(track: &[Stamped<Point>], t: Timestamp) -> Option<Point> {
+    let (first, last) = (track.first()?, track.last()?);
+    if t < first.t || t > last.t {
+        return None;
+    }
+    let i = track.partition_point(|s| s.t <= t);
+    let a = &track[i.saturating_sub(1)];
+    let Some(b) = track.get(i) else {
+        return Some(a.value);
+    };
+    let span = b.t.since(a.t);
+    if span <= 0 {
+        return Some(a.value);
+    }
+    let f = t.since(a.t) as f64 / span as f64;
+    Some(a.value + (b.value - a.value) * f)
+}
+
+/// Evenly spread frame indices, `n` of `total`.
+pub(crate) fn spread(total: usize, n: usize) -> Vec<usize> {
+    if total == 0 || n == 0 {
+        return Vec::new();
+    }
+    let n = n.min(total);
+    (0..n).map(|k| (2 * k + 1) * total / (2 * n)).collect()
+}
+
+/// The crop of a candidate box out of a full-size frame, tightened on the object the image
+/// shows there ([`Refine`]; the box as it is where nothing stands out), with the box used.
+/// The crop is then put against its own sky ([`against_sky`]). Training and running cut
+/// crops through this one function.
+pub fn cut(img: &RgbImage, c: &Candidate, refine: &Refine) -> Option<(RgbImage, Roi)> {
+    let span = c.span_px.unwrap_or(f64::from(c.roi.w.max(c.roi.h)));
+    let tight = refine.apply(img, &c.roi, span).unwrap_or(c.roi);
+    Some((against_sky(&crop_of(img, &tight)?), tight))
+}
+
+/// The crop of `roi` out of a full-size frame.
+pub(crate) fn crop_of(img: &RgbImage, roi: &Roi) -> Option<RgbImage> {
+    let fits = roi.w > 0
+        && roi.h > 0
+        && u64::from(roi.x) + u64::from(roi.w) <= u64::from(img.width())
+        && u64::from(roi.y) + u64::from(roi.h) <= u64::from(img.height());
+    fits.then(|| image::imageops::crop_imm(img, roi.x, roi.y, roi.w, roi.h).to_image())
+}
+
+/// One sequence's evidence: keyframes from `track` (the UAV's positions, time-sorted), their
+/// crops scored by the classifier, the sequence's descriptor, and the lidar cue `lidar`.
+pub fn evidence(
+    seq: &Sequence,
+    track: &[Stamped<Point>],
+    lidar: Option<Probs>,
+    vm: &VisionModels,
+) -> Result<TypeEvidence, PipelineError> {
+    let frames = seq.frames(Modality::Image);
+    let mut ev = TypeEvidence {
+        name: seq.name.clone(),
+        frames: frames.len(),
+        lidar,
+        ..Default::default()
+    };
+    if frames.is_empty() {
+        return Ok(ev);
+    }
+    let times: Vec<Timestamp> = frames.iter().map(|f| f.t).collect();
+    let cands = track_candidates(
+        &vm.rig,
+        &times,
+        |t| interpolate(track, t),
+        &vm.config.framing,
+    );
+    let keys: Vec<Candidate> = select(&cands, vm.config.keyframes, vm.config.keyframe_gap_us);
+    let mut picks: Vec<Pick> = keys.iter().map(|c| Pick::Index(c.frame)).collect();
+    picks.extend(
+        spread(frames.len(), vm.config.descriptor_frames)
+            .into_iter()
+            .map(Pick::Index),
+    );
+    let opts = ReadOptions::expecting(vm.rig.width, vm.rig.height);
+    let (loaded, notes) = load_frames(seq, &picks, &opts);
+    ev.skipped = notes
+        .skipped
+        .iter()
+        .map(|s| format!("{}: {}", s.path.display(), s.reason))
+        .collect();
+    let descs: Vec<Vec<f32>> = loaded
+        .iter()
+        .map(|f| frame_descriptor(&f.image, &vm.rig))
+        .collect();
+    ev.descriptor = mean_descriptor(&descs);
+    let Some(classifier) = &vm.crops else {
+        return Ok(ev);
+    };
+    let mut crops = Vec::new();
+    let mut meta = Vec::new();
+    for c in &keys {
+        let Some(f) = loaded.iter().find(|f| f.index == c.frame) else {
+            continue;
+        };
+        if let Some((crop, roi)) = cut(&f.image, c, &vm.config.refine) {
+            crops.push(crop);
+            meta.push((c, roi));
+        }
+    }
+    if crops.is_empty() {
+        return Ok(ev);
+    }
+    let probs = classifier
+        .predict(&crops)
+        .map_err(|e| PipelineError::Data(format!("{}: crop classifier: {e}", seq.name)))?;
+    ev.keyframes = meta
+        .into_iter()
+        .zip(probs)
+        .map(|((c, roi), p)| KeyframeVote {
+            t: c.t,
+            view: c.view,
+            roi,
+            span_px: c.span_px.unwrap_or(c.confidence),
+            range_m: c.range_m,
+            probs: p.map(f64::from),
+        })
+        .collect();
+    Ok(ev)
+}
+
+/// Groups the sequences of a split and decides each one's type.
+pub fn decide(
+    evidence: &[TypeEvidence],
+    config: &VisionConfig,
+    prior: UavType,
+) -> (Vec<usize>, Vec<Decision>) {
+    let groups = fusion_groups(evidence, config.fusion_threshold);
+    let ballots: Vec<Ballots> = evidence.iter().map(TypeEvidence::ballots).collect();
+    let vote = Vote {
+        lidar_weight: config.lidar_weight,
+        prior,
+    };
+    let d = vote.decide(&groups, &ballots);
+    (groups, d)
+}
+
+/// Fusion groups: sequences with descriptors grouped at `threshold`; those without are each
+/// their own group.
+pub fn fusion_groups(evidence: &[TypeEvidence], threshold: f64) -> Vec<usize> {
+    let with: Vec<usize> = (0..evidence.len())
+        .filter(|&i| evidence[i].descriptor.is_some())
+        .collect();
+    let descs: Vec<Vec<f32>> = with
+        .iter()
+        .filter_map(|&i| evidence[i].descriptor.clone())
+        .collect();
+    let sim = mmuav_vision::fusion::similarities(&descs);
+    let found = mmuav_vision::fusion::group(&sim, threshold);
+    let mut groups = vec![usize::MAX; evidence.len()];
+    for (k, &i) in with.iter().enumerate() {
+        groups[i] = found[k];
+    }
+    let first_free = found.iter().max().map_or(0, |m| m + 1);
+    let alone = groups.iter_mut().filter(|g| **g == usize::MAX);
+    for (next, g) in (first_free..).zip(alone) {
+        *g = next;
+    }
+    groups
+}
+
+/// What the type stage concluded for one sequence.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TypeOutcome {
+    pub evidence: TypeEvidence,
+    /// The fusion group (the "real sequence") it was voted in, and that group's members.
+    pub group: usize,
+    pub members: Vec<String>,
+    pub decision: Decision,
+}
+
+/// The type stage over a split's results: each sequence's evidence (from its own track,
+/// [`SequenceResult::track`]), the fusion groups, the vote; each result's `class` becomes the
+/// vote's answer and its `type_stage` says why. Without vision models it does nothing.
+pub fn apply(
+    seqs: &[Sequence],
+    results: Vec<&mut SequenceResult>,
+    models: &PipelineModels,
+) -> Result<(), PipelineError> {
+    let Some(vm) = &models.vision else {
+        return Ok(());
+    };
+    let by_name: std::collections::HashMap<&str, &Sequence> =
+        seqs.iter().map(|s| (s.name.as_str(), s)).collect();
+    let evidence: Vec<TypeEvidence> = results
+        .par_iter()
+        .map(|r| {
+            let Some(seq) = by_name.get(r.name.as_str()) else {
+                return Ok(TypeEvidence {
+                    name: r.name.clone(),
+                    lidar: r.lidar_type,
+                    ..Default::default()
+                });
+            };
+            evidence(seq, &r.track, r.lidar_type, vm).map_err(|e| e.in_sequence(&r.name))
+        })
+        .collect::<Result<_, PipelineError>>()?;
+    let prior = models.uav_type.prior.unwrap_or(UavType::Mavic3);
+    let (groups, decisions) = decide(&evidence, &vm.config, prior);
+    let names: Vec<String> = evidence.iter().map(|e| e.name.clone()).collect();
+    let members = |g: usize| -> Vec<String> {
+        names
+            .iter()
+            .zip(&groups)
+            .filter(|(_, h)| **h == g)
+            .map(|(n, _)| n.clone())
+            .collect()
+    };
+    for (((r, ev), g), d) in results
+        .into_iter()
+        .zip(evidence)
+        .zip(&groups)
+        .zip(decisions)
+    {
+        let members = members(*g);
+        r.class = Some(d.uav);
+        r.type_stage = Some(TypeOutcome {
+            evidence: ev,
+            group: *g,
+            members,
+            decision: d,
+        });
+    }
+    Ok(())
+}
+
+/// Saves the stage's models into `dir` (the models folder's `vision/`), atomically file by
+/// file.
+pub fn save(vm: &VisionModels, dir: &Path) -> Result<(), PipelineError> {
+    std::fs::create_dir_all(dir)
+        .map_err(|e| PipelineError::Data(format!("{}: {e}", dir.display())))?;
+    vm.rig
+        .save(&dir.join(CAMERAS))
+        .map_err(|e| PipelineError::Data(e.to_string()))?;
+    let json = serde_json::to_string_pretty(&vm.config)
+        .map_err(|e| PipelineError::Data(format!("{VISION_CONFIG}: {e}")))?;
+    mmuav_core::atomic::write_bytes(&dir.join(VISION_CONFIG), json.as_bytes())
+        .map_err(|e| PipelineError::Data(format!("{}: {e}", dir.join(VISION_CONFIG).display())))?;
+    if let Some(c) = &vm.crops {
+        c.save(dir)
+            .map_err(|e| PipelineError::Data(e.to_string()))?;
+    }
+    Ok(())
+}
+
+/// Loads the stage's models from a models folder's `vision/` (any [`ModelSource`]: a folder,
+/// the embedded defaults); `None` where it holds no calibration.
+pub fn read_from(source: &dyn ModelSource) -> Result<Option<VisionModels>, PipelineError> {
+    let Some(cams) = source.read(CAMERAS)? else {
+        return Ok(None);
+    };
+    let text = std::str::from_utf8(&cams.bytes)
+        .map_err(|e| PipelineError::Data(format!("{}: not UTF-8: {e}", cams.path.display())))?;
+    let rig = Rig::from_json(text)
+        .map_err(|e| PipelineError::Data(format!("{}: {e}", cams.path.display())))?;
+    let conf = source.require(VISION_CONFIG)?;
+    let config: VisionConfig = serde_json::from_slice(&conf.bytes)
+        .map_err(|e| PipelineError::Data(format!("{}: {e}", conf.path.display())))?;
+    let crops = CropClassifier::read_from(source)?;
+    Ok(Some(VisionModels { rig, crops, config }))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn at(ms: i64, x: f64) -> Stamped<Point> {
+        Stamped::new(Timestamp::from_micros(ms * 1000), Point::new(x, 0.0, 5.0))
+    }
+
+    #[test]
+    fn interpolation_stays_inside_the_track() {
+        let track = vec![at(0, 0.0), at(100, 1.0), at(300, 3.0)];
+        let p = |ms: i64| interpolate(&track, Timestamp::from_micros(ms * 1000));
+        assert_eq!(p(50).unwrap().x, 0.5);
+        assert_eq!(p(200).unwrap().x, 2.0);
+        assert_eq!(p(300).unwrap().x, 3.0);
+        assert!(p(301).is_none() && p(-1).is_none());
+        assert!(interpolate(&[], Timestamp::from_micros(0)).is_none());
+    }
+
+    #[test]
+    fn spread_picks_the_middles() {
+        assert_eq!(spread(100, 4), vec![12, 37, 62, 87]);
+        assert_eq!(spread(2, 4), vec![0, 1]);
+        assert!(spread(0, 4).is_empty());
+    }
+}
