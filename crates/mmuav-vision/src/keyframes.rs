@@ -52,7 +52,10 @@ pub struct Framing {
     pub context: f64,
     /// Smallest box side, pixels.
     pub min_side: f64,
-    /// Candidates whose object spans fewer pixels are not worth reading.
+    /// Candidates whose object (of `size_m`) spans fewer pixels are not worth reading: 36 px,
+    /// i.e. a UAV within ~10 m at 300 px/rad, as the report found only UAVs that close
+    /// classifiable (on a development split it lifted the vote from 5 to 7 of 12 sequences,
+    /// crops of far UAVs being a few pixels of noise).
     pub min_span_px: f64,
     /// Candidates farther off the view's axis than this, degrees, are left out: low over the
     /// horizon the UAV is squeezed against the rim and hidden behind the skyline (trees,
@@ -71,7 +74,7 @@ impl Default for Framing {
             size_m: 1.2,
             context: 1.5,
             min_side: 16.0,
-            min_span_px: 6.0,
+            min_span_px: 36.0,
             max_off_axis_deg: default_off_axis(),
         }
     }
@@ -168,7 +171,15 @@ mod tests {
             let z = [5.3, 10.3, 40.3, -2.0][(t.micros() / 100_000) as usize];
             Some(Point::new(0.0, 0.0, z))
         };
-        let c = track_candidates(&rig, &times, at, &Framing::default());
+        // By default a UAV is worth a crop nearer than 10 m (where the 1.2 m frame spans
+        // 2·atan(0.06)·300 = 35.96 px, just under 36): 10 and 40 m are left out.
+        let near = track_candidates(&rig, &times, at, &Framing::default());
+        assert_eq!(near.iter().map(|c| c.frame).collect::<Vec<_>>(), vec![0]);
+        let wide = Framing {
+            min_span_px: 6.0,
+            ..Framing::default()
+        };
+        let c = track_candidates(&rig, &times, at, &wide);
         // 40 m: 1.2 m spans 9 px (> 6): kept; below the horizon: none.
         assert_eq!(c.iter().map(|c| c.frame).collect::<Vec<_>>(), vec![0, 1, 2]);
         assert!(c[0].confidence > c[1].confidence && c[1].confidence > c[2].confidence);

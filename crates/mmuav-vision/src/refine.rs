@@ -122,7 +122,7 @@ impl Refine {
         } else {
             w.max(h) as f64
         };
-        let sigma2 = (0.5 * span).max(w.max(h) as f64 / 6.0).powi(2);
+        let sigma2 = (0.35 * span).max(w.max(h) as f64 / 8.0).powi(2);
         let mut best: Option<(f64, [usize; 4])> = None;
         let mut next = 0u32;
         let mut stack = Vec::new();
@@ -169,8 +169,8 @@ impl Refine {
             let (mx, my) = (sx / strength, sy / strength);
             let d2 = (mx - cx).powi(2) + (my - cy).powi(2);
             let extent = (bb[2] - bb[0] + 1).max(bb[3] - bb[1] + 1) as f64;
-            let oversize = (extent / (1.5 * span)).max(1.0);
-            let score = strength * (-d2 / (2.0 * sigma2)).exp() / oversize.powi(4);
+            let oversize = (extent / (0.75 * span)).max(1.0);
+            let score = strength * (-d2 / (2.0 * sigma2)).exp() / oversize.powi(6);
             if best.as_ref().is_none_or(|(s, _)| score > *s) {
                 best = Some((score, bb));
             }
