@@ -17,7 +17,7 @@
 
 use std::collections::BTreeMap;
 
-use mmuav_core::{Point, Timestamp};
+use mmuav_core::{Point, Timestamp, UavType};
 use mmuav_io::csv::ResultRow;
 
 /// How rows that the prediction lacks are scored.
@@ -79,6 +79,9 @@ pub struct EvalReport {
     /// Truth rows with a class.
     pub class_rows: usize,
     pub accuracy: f64,
+    /// Rows per true type (row, in [`UavType::index`] order) and predicted type (column);
+    /// rows whose prediction has no class are not in it (they are listed as missing).
+    pub confusion: [[usize; 4]; 4],
     /// Prediction rows matched within the tolerance but not exactly.
     pub inexact_matches: usize,
     pub missing: Vec<MissingRow>,
@@ -128,6 +131,7 @@ struct Acc {
     class_rows: usize,
     class_scored: usize,
     correct: usize,
+    confusion: [[usize; 4]; 4],
     missing: usize,
 }
 
@@ -227,6 +231,9 @@ pub fn evaluate(
                     acc.max = acc.max.max(e2.sqrt());
                 }
             }
+            if let (Some(tc), Some(pc)) = (tr.class, pred_class) {
+                acc.confusion[usize::from(tc.index())][usize::from(pc.index())] += 1;
+            }
             if let Some(tc) = tr.class {
                 acc.class_rows = acc.class_rows.saturating_add(1);
                 if pred_class.is_some() || cfg.missing == MissingPolicy::Origin {
@@ -262,6 +269,7 @@ pub fn evaluate(
         rmse: total.mse().sqrt(),
         class_rows: total.class_rows,
         accuracy: total.accuracy(),
+        confusion: total.confusion,
         inexact_matches: inexact,
         missing,
         extra_rows,
@@ -303,6 +311,21 @@ impl EvalReport {
             "type acc   {:.4}      ({} rows with a class)",
             self.accuracy, self.class_rows
         );
+        if self.confusion.iter().flatten().any(|&n| n > 0) {
+            let _ = writeln!(s, "confusion  rows: true type, columns: predicted");
+            let _ = write!(s, "{:>12}", "");
+            for t in UavType::ALL {
+                let _ = write!(s, " {:>9}", t.name());
+            }
+            let _ = writeln!(s);
+            for (t, row) in UavType::ALL.iter().zip(&self.confusion) {
+                let _ = write!(s, "{:>12}", t.name());
+                for n in row {
+                    let _ = write!(s, " {n:>9}");
+                }
+                let _ = writeln!(s);
+            }
+        }
         let policy = match self.config.missing {
             MissingPolicy::Origin => "scored as position [0, 0, 0] and a wrong class",
             MissingPolicy::Exclude => "left out of the scores",

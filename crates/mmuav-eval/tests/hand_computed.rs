@@ -46,6 +46,13 @@ fn matches_a_hand_computed_case() {
     assert_eq!(r.rmse, (51.0f64 / 4.0).sqrt());
     // Classes: right, wrong, right, missing (wrong).
     assert_eq!(r.accuracy, 0.5);
+    // M300 (2) twice as M300, once as M30 (1); the missing Mavic 3 row is not in the matrix.
+    let mut want = [[0usize; 4]; 4];
+    want[2][2] = 2;
+    want[2][1] = 1;
+    assert_eq!(r.confusion, want);
+    let table = r.to_table();
+    assert!(table.contains("confusion"), "{table}");
     assert_eq!(
         r.inexact_matches, 1,
         "only the microsecond-off row is inexact; the lost zero parses exactly"
