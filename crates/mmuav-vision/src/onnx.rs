@@ -1,6 +1,6 @@
 //! A user's YOLO-style ONNX detector, run through `tract-onnx` (pure Rust, no runtime to
 //! download), as the report ran YOLOv9-e zero-shot and kept one COCO class ("airplane", index
-//! 4).
+//! 4); and a user's ONNX crop classifier ([`OnnxClassifier`]).
 //!
 //! The model takes one `[1, 3, H, W]` float image in [0, 1] (RGB, the view stretched to
 //! `H×W`) and gives `[1, 4 + classes, boxes]` (YOLOv8/v9 export) or `[1, boxes, 4 + classes]`:
@@ -206,6 +206,89 @@ impl OnnxDetector {
             .filter(|b| b.score.is_finite() && b.score >= self.config.min_score)
             .collect();
         Ok(suppress(boxes, self.config.nms_iou, self.config.max_boxes))
+    }
+}
+
+/// A user's ONNX crop classifier (e.g. the report's EfficientNet, exported), in place of the
+/// built-in one: it takes one `[1, 3, size, size]` float crop in [0, 1] (RGB, the crop
+/// stretched as the built-in classifier stretches it: bilinear, [`to_input`]) and its first
+/// output is `[1, 4]`, one score per type in `mmuav_core::UavType` index order: logits (a
+/// softmax is applied) unless `probabilities` says they already are.
+pub struct OnnxClassifier {
+    path: PathBuf,
+    plan: Plan,
+    size: usize,
+    probabilities: bool,
+}
+
+impl std::fmt::Debug for OnnxClassifier {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("OnnxClassifier")
+            .field("path", &self.path)
+            .field("size", &self.size)
+            .finish()
+    }
+}
+
+impl OnnxClassifier {
+    /// Loads a model file for `size`×`size` crops.
+    pub fn load(path: &Path, size: usize, probabilities: bool) -> Result<Self, OnnxError> {
+        let err = |e: TractError| OnnxError::Load {
+            path: path.to_path_buf(),
+            reason: format!("{e:#}"),
+        };
+        let plan = tract_onnx::onnx()
+            .model_for_path(path)
+            .map_err(err)?
+            .with_input_fact(0, f32::fact([1, 3, size, size]).into())
+            .map_err(err)?
+            .into_optimized()
+            .map_err(err)?
+            .into_runnable()
+            .map_err(err)?;
+        Ok(Self {
+            path: path.to_path_buf(),
+            plan,
+            size,
+            probabilities,
+        })
+    }
+
+    /// Each crop's probability per type.
+    pub fn classify(&self, crops: &[RgbImage]) -> Result<Vec<[f32; 4]>, OnnxError> {
+        let run_err = |e: TractError| OnnxError::Run {
+            path: self.path.clone(),
+            reason: format!("{e:#}"),
+        };
+        let mut out = Vec::with_capacity(crops.len());
+        for crop in crops {
+            let input = to_input(crop, (self.size, self.size));
+            let res = self.plan.run(tvec!(input.into())).map_err(run_err)?;
+            let first = res.first().ok_or_else(|| OnnxError::Run {
+                path: self.path.clone(),
+                reason: "no output".into(),
+            })?;
+            let view = first.to_plain_array_view::<f32>().map_err(run_err)?;
+            let v: Vec<f32> = view.iter().copied().collect();
+            let [a, b, c, d] = v[..] else {
+                return Err(OnnxError::Run {
+                    path: self.path.clone(),
+                    reason: format!(
+                        "the first output has shape {:?}, not [1, 4] (one score per UAV type)",
+                        view.shape()
+                    ),
+                });
+            };
+            let mut p = [a, b, c, d];
+            if !self.probabilities {
+                let m = p.iter().copied().fold(f32::NEG_INFINITY, f32::max);
+                let e = p.map(|x| (x - m).exp());
+                let sum: f32 = e.iter().sum();
+                p = e.map(|x| x / sum);
+            }
+            out.push(p);
+        }
+        Ok(out)
     }
 }
 
