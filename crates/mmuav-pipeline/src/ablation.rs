@@ -202,6 +202,19 @@ pub struct Row {
     /// The figures of each sequence with truth, in the split's order.
     #[serde(default)]
     pub per_sequence: Vec<SequenceFigures>,
+    /// Type accuracy over the sequences with a true type, with parts of the type stage's vote
+    /// left out ([`crate::vision::variants`]); empty without camera models.
+    #[serde(default)]
+    pub type_variants: Vec<TypeVariant>,
+}
+
+/// One variant of the type stage's vote, scored.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TypeVariant {
+    pub name: String,
+    /// Share of the sequences with a true type that it answers right.
+    pub accuracy: f64,
+    pub sequences: usize,
 }
 
 /// Why the ablation could not run.
@@ -332,6 +345,7 @@ impl Ablation {
             near_truth_used: mean_of(per_sequence.iter().map(|f| f.near_truth_used)),
             covered: mean_of(per_sequence.iter().map(|f| f.covered)),
             per_sequence,
+            type_variants: self.type_variants(&results, models),
         };
         progress.step_done(&row);
         Ok(row)
@@ -389,6 +403,48 @@ impl Ablation {
                     cfg,
                     models,
                 )
+            })
+            .collect()
+    }
+
+    /// The type stage's variants scored against each sequence's true type (its truth rows'
+    /// first class).
+    fn type_variants(
+        &self,
+        results: &[SequenceResult],
+        models: &PipelineModels,
+    ) -> Vec<TypeVariant> {
+        let Some(vm) = &models.vision else {
+            return Vec::new();
+        };
+        let mut truth: BTreeMap<&str, mmuav_core::UavType> = BTreeMap::new();
+        for r in &self.truth {
+            if let Some(c) = r.class {
+                truth.entry(r.sequence.as_str()).or_insert(c);
+            }
+        }
+        let staged: Vec<(&crate::vision::TypeOutcome, mmuav_core::UavType)> = results
+            .iter()
+            .filter_map(|r| Some((r.type_stage.as_ref()?, *truth.get(r.name.as_str())?)))
+            .collect();
+        if staged.is_empty() {
+            return Vec::new();
+        }
+        let outcomes: Vec<_> = staged.iter().map(|(o, _)| *o).collect();
+        let prior = models.uav_type.prior.unwrap_or(mmuav_core::UavType::Mavic3);
+        crate::vision::variants(&outcomes, vm.config.lidar_weight, prior)
+            .into_iter()
+            .map(|(name, answers)| {
+                let right = answers
+                    .iter()
+                    .zip(&staged)
+                    .filter(|(a, (_, t))| *a == t)
+                    .count();
+                TypeVariant {
+                    name: name.to_string(),
+                    accuracy: right as f64 / staged.len() as f64,
+                    sequences: staged.len(),
+                }
             })
             .collect()
     }

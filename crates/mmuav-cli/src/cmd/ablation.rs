@@ -45,6 +45,9 @@ pub fn report_row(r: Row) -> mmuav_report::AblationRow {
 pub fn run(a: Args) -> Result<()> {
     let rows = ablation(&a.data, &a.split, a.models.as_deref())?;
     print!("{}", table(&rows));
+    if let Some(last) = rows.last() {
+        print!("{}", type_table(last));
+    }
     if let (true, Some(last)) = (a.per_sequence, rows.last()) {
         print!("\n{}", per_sequence_table(last));
     }
@@ -135,6 +138,21 @@ pub fn table(rows: &[Row]) -> String {
     s
 }
 
+/// The type stage's variants of a row (empty without camera models).
+pub fn type_table(row: &Row) -> String {
+    if row.type_variants.is_empty() {
+        return String::new();
+    }
+    let mut s = format!("\ntype stage ({}), accuracy per sequence:\n", row.name);
+    for v in &row.type_variants {
+        s += &format!(
+            "  {:<30} {:>6.3}  ({} sequences)\n",
+            v.name, v.accuracy, v.sequences
+        );
+    }
+    s
+}
+
 /// A row's figures sequence by sequence, as a fixed-width table (shares in per cent).
 pub fn per_sequence_table(row: &Row) -> String {
     let mut s = format!("{}, per sequence:\n", row.name);
@@ -198,6 +216,7 @@ mod tests {
                     covered: Some(0.0),
                 },
             ],
+            type_variants: Vec::new(),
         }
     }
 

@@ -358,6 +358,55 @@ pub fn apply(
     Ok(())
 }
 
+/// The type stage's ablation: each sequence's answer with parts of the vote left out, from
+/// what the stage saw (`outcomes`, one per sequence of a split, in its order):
+/// `lidar cue alone`, `images alone` (each sequence's own keyframes, no fusion, no lidar),
+/// `images + fusion`, `images + lidar cue` (no fusion) and `images + fusion + lidar cue` (the
+/// stage as it runs).
+pub fn variants(
+    outcomes: &[&TypeOutcome],
+    lidar_weight: f64,
+    prior: UavType,
+) -> Vec<(&'static str, Vec<UavType>)> {
+    let own: Vec<usize> = (0..outcomes.len()).collect();
+    let fused: Vec<usize> = outcomes.iter().map(|o| o.group).collect();
+    let ballots = |images: bool, lidar: bool| -> Vec<Ballots> {
+        outcomes
+            .iter()
+            .map(|o| {
+                let b = o.evidence.ballots();
+                Ballots {
+                    keyframes: if images { b.keyframes } else { Vec::new() },
+                    lidar: if lidar { b.lidar } else { None },
+                }
+            })
+            .collect()
+    };
+    let run = |groups: &[usize], b: &[Ballots], weight: f64| -> Vec<UavType> {
+        Vote {
+            lidar_weight: weight,
+            prior,
+        }
+        .decide(groups, b)
+        .into_iter()
+        .map(|d| d.uav)
+        .collect()
+    };
+    vec![
+        ("lidar cue alone", run(&own, &ballots(false, true), 1.0)),
+        ("images alone", run(&own, &ballots(true, false), 0.0)),
+        ("images + fusion", run(&fused, &ballots(true, false), 0.0)),
+        (
+            "images + lidar cue",
+            run(&own, &ballots(true, true), lidar_weight),
+        ),
+        (
+            "images + fusion + lidar cue",
+            run(&fused, &ballots(true, true), lidar_weight),
+        ),
+    ]
+}
+
 /// Saves the stage's models into `dir` (the models folder's `vision/`), atomically file by
 /// file.
 pub fn save(vm: &VisionModels, dir: &Path) -> Result<(), PipelineError> {
@@ -411,6 +460,67 @@ mod tests {
         assert_eq!(p(300).unwrap().x, 3.0);
         assert!(p(301).is_none() && p(-1).is_none());
         assert!(interpolate(&[], Timestamp::from_micros(0)).is_none());
+    }
+
+    fn outcome(name: &str, group: usize, kf: &[[f64; 4]], lidar: Option<[f64; 4]>) -> TypeOutcome {
+        let ev = TypeEvidence {
+            name: name.into(),
+            frames: 10,
+            keyframes: kf
+                .iter()
+                .map(|p| KeyframeVote {
+                    t: Timestamp::from_micros(0),
+                    view: 0,
+                    roi: Roi {
+                        x: 0,
+                        y: 0,
+                        w: 8,
+                        h: 8,
+                    },
+                    span_px: 40.0,
+                    range_m: None,
+                    probs: *p,
+                })
+                .collect(),
+            lidar,
+            ..Default::default()
+        };
+        let decision = Vote {
+            lidar_weight: 0.0,
+            prior: UavType::Mavic3,
+        }
+        .decide(&[0], &[ev.ballots()])
+        .remove(0);
+        TypeOutcome {
+            evidence: ev,
+            group,
+            members: vec![name.into()],
+            decision,
+        }
+    }
+
+    #[test]
+    fn variants_leave_out_what_they_say() {
+        let m300 = [0.1, 0.1, 0.7, 0.1];
+        let m30 = [0.1, 0.6, 0.2, 0.1];
+        let lidar_p4 = Some([0.0, 0.0, 0.0, 1.0]);
+        // a: two M300 keyframes; b (a's group): one M30 keyframe; c: none, lidar says Phantom 4.
+        let a = outcome("a", 0, &[m300, m300], None);
+        let b = outcome("b", 0, &[m30], lidar_p4);
+        let c = outcome("c", 1, &[], lidar_p4);
+        let v = variants(&[&a, &b, &c], 5.0, UavType::Mavic3);
+        let get = |name: &str| v.iter().find(|(n, _)| *n == name).unwrap().1.clone();
+        use UavType::*;
+        assert_eq!(get("lidar cue alone"), vec![Mavic3, Phantom4, Phantom4]);
+        assert_eq!(get("images alone"), vec![M300, M30, Mavic3]);
+        assert_eq!(get("images + fusion"), vec![M300, M300, Mavic3]);
+        // b alone: 0.1 + 5 for Phantom 4 beats 0.6 for M30.
+        assert_eq!(get("images + lidar cue"), vec![M300, Phantom4, Phantom4]);
+        // a and b fused: M300 1.6 against Phantom 4 0.3 + 5.
+        assert_eq!(
+            get("images + fusion + lidar cue"),
+            vec![Phantom4, Phantom4, Phantom4]
+        );
     }
 
     #[test]
