@@ -164,3 +164,38 @@ fn same_size_is_recorded_and_bad_settings_are_refused() {
         "{err}"
     );
 }
+
+#[test]
+fn run_takes_a_calibration_and_a_user_classifier_or_says_why_not() {
+    let dir = tempfile::tempdir().unwrap();
+    let (ok, err) = simulate(dir.path(), &[]);
+    assert!(ok, "{err}");
+    let data = dir.path().join("train");
+    let (d, out) = (data.to_str().unwrap(), dir.path().join("r.csv"));
+    let o = out.to_str().unwrap();
+    let junk = dir.path().join("junk.onnx");
+    std::fs::write(&junk, b"not a model").unwrap();
+    let j = junk.to_str().unwrap();
+    // The built-in models have no camera part: an ONNX classifier alone has nothing to frame with.
+    let (ok, _, err) = mmuav(&["run", "--data", d, "--out", o, "--type-onnx", j]);
+    assert!(!ok && err.contains("needs a camera calibration"), "{err}");
+    // With the rendered calibration, the broken model is named.
+    let cam = data.join("camera-truth.json");
+    let c = cam.to_str().unwrap();
+    let (ok, _, err) = mmuav(&[
+        "run",
+        "--data",
+        d,
+        "--out",
+        o,
+        "--camera",
+        c,
+        "--type-onnx",
+        j,
+    ]);
+    assert!(!ok && err.contains("junk.onnx"), "{err}");
+    // A calibration alone, with no classifier anywhere, still runs: the type from the other cues.
+    let (ok, _, err) = mmuav(&["run", "--data", d, "--out", o, "--camera", c]);
+    assert!(ok, "{err}");
+    assert!(err.contains("type:"), "{err}");
+}

@@ -20,9 +20,9 @@ pub const COCO_AIRPLANE: usize = 4;
 /// Why a model could not be loaded or run.
 #[derive(Debug, thiserror::Error)]
 pub enum OnnxError {
-    #[error("{path}: cannot load the ONNX detector: {reason}")]
+    #[error("{path}: cannot load the ONNX model: {reason}")]
     Load { path: PathBuf, reason: String },
-    #[error("{path}: the ONNX detector failed: {reason}")]
+    #[error("{path}: the ONNX model failed: {reason}")]
     Run { path: PathBuf, reason: String },
     #[error("{path}: output shape {shape:?} is not [1, 4 + classes, boxes] or [1, boxes, 4 + classes] with class {class}")]
     Output {
@@ -214,6 +214,7 @@ impl OnnxDetector {
 /// stretched as the built-in classifier stretches it: bilinear, [`to_input`]) and its first
 /// output is `[1, 4]`, one score per type in `mmuav_core::UavType` index order: logits (a
 /// softmax is applied) unless `probabilities` says they already are.
+#[derive(Clone)]
 pub struct OnnxClassifier {
     path: PathBuf,
     plan: Plan,

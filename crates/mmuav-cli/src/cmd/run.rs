@@ -31,6 +31,22 @@ pub struct Args {
     /// Also write the detections, their use and the tracked trajectory as JSON (for `mmuav report`).
     #[arg(long)]
     pub trace: Option<PathBuf>,
+    /// A camera calibration file (mmuav-camera's JSON) to use instead of the models' own;
+    /// with models that have no camera part, the type stage then runs with its default
+    /// settings (and needs a crop classifier: --type-onnx).
+    #[arg(long, value_name = "FILE")]
+    pub camera: Option<PathBuf>,
+    /// A user's ONNX crop classifier (input [1, 3, S, S] RGB in [0, 1], first output [1, 4]
+    /// scores in the type order 0 = Mavic 3, 1 = M30, 2 = M300, 3 = Phantom 4), used instead
+    /// of the built-in one.
+    #[arg(long, value_name = "FILE")]
+    pub type_onnx: Option<PathBuf>,
+    /// The side S of the ONNX classifier's input.
+    #[arg(long, default_value_t = 32, value_name = "S")]
+    pub type_onnx_size: usize,
+    /// The ONNX classifier's first output is already probabilities (else: logits).
+    #[arg(long)]
+    pub type_onnx_probabilities: bool,
 }
 
 #[derive(Clone, Copy, clap::ValueEnum)]
@@ -87,8 +103,58 @@ pub fn run_split(
     Ok(res)
 }
 
+/// The models' type stage with the user's calibration and ONNX classifier, where given.
+pub fn with_camera_overrides(
+    mut models: PipelineModels,
+    camera: Option<&Path>,
+    onnx: Option<(&Path, usize, bool)>,
+) -> Result<PipelineModels> {
+    use mmuav_pipeline::vision::{VisionConfig, VisionModels};
+    if camera.is_none() && onnx.is_none() {
+        return Ok(models);
+    }
+    let rig = match camera {
+        Some(p) => Some(mmuav_camera::Rig::load(p)?),
+        None => None,
+    };
+    let mut vm = match (models.vision.take(), rig) {
+        (Some(mut v), Some(r)) => {
+            v.rig = r;
+            v.config.calibration = "given to run (--camera)".into();
+            v
+        }
+        (Some(v), None) => v,
+        (None, Some(r)) => VisionModels {
+            rig: r,
+            crops: None,
+            onnx: None,
+            config: VisionConfig {
+                calibration: "given to run (--camera)".into(),
+                ..VisionConfig::default()
+            },
+        },
+        (None, None) => bail!(
+            "--type-onnx needs a camera calibration: models trained on images, or --camera FILE"
+        ),
+    };
+    if let Some((path, size, probabilities)) = onnx {
+        vm.onnx = Some(
+            mmuav_vision::onnx::OnnxClassifier::load(path, size, probabilities)
+                .with_context(|| format!("loading {}", path.display()))?,
+        );
+    }
+    models.vision = Some(vm);
+    Ok(models)
+}
+
 pub fn run(a: Args) -> Result<()> {
-    let models = load_models(a.models.as_deref())?;
+    let models = with_camera_overrides(
+        load_models(a.models.as_deref())?,
+        a.camera.as_deref(),
+        a.type_onnx
+            .as_deref()
+            .map(|p| (p, a.type_onnx_size, a.type_onnx_probabilities)),
+    )?;
     let cfg = PipelineConfig::method(a.method.into());
     if cfg.uses_original_models() && models.original.classifier.is_none() {
         bail!("these models have no original-method set (trained with --no-original?)");

@@ -27,6 +27,7 @@ use mmuav_learn::vision::CropClassifier;
 use mmuav_learn::ModelSource;
 use mmuav_vision::fusion::{frame_descriptor, mean_descriptor};
 use mmuav_vision::keyframes::{select, track_candidates, Candidate, Framing};
+use mmuav_vision::onnx::OnnxClassifier;
 use mmuav_vision::refine::{against_sky, Refine};
 use mmuav_vision::vote::{Ballots, Decision, Probs, Vote};
 use serde::{Deserialize, Serialize};
@@ -87,7 +88,24 @@ impl Default for VisionConfig {
 pub struct VisionModels {
     pub rig: Rig,
     pub crops: Option<CropClassifier>,
+    /// A user's ONNX crop classifier, used instead of `crops` where given (`mmuav run
+    /// --type-onnx`); never saved with the models.
+    pub onnx: Option<OnnxClassifier>,
     pub config: VisionConfig,
+}
+
+impl VisionModels {
+    /// Each crop's probability per type, from the user's ONNX classifier where given, else
+    /// the built-in one; `None` with neither.
+    pub fn classify(&self, crops: &[RgbImage]) -> Option<Result<Vec<Probs>, String>> {
+        let widen = |v: Vec<[f32; 4]>| v.into_iter().map(|p| p.map(f64::from)).collect();
+        if let Some(o) = &self.onnx {
+            return Some(o.classify(crops).map(widen).map_err(|e| e.to_string()));
+        }
+        self.crops
+            .as_ref()
+            .map(|c| c.predict(crops).map(widen).map_err(|e| e.to_string()))
+    }
 }
 
 /// One keyframe's vote.
@@ -218,9 +236,9 @@ pub fn evidence(
         .map(|f| frame_descriptor(&f.image, &vm.rig))
         .collect();
     ev.descriptor = mean_descriptor(&descs);
-    let Some(classifier) = &vm.crops else {
+    if vm.crops.is_none() && vm.onnx.is_none() {
         return Ok(ev);
-    };
+    }
     let mut crops = Vec::new();
     let mut meta = Vec::new();
     for c in &keys {
@@ -235,9 +253,12 @@ pub fn evidence(
     if crops.is_empty() {
         return Ok(ev);
     }
-    let probs = classifier
-        .predict(&crops)
-        .map_err(|e| PipelineError::Data(format!("{}: crop classifier: {e}", seq.name)))?;
+    let probs = match vm.classify(&crops) {
+        Some(r) => {
+            r.map_err(|e| PipelineError::Data(format!("{}: crop classifier: {e}", seq.name)))?
+        }
+        None => return Ok(ev),
+    };
     ev.keyframes = meta
         .into_iter()
         .zip(probs)
@@ -247,7 +268,7 @@ pub fn evidence(
             roi,
             span_px: c.span_px.unwrap_or(c.confidence),
             range_m: c.range_m,
-            probs: p.map(f64::from),
+            probs: p,
         })
         .collect();
     Ok(ev)
@@ -440,7 +461,12 @@ pub fn read_from(source: &dyn ModelSource) -> Result<Option<VisionModels>, Pipel
     let config: VisionConfig = serde_json::from_slice(&conf.bytes)
         .map_err(|e| PipelineError::Data(format!("{}: {e}", conf.path.display())))?;
     let crops = CropClassifier::read_from(source)?;
-    Ok(Some(VisionModels { rig, crops, config }))
+    Ok(Some(VisionModels {
+        rig,
+        crops,
+        onnx: None,
+        config,
+    }))
 }
 
 #[cfg(test)]

@@ -364,6 +364,7 @@ pub fn train_vision(
         VisionModels {
             rig,
             crops: Some(classifier),
+            onnx: None,
             config,
         },
         report,
