@@ -1,6 +1,6 @@
 //! `mmuav bench`: the whole pipeline on one sequence (default: the real sample), on one core,
-//! excluding training: per-stage times (median of the repeats), the real-time factor, and the
-//! process's peak memory.
+//! excluding training: per-stage times (median of the repeats), the type stage's where the
+//! models have a camera part, the real-time factor, and the process's peak memory.
 
 use std::path::PathBuf;
 use std::time::Instant;
@@ -55,6 +55,8 @@ pub fn run(a: Args) -> Result<()> {
         );
     }
     let mut all: Vec<Timings> = Vec::new();
+    let mut type_us = Vec::new();
+    let mut keyframes = (0usize, 0usize);
     let mut totals = Vec::new();
     let mut span_s = 0.0;
     pool.install(|| -> Result<()> {
@@ -65,6 +67,14 @@ pub fn run(a: Args) -> Result<()> {
             let load_us = u64::try_from(clock.elapsed().as_micros()).unwrap_or(u64::MAX);
             let mut r = run_loaded(&seq.name, &data, &queries, &cfg, &models)?;
             r.timings.load_us = load_us;
+            if models.vision.is_some() {
+                let t = Instant::now();
+                mmuav_pipeline::vision::apply(std::slice::from_ref(&seq), vec![&mut r], &models)?;
+                type_us.push(u64::try_from(t.elapsed().as_micros()).unwrap_or(u64::MAX));
+                if let Some(o) = &r.type_stage {
+                    keyframes = (o.evidence.keyframes.len(), o.evidence.frames);
+                }
+            }
             totals.push(u64::try_from(clock.elapsed().as_micros()).unwrap_or(u64::MAX));
             all.push(r.timings);
             if let Some((a, b)) = data.span() {
@@ -94,6 +104,16 @@ pub fn run(a: Args) -> Result<()> {
         "finish       {:8.2} ms  (completion, smoothing, queries, type)",
         m(|t| t.finish_us)
     );
+    if type_us.is_empty() {
+        println!("type stage       -     (no camera models: the lidar cue, inside finish)");
+    } else {
+        println!(
+            "type stage   {:8.2} ms  (keyframes, decoding, crops, classifier, vote; {} keyframes of {} frames)",
+            median(type_us),
+            keyframes.0,
+            keyframes.1
+        );
+    }
     println!("total        {total:8.2} ms  (median)");
     if total > 0.0 {
         println!("real time    {:8.0}x", span_s * 1e3 / total);
