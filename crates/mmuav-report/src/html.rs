@@ -85,6 +85,8 @@ section { background:#fff; border:1px solid var(--line); border-radius: 10px; pa
 h2 { margin: 0 0 12px; font-size: 20px; font-weight: 620; word-break: break-word; }
 h3 { margin: 16px 0 8px; font-size: 15px; font-weight: 620; color: var(--muted); text-transform: uppercase; letter-spacing: 0.04em; }
 .cards { display:flex; flex-wrap:wrap; gap: 12px; margin-bottom: 14px; }
+.keyframes { display:flex; flex-wrap:wrap; gap: 6px; }
+.keyframes figure { margin: 0; font-size: 11px; text-align: center; }
 .card { flex: 1 1 140px; border:1px solid var(--line); border-radius: 8px; padding: 10px 14px; background: var(--bg); }
 .card .k { color: var(--muted); font-size: 12px; text-transform: uppercase; letter-spacing: 0.05em; }
 .card .v { font-size: 22px; font-weight: 650; font-variant-numeric: tabular-nums; }
@@ -356,11 +358,69 @@ fn sequence(h: &mut String, i: usize, v: &SeqView, p: &SeqPlots) {
     );
     scoreline(h, v);
     let _ = writeln!(h, "<p class=\"meta\">{}</p>", escape(&meta_line(v)));
+    if let Some(tv) = &v.seq.type_vote {
+        type_vote(h, tv);
+    }
     if v.has_truth() && v.stats.is_some() {
         worst_stretches(h, v);
     }
     figures(h, &v.seq.name, p);
     h.push_str("</section>\n");
+}
+
+const TYPE_NAMES: [&str; 4] = ["Mavic 3", "M30", "M300", "Phantom 4"];
+
+/// `p` as "Mavic 3 0.12 · M30 0.70 · ...".
+fn type_scores(p: &[f64; 4]) -> String {
+    TYPE_NAMES
+        .iter()
+        .zip(p)
+        .map(|(n, v)| format!("{n} {v:.2}"))
+        .collect::<Vec<_>>()
+        .join(" · ")
+}
+
+/// The type stage's vote: what decided, over which group, and each keyframe crop with its
+/// softmax.
+fn type_vote(h: &mut String, tv: &crate::model::TypeVote) {
+    let _ = writeln!(
+        h,
+        "<h3>Type vote</h3>\n<p class=\"meta\">decided by {} over {} ({}): {}</p>",
+        escape(&tv.decided_by),
+        if tv.group.len() > 1 {
+            "the fused group"
+        } else {
+            "this sequence alone"
+        },
+        escape(&tv.group.join(", ")),
+        escape(&type_scores(&tv.scores))
+    );
+    if tv.keyframes.is_empty() {
+        h.push_str("<p class=\"muted\">No keyframe voted.</p>\n");
+        return;
+    }
+    h.push_str("<div class=\"keyframes\">\n");
+    for k in &tv.keyframes {
+        let best = (0..4)
+            .max_by(|&a, &b| k.probs[a].total_cmp(&k.probs[b]))
+            .unwrap_or(0);
+        let img = if k.image.starts_with("data:image/png;base64,") {
+            format!(
+                "<img src=\"{}\" width=\"64\" height=\"64\" alt=\"keyframe crop\">",
+                escape(&k.image)
+            )
+        } else {
+            "<span class=\"muted\">(frame not readable)</span>".to_string()
+        };
+        let _ = writeln!(
+            h,
+            "<figure>{img}<figcaption>{} · {} {:.2}</figcaption></figure>",
+            escape(&abs_time(k.t_us)),
+            TYPE_NAMES[best],
+            k.probs[best]
+        );
+    }
+    h.push_str("</div>\n");
 }
 
 /// The sequence's scores (or why it has none) and its class.

@@ -16,8 +16,8 @@ use std::path::{Path, PathBuf};
 pub use analysis::{ErrorSample, ErrorStats, Stretch};
 pub use fsio::write_atomic;
 pub use model::{
-    AblationRow, ReportInput, Scores, SensorDetection, SequenceReport, SequenceScores, TimedPoint,
-    PLAUSIBLE_M,
+    AblationRow, KeyframeCrop, ReportInput, Scores, SensorDetection, SequenceReport,
+    SequenceScores, TimedPoint, TypeVote, PLAUSIBLE_M,
 };
 
 use html::SeqPlots;
@@ -192,6 +192,23 @@ mod tests {
                 }],
                 class_pred: Some("Mavic3".into()),
                 class_truth: Some("mavic3".into()),
+                type_vote: Some(TypeVote {
+                    keyframes: vec![
+                        KeyframeCrop {
+                            t_us: 1_200_000,
+                            image: "data:image/png;base64,iVBORw0KGgo=".into(),
+                            probs: [0.1, 0.7, 0.1, 0.1],
+                        },
+                        KeyframeCrop {
+                            t_us: 1_500_000,
+                            image: "javascript:alert(1)".into(),
+                            probs: [0.6, 0.2, 0.1, 0.1],
+                        },
+                    ],
+                    scores: [0.35, 0.45, 0.1, 0.1],
+                    decided_by: "images".into(),
+                    group: vec!["seq 1/ä".into(), "seq <2>".into()],
+                }),
             }],
             notes: vec!["note <b>".into()],
             ..Default::default()
@@ -239,6 +256,14 @@ mod tests {
         assert!(page.contains("note &lt;b&gt;"));
         assert!(!page.contains("<b>\n"));
         assert!(page.contains("Worst stretches"));
+        // The type vote: what decided, over which group (escaped), each keyframe with its
+        // best type; an image that is not a PNG data URI is not put in the page.
+        assert!(page.contains("decided by images over the fused group (seq 1/ä, seq &lt;2&gt;)"));
+        assert!(page.contains("Mavic 3 0.35 · M30 0.45"));
+        assert!(page.contains("src=\"data:image/png;base64,iVBORw0KGgo=\""));
+        assert!(page.contains("M30 0.70") && page.contains("Mavic 3 0.60"));
+        assert!(!page.contains("javascript:"));
+        assert!(page.contains("(frame not readable)"));
         // The bump at samples 20..25 (2.0 s to 2.4 s after t0) is the one stretch.
         assert!(
             page.contains("<td>1</td><td>2.00</td><td>2.40</td>"),

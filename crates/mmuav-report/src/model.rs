@@ -53,6 +53,33 @@ pub struct SequenceReport {
     /// True UAV type.
     #[serde(default)]
     pub class_truth: Option<String>,
+    /// How the type stage voted, where it ran.
+    #[serde(default)]
+    pub type_vote: Option<TypeVote>,
+}
+
+/// The type stage's vote of one sequence: the keyframe crops that voted and the outcome.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct TypeVote {
+    pub keyframes: Vec<KeyframeCrop>,
+    /// The group's summed scores per type, normalised, in the type order (Mavic 3, M30,
+    /// M300, Phantom 4).
+    pub scores: [f64; 4],
+    /// What decided: images, the lidar cue or the prior.
+    pub decided_by: String,
+    /// The sequences voted with it (its fusion group, itself included).
+    pub group: Vec<String>,
+}
+
+/// One keyframe that voted.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct KeyframeCrop {
+    pub t_us: i64,
+    /// The crop as an image the page shows (`data:image/png;base64,...`); empty where the
+    /// frame could not be read back.
+    pub image: String,
+    /// The classifier's softmax, in the type order.
+    pub probs: [f64; 4],
 }
 
 /// A position at a time, metres in the rig frame (z up), time in microseconds.

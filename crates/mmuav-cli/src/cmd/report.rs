@@ -9,8 +9,8 @@ use mmuav_core::Detection;
 use mmuav_eval::{evaluate, EvalConfig};
 use mmuav_io::csv::{read_results, ResultRow};
 use mmuav_report::{
-    write_report, AblationRow, ReportInput, Scores, SensorDetection, SequenceReport,
-    SequenceScores, TimedPoint,
+    write_report, AblationRow, KeyframeCrop, ReportInput, Scores, SensorDetection, SequenceReport,
+    SequenceScores, TimedPoint, TypeVote,
 };
 
 #[derive(clap::Args)]
@@ -38,6 +38,53 @@ struct TraceSeq {
     name: String,
     detections: Vec<Detection>,
     used: Vec<bool>,
+    #[serde(default)]
+    type_stage: Option<mmuav_pipeline::vision::TypeOutcome>,
+}
+
+/// The keyframe crops of a sequence's type vote, read back from its `Image/` frames (a frame
+/// that no longer reads shows as such; the report still writes).
+fn type_vote(
+    seq: Option<&mmuav_io::Sequence>,
+    o: &mmuav_pipeline::vision::TypeOutcome,
+) -> TypeVote {
+    let frames = seq
+        .map(|s| s.frames(mmuav_core::Modality::Image))
+        .unwrap_or(&[]);
+    let crop = |k: &mmuav_pipeline::vision::KeyframeVote| -> Option<String> {
+        let f = frames.iter().find(|f| f.t == k.t)?;
+        let img =
+            mmuav_io::image::read_frame(&f.path, &mmuav_io::image::ReadOptions::default()).ok()?;
+        let r = k.roi;
+        let fits = u64::from(r.x) + u64::from(r.w) <= u64::from(img.width())
+            && u64::from(r.y) + u64::from(r.h) <= u64::from(img.height())
+            && r.w > 0
+            && r.h > 0;
+        if !fits {
+            return None;
+        }
+        let c = image::imageops::crop_imm(&img, r.x, r.y, r.w, r.h).to_image();
+        let c = image::imageops::resize(&c, 64, 64, image::imageops::FilterType::Triangle);
+        let mut png = Vec::new();
+        c.write_to(&mut std::io::Cursor::new(&mut png), image::ImageFormat::Png)
+            .ok()?;
+        Some(format!("data:image/png;base64,{}", base64::encode(&png)))
+    };
+    TypeVote {
+        keyframes: o
+            .evidence
+            .keyframes
+            .iter()
+            .map(|k| KeyframeCrop {
+                t_us: k.t.micros(),
+                image: crop(k).unwrap_or_default(),
+                probs: k.probs,
+            })
+            .collect(),
+        scores: o.decision.scores,
+        decided_by: format!("{:?}", o.decision.evidence).to_lowercase(),
+        group: o.members.clone(),
+    }
 }
 
 fn points(rows: &[&ResultRow]) -> Vec<TimedPoint> {
@@ -154,6 +201,12 @@ pub fn report(
     } else {
         None
     };
+    let dataset = mmuav_io::Dataset::open(data).ok();
+    let seq_of = |name: &str| {
+        dataset
+            .as_ref()
+            .and_then(|d| d.sequences.iter().find(|s| s.name == name))
+    };
     let pg = group(&pred_rows);
     let tg = group(&truth_rows);
     let mut sequences = Vec::new();
@@ -183,6 +236,10 @@ pub fn report(
                 .and_then(|v| v.first())
                 .and_then(|r| r.class)
                 .map(|c| c.name().to_string()),
+            type_vote: traces
+                .get(*name)
+                .and_then(|t| t.type_stage.as_ref())
+                .map(|o| type_vote(seq_of(name), o)),
         });
     }
     let input = ReportInput {

@@ -92,6 +92,7 @@ pub fn synthetic_input() -> ReportInput {
         truth,
         class_pred: Some("Mavic3".into()),
         class_truth: Some("Mavic3".into()),
+        type_vote: None,
     };
     let real = flight(t0 + 500_000_000, 200, 25.0, 28.0);
     let seq_b = SequenceReport {
@@ -101,6 +102,7 @@ pub fn synthetic_input() -> ReportInput {
         truth: Vec::new(),
         class_pred: Some("Phantom4".into()),
         class_truth: None,
+        type_vote: None,
     };
     ReportInput {
         title: "mmuav results: /data/sim/test".into(),
