@@ -87,6 +87,42 @@ impl BoxDet {
 
 type Plan = std::sync::Arc<TypedRunnableModel>;
 
+/// The model file at `path`, made runnable for one `[1, 3, h, w]` float input.
+fn load_plan(path: &Path, (w, h): (usize, usize)) -> Result<Plan, OnnxError> {
+    let err = |e: TractError| OnnxError::Load {
+        path: path.to_path_buf(),
+        reason: format!("{e:#}"),
+    };
+    tract_onnx::onnx()
+        .model_for_path(path)
+        .map_err(err)?
+        .with_input_fact(0, f32::fact([1, 3, h, w]).into())
+        .map_err(err)?
+        .into_optimized()
+        .map_err(err)?
+        .into_runnable()
+        .map_err(err)
+}
+
+/// Runs `plan` (loaded from `path`) on `input` and hands its first output, as `f32`s, to `read`.
+fn with_first_output<R>(
+    plan: &Plan,
+    path: &Path,
+    input: Tensor,
+    read: impl FnOnce(tract_ndarray::ArrayViewD<'_, f32>) -> Result<R, OnnxError>,
+) -> Result<R, OnnxError> {
+    let run_err = |e: TractError| OnnxError::Run {
+        path: path.to_path_buf(),
+        reason: format!("{e:#}"),
+    };
+    let out = plan.run(tvec!(input.into())).map_err(run_err)?;
+    let first = out.first().ok_or_else(|| OnnxError::Run {
+        path: path.to_path_buf(),
+        reason: "no output".into(),
+    })?;
+    read(first.to_plain_array_view::<f32>().map_err(run_err)?)
+}
+
 /// A loaded detector.
 pub struct OnnxDetector {
     path: PathBuf,
@@ -131,23 +167,9 @@ pub fn to_input(img: &RgbImage, (w, h): (usize, usize)) -> Tensor {
 impl OnnxDetector {
     /// Loads a model file for a `config.input`-sized image.
     pub fn load(path: &Path, config: OnnxConfig) -> Result<Self, OnnxError> {
-        let err = |e: TractError| OnnxError::Load {
-            path: path.to_path_buf(),
-            reason: format!("{e:#}"),
-        };
-        let (w, h) = config.input;
-        let plan = tract_onnx::onnx()
-            .model_for_path(path)
-            .map_err(err)?
-            .with_input_fact(0, f32::fact([1, 3, h, w]).into())
-            .map_err(err)?
-            .into_optimized()
-            .map_err(err)?
-            .into_runnable()
-            .map_err(err)?;
         Ok(Self {
             path: path.to_path_buf(),
-            plan,
+            plan: load_plan(path, config.input)?,
             config,
         })
     }
@@ -155,17 +177,16 @@ impl OnnxDetector {
     /// Runs the model on `img` (a view, any size) and returns the kept boxes in its pixels,
     /// best first.
     pub fn detect(&self, img: &RgbImage) -> Result<Vec<BoxDet>, OnnxError> {
-        let run_err = |e: TractError| OnnxError::Run {
-            path: self.path.clone(),
-            reason: format!("{e:#}"),
-        };
         let input = to_input(img, self.config.input);
-        let out = self.plan.run(tvec!(input.into())).map_err(run_err)?;
-        let first = out.first().ok_or_else(|| OnnxError::Run {
-            path: self.path.clone(),
-            reason: "no output".into(),
-        })?;
-        let view = first.to_plain_array_view::<f32>().map_err(run_err)?;
+        with_first_output(&self.plan, &self.path, input, |view| self.boxes(img, view))
+    }
+
+    /// The kept boxes of one output (see [`OnnxDetector::detect`]).
+    fn boxes(
+        &self,
+        img: &RgbImage,
+        view: tract_ndarray::ArrayViewD<'_, f32>,
+    ) -> Result<Vec<BoxDet>, OnnxError> {
         let shape = view.shape().to_vec();
         let bad = || OnnxError::Output {
             path: self.path.clone(),
@@ -234,22 +255,9 @@ impl std::fmt::Debug for OnnxClassifier {
 impl OnnxClassifier {
     /// Loads a model file for `size`×`size` crops.
     pub fn load(path: &Path, size: usize, probabilities: bool) -> Result<Self, OnnxError> {
-        let err = |e: TractError| OnnxError::Load {
-            path: path.to_path_buf(),
-            reason: format!("{e:#}"),
-        };
-        let plan = tract_onnx::onnx()
-            .model_for_path(path)
-            .map_err(err)?
-            .with_input_fact(0, f32::fact([1, 3, size, size]).into())
-            .map_err(err)?
-            .into_optimized()
-            .map_err(err)?
-            .into_runnable()
-            .map_err(err)?;
         Ok(Self {
             path: path.to_path_buf(),
-            plan,
+            plan: load_plan(path, (size, size))?,
             size,
             probabilities,
         })
@@ -257,30 +265,22 @@ impl OnnxClassifier {
 
     /// Each crop's probability per type.
     pub fn classify(&self, crops: &[RgbImage]) -> Result<Vec<[f32; 4]>, OnnxError> {
-        let run_err = |e: TractError| OnnxError::Run {
-            path: self.path.clone(),
-            reason: format!("{e:#}"),
-        };
         let mut out = Vec::with_capacity(crops.len());
         for crop in crops {
             let input = to_input(crop, (self.size, self.size));
-            let res = self.plan.run(tvec!(input.into())).map_err(run_err)?;
-            let first = res.first().ok_or_else(|| OnnxError::Run {
-                path: self.path.clone(),
-                reason: "no output".into(),
+            let mut p = with_first_output(&self.plan, &self.path, input, |view| {
+                let v: Vec<f32> = view.iter().copied().collect();
+                match v[..] {
+                    [a, b, c, d] => Ok([a, b, c, d]),
+                    _ => Err(OnnxError::Run {
+                        path: self.path.clone(),
+                        reason: format!(
+                            "the first output has shape {:?}, not [1, 4] (one score per UAV type)",
+                            view.shape()
+                        ),
+                    }),
+                }
             })?;
-            let view = first.to_plain_array_view::<f32>().map_err(run_err)?;
-            let v: Vec<f32> = view.iter().copied().collect();
-            let [a, b, c, d] = v[..] else {
-                return Err(OnnxError::Run {
-                    path: self.path.clone(),
-                    reason: format!(
-                        "the first output has shape {:?}, not [1, 4] (one score per UAV type)",
-                        view.shape()
-                    ),
-                });
-            };
-            let mut p = [a, b, c, d];
             if !self.probabilities {
                 let m = p.iter().copied().fold(f32::NEG_INFINITY, f32::max);
                 let e = p.map(|x| (x - m).exp());
