@@ -192,6 +192,61 @@ pub(crate) fn crop_of(img: &RgbImage, roi: &Roi) -> Option<RgbImage> {
     fits.then(|| image::imageops::crop_imm(img, roi.x, roi.y, roi.w, roi.h).to_image())
 }
 
+/// A sequence's keyframes along a track, cut, with its descriptor: what running and
+/// training both read from a sequence's images.
+pub(crate) struct Keyframes {
+    /// Each keyframe's candidate, crop ([`cut`]) and the box it was cut from.
+    pub crops: Vec<(Candidate, RgbImage, Roi)>,
+    /// The sequence's look, from the keyframes and `config.descriptor_frames` spread frames.
+    pub descriptor: Option<Vec<f32>>,
+    /// Frames that would not decode, with why.
+    pub skipped: Vec<String>,
+}
+
+/// The `k` best track candidates of `seq` (at least `gap_us` apart), decoded with a few
+/// frames spread in time, cut, and the sequence's descriptor from all of them.
+pub(crate) fn keyframes(
+    seq: &Sequence,
+    track: &[Stamped<Point>],
+    rig: &Rig,
+    config: &VisionConfig,
+    k: usize,
+    gap_us: i64,
+) -> Keyframes {
+    let frames = seq.frames(Modality::Image);
+    let times: Vec<Timestamp> = frames.iter().map(|f| f.t).collect();
+    let cands = track_candidates(rig, &times, |t| interpolate(track, t), &config.framing);
+    let keys: Vec<Candidate> = select(&cands, k, gap_us);
+    let mut picks: Vec<Pick> = keys.iter().map(|c| Pick::Index(c.frame)).collect();
+    picks.extend(
+        spread(frames.len(), config.descriptor_frames)
+            .into_iter()
+            .map(Pick::Index),
+    );
+    let (loaded, notes) = load_frames(seq, &picks, &ReadOptions::expecting(rig.width, rig.height));
+    let descs: Vec<Vec<f32>> = loaded
+        .iter()
+        .map(|f| frame_descriptor(&f.image, rig))
+        .collect();
+    let crops = keys
+        .into_iter()
+        .filter_map(|c| {
+            let f = loaded.iter().find(|f| f.index == c.frame)?;
+            let (crop, roi) = cut(&f.image, &c, &config.refine)?;
+            Some((c, crop, roi))
+        })
+        .collect();
+    Keyframes {
+        crops,
+        descriptor: mean_descriptor(&descs),
+        skipped: notes
+            .skipped
+            .iter()
+            .map(|s| format!("{}: {}", s.path.display(), s.reason))
+            .collect(),
+    }
+}
+
 /// One sequence's evidence: keyframes from `track` (the UAV's positions, time-sorted), their
 /// crops scored by the classifier, the sequence's descriptor, and the lidar cue `lidar`.
 pub fn evidence(
@@ -200,56 +255,24 @@ pub fn evidence(
     lidar: Option<Probs>,
     vm: &VisionModels,
 ) -> Result<TypeEvidence, PipelineError> {
-    let frames = seq.frames(Modality::Image);
     let mut ev = TypeEvidence {
         name: seq.name.clone(),
-        frames: frames.len(),
+        frames: seq.frames(Modality::Image).len(),
         lidar,
         ..Default::default()
     };
-    if frames.is_empty() {
+    if ev.frames == 0 {
         return Ok(ev);
     }
-    let times: Vec<Timestamp> = frames.iter().map(|f| f.t).collect();
-    let cands = track_candidates(
-        &vm.rig,
-        &times,
-        |t| interpolate(track, t),
-        &vm.config.framing,
-    );
-    let keys: Vec<Candidate> = select(&cands, vm.config.keyframes, vm.config.keyframe_gap_us);
-    let mut picks: Vec<Pick> = keys.iter().map(|c| Pick::Index(c.frame)).collect();
-    picks.extend(
-        spread(frames.len(), vm.config.descriptor_frames)
-            .into_iter()
-            .map(Pick::Index),
-    );
-    let opts = ReadOptions::expecting(vm.rig.width, vm.rig.height);
-    let (loaded, notes) = load_frames(seq, &picks, &opts);
-    ev.skipped = notes
-        .skipped
-        .iter()
-        .map(|s| format!("{}: {}", s.path.display(), s.reason))
-        .collect();
-    let descs: Vec<Vec<f32>> = loaded
-        .iter()
-        .map(|f| frame_descriptor(&f.image, &vm.rig))
-        .collect();
-    ev.descriptor = mean_descriptor(&descs);
-    if vm.crops.is_none() && vm.onnx.is_none() {
-        return Ok(ev);
-    }
-    let mut crops = Vec::new();
-    let mut meta = Vec::new();
-    for c in &keys {
-        let Some(f) = loaded.iter().find(|f| f.index == c.frame) else {
-            continue;
-        };
-        if let Some((crop, roi)) = cut(&f.image, c, &vm.config.refine) {
-            crops.push(crop);
-            meta.push((c, roi));
-        }
-    }
+    let c = &vm.config;
+    let kf = keyframes(seq, track, &vm.rig, c, c.keyframes, c.keyframe_gap_us);
+    ev.skipped = kf.skipped;
+    ev.descriptor = kf.descriptor;
+    let (meta, crops): (Vec<(Candidate, Roi)>, Vec<RgbImage>) = kf
+        .crops
+        .into_iter()
+        .map(|(c, crop, roi)| ((c, roi), crop))
+        .unzip();
     if crops.is_empty() {
         return Ok(ev);
     }

@@ -27,15 +27,12 @@ use mmuav_learn::vision::{CropClassifier, CropConfig, CropSample, CropTrainConfi
 use mmuav_learn::TrainEvent;
 use mmuav_vision::blobs::BlobConfig;
 use mmuav_vision::calibrate::{correspondences, SampledFrames};
-use mmuav_vision::fusion::{
-    frame_descriptor, group, learn_threshold, mean_descriptor, similarities, GroupingScore,
-};
-use mmuav_vision::keyframes::{select, track_candidates};
+use mmuav_vision::fusion::{group, learn_threshold, similarities, GroupingScore};
 use mmuav_vision::vote::{learn_lidar_weight, Ballots, Probs};
 use rayon::prelude::*;
 use serde::Serialize;
 
-use super::{cut, interpolate, spread, VisionConfig, VisionModels};
+use super::{interpolate, keyframes, spread, VisionConfig, VisionModels};
 use crate::PipelineError;
 
 /// One labelled training sequence.
@@ -176,40 +173,21 @@ fn calibrate(
 
 /// The training crops and descriptor of one sequence.
 fn crops_of(inp: &VisionInput, rig: &Rig, opts: &VisionTrainOptions) -> SeqCrops {
-    let frames = inp.seq.frames(Modality::Image);
-    let times: Vec<_> = frames.iter().map(|f| f.t).collect();
-    let cands = track_candidates(
-        rig,
-        &times,
-        |t| interpolate(&inp.truth, t),
-        &opts.config.framing,
-    );
-    let keys = select(&cands, opts.crop_frames, 50_000);
-    let mut picks: Vec<Pick> = keys.iter().map(|c| Pick::Index(c.frame)).collect();
-    picks.extend(
-        spread(frames.len(), opts.config.descriptor_frames)
-            .into_iter()
-            .map(Pick::Index),
-    );
-    let (loaded, _) = load_frames(
+    let kf = keyframes(
         inp.seq,
-        &picks,
-        &ReadOptions::expecting(rig.width, rig.height),
+        &inp.truth,
+        rig,
+        &opts.config,
+        opts.crop_frames,
+        50_000,
     );
-    let descs: Vec<Vec<f32>> = loaded
-        .iter()
-        .map(|f| frame_descriptor(&f.image, rig))
-        .collect();
-    let crops = keys
-        .iter()
-        .filter_map(|c| {
-            let f = loaded.iter().find(|f| f.index == c.frame)?;
-            Some((cut(&f.image, c, &opts.config.refine)?.0, c.confidence))
-        })
-        .collect();
     SeqCrops {
-        crops,
-        descriptor: mean_descriptor(&descs),
+        crops: kf
+            .crops
+            .into_iter()
+            .map(|(c, crop, _)| (crop, c.confidence))
+            .collect(),
+        descriptor: kf.descriptor,
     }
 }
 
