@@ -205,23 +205,6 @@ pub fn csv(rng: &mut ChaCha8Rng, data: &mut Vec<u8>) {
 /// the largest side accepted, and huge.
 const IMAGE_SIDES: [u32; 9] = [0, 1, 23, 24, 64, 65, 16384, 60000, u32::MAX];
 
-/// CRC-32 (IEEE) as PNG computes it over a chunk's type and data; bit by bit (the seeds are a
-/// few kilobytes).
-pub fn crc32(bytes: &[u8]) -> u32 {
-    let mut c = 0xffff_ffffu32;
-    for &b in bytes {
-        c ^= u32::from(b);
-        for _ in 0..8 {
-            c = if c & 1 == 1 {
-                0xedb8_8320 ^ (c >> 1)
-            } else {
-                c >> 1
-            };
-        }
-    }
-    !c
-}
-
 /// The chunks of a PNG: (offset of the length field, data length), as far as they parse.
 fn png_chunks(data: &[u8]) -> Vec<(usize, usize)> {
     let mut out = Vec::new();
@@ -245,7 +228,7 @@ fn png_chunks(data: &[u8]) -> Vec<(usize, usize)> {
 fn png_fix_crcs(data: &mut [u8]) {
     for (at, len) in png_chunks(data) {
         let body = at + 4..at + 8 + len;
-        let crc = crc32(&data[body.clone()]).to_be_bytes();
+        let crc = crc32fast::hash(&data[body.clone()]).to_be_bytes();
         data[body.end..body.end + 4].copy_from_slice(&crc);
     }
 }

@@ -6,28 +6,15 @@
 #![allow(clippy::unwrap_used, clippy::expect_used)] // test and tool code: a panic is the report
 
 use std::fs;
-use std::path::Path;
-use std::process::Command;
 
 mod common;
 
-use common::{assert_names, write};
+use common::{assert_names, mkfifo, write};
 use mmuav_core::Modality;
 use mmuav_io::{csv, file, npy, Sequence};
 
 fn npy_bytes(descr: &str, shape: &str, data: &[u8]) -> Vec<u8> {
     npy::raw_v1(descr, false, shape, data)
-}
-
-/// A `mkfifo` FIFO at `path`, or `None` (with a note) where the tool is missing.
-fn mkfifo(path: &Path) -> Option<()> {
-    match Command::new("mkfifo").arg(path).status() {
-        Ok(s) if s.success() => Some(()),
-        other => {
-            eprintln!("note: mkfifo unavailable ({other:?}); skipping the FIFO check");
-            None
-        }
-    }
 }
 
 #[test]

@@ -6,11 +6,10 @@
 
 use std::fs;
 use std::path::{Path, PathBuf};
-use std::process::Command;
 
 mod common;
 
-use common::{assert_names, write};
+use common::{assert_names, mkfifo, write};
 use image::{GrayImage, ImageFormat, Rgb, RgbImage, Rgba, RgbaImage};
 use mmuav_core::{Modality, Timestamp};
 use mmuav_io::image::{
@@ -395,28 +394,12 @@ fn a_non_image_named_png_is_a_named_error() {
     assert_eq!(read_frame(&renamed, &opts()).unwrap().dimensions(), (W, H));
 }
 
-/// CRC-32 (IEEE) of PNG chunks, bit by bit.
-fn crc32(bytes: &[u8]) -> u32 {
-    let mut c = 0xffff_ffffu32;
-    for &b in bytes {
-        c ^= u32::from(b);
-        for _ in 0..8 {
-            c = if c & 1 == 1 {
-                0xedb8_8320 ^ (c >> 1)
-            } else {
-                c >> 1
-            };
-        }
-    }
-    !c
-}
-
 fn chunk(kind: &[u8; 4], data: &[u8]) -> Vec<u8> {
     let mut v = (data.len() as u32).to_be_bytes().to_vec();
     let mut body = kind.to_vec();
     body.extend_from_slice(data);
     v.extend_from_slice(&body);
-    v.extend_from_slice(&crc32(&body).to_be_bytes());
+    v.extend_from_slice(&crc32fast::hash(&body).to_be_bytes());
     v
 }
 
@@ -466,17 +449,6 @@ fn a_claimed_huge_header_is_refused_before_decoding() {
     )
     .unwrap_err();
     assert_names(&e, &deep, "over the limit");
-}
-
-/// A `mkfifo` FIFO at `path`, or `None` (with a note) where the tool is missing.
-fn mkfifo(path: &Path) -> Option<()> {
-    match Command::new("mkfifo").arg(path).status() {
-        Ok(s) if s.success() => Some(()),
-        other => {
-            eprintln!("note: mkfifo unavailable ({other:?}); skipping the FIFO check");
-            None
-        }
-    }
 }
 
 #[test]

@@ -26,3 +26,14 @@ pub fn assert_names(err: &IoError, path: &Path, needle: &str) {
         "{msg:?} does not say {needle:?}"
     );
 }
+
+/// A `mkfifo` FIFO at `path`, or `None` (with a note) where the tool is missing.
+pub fn mkfifo(path: &Path) -> Option<()> {
+    match std::process::Command::new("mkfifo").arg(path).status() {
+        Ok(s) if s.success() => Some(()),
+        other => {
+            eprintln!("note: mkfifo unavailable ({other:?}); skipping the FIFO check");
+            None
+        }
+    }
+}
