@@ -74,7 +74,7 @@ impl Default for TrainOptions {
             original: true,
             images: true,
             camera: None,
-            image_epochs: 25,
+            image_epochs: 40,
         }
     }
 }

@@ -99,6 +99,18 @@ fn trains_calibrates_and_types_every_sequence() {
     assert_eq!(lv.config, models.vision.as_ref().unwrap().config);
     assert_eq!(lv.rig, models.vision.as_ref().unwrap().rig);
 
+    // A models folder whose classifier learnt crops of another look (a file from before the
+    // look was recorded reads as look 1) is refused, and the message says which.
+    let old = dir.path().join("models-old-look");
+    models.save(&old).unwrap();
+    let vjson = old.join("vision").join("vision.json");
+    let mut v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&vjson).unwrap()).unwrap();
+    v.as_object_mut().unwrap().remove("crop_look");
+    std::fs::write(&vjson, serde_json::to_string(&v).unwrap()).unwrap();
+    let e = PipelineModels::load(&old).unwrap_err().to_string();
+    assert!(e.contains("vision.json") && e.contains("look 1"), "{e}");
+
     // Every test sequence gets a type, decided by the vote over its group; the keyframes
     // come from its own track, inside the frames it has.
     let test = Dataset::open(&dir.path().join("a/test")).unwrap().sequences;

@@ -65,9 +65,24 @@ fn median_colour(img: &RgbImage, roi: &Roi) -> [f64; 3] {
     })
 }
 
-/// The crop against its own sky: each channel's median moved to mid-grey (128), so that the
-/// classifier sees the object's colours relative to its background, not the sky's colour, the
-/// time of day or the site (a shortcut that does not carry from one recording to another).
+/// Grey level the sky is mapped to by [`against_sky`]: below white, so that an object
+/// brighter than its sky (a white airframe in sunlight) keeps some range.
+pub const SKY_GREY: f64 = 160.0;
+
+/// Rec. 601 luma of an RGB value (0..255).
+fn luma(p: [f64; 3]) -> f64 {
+    0.299 * p[0] + 0.587 * p[1] + 0.114 * p[2]
+}
+
+/// The crop against its own sky: every pixel's luma over the luma of the crop's median
+/// colour, as a grey level with the sky at [`SKY_GREY`]. Seen from below, a UAV is lit by the
+/// ground and the sky behind it is what sets the camera's exposure, so what the airframe
+/// shows is how much darker (or lighter) than its sky it is, and its shape. A ratio keeps
+/// that and drops what changes from one recording to another: the sky's colour, the time of
+/// day, the exposure. (An earlier version moved each channel's median to mid-grey by
+/// subtraction; that turned a black airframe against a blue sky brown, a colour that
+/// depended on the sky, and crop classifiers trained on it did not carry to recordings they
+/// had not seen.)
 pub fn against_sky(crop: &RgbImage) -> RgbImage {
     let all = Roi {
         x: 0,
@@ -78,12 +93,12 @@ pub fn against_sky(crop: &RgbImage) -> RgbImage {
     if all.w == 0 || all.h == 0 {
         return crop.clone();
     }
-    let med = median_colour(crop, &all);
+    let sky = luma(median_colour(crop, &all)).max(1.0);
     let mut out = crop.clone();
     for p in out.pixels_mut() {
-        for (v, m) in p.0.iter_mut().zip(med) {
-            *v = (f64::from(*v) - m + 128.0).round().clamp(0.0, 255.0) as u8;
-        }
+        let l = luma(p.0.map(f64::from));
+        let v = (l / sky * SKY_GREY).round().clamp(0.0, 255.0) as u8;
+        p.0 = [v; 3];
     }
     out
 }
@@ -233,17 +248,26 @@ mod tests {
     }
 
     #[test]
-    fn against_sky_moves_the_background_to_grey() {
-        let crop = RgbImage::from_fn(10, 10, |x, _| {
-            if x < 2 {
-                Rgb([20, 20, 20])
-            } else {
-                Rgb([100, 160, 230])
-            }
-        });
-        let n = against_sky(&crop);
-        assert_eq!(n.get_pixel(5, 5).0, [128, 128, 128]);
-        assert_eq!(n.get_pixel(0, 0).0, [48, 0, 0]);
+    fn against_sky_is_the_ratio_to_the_sky_whatever_its_colour() {
+        // One dark object (a fifth of the sky's light in every channel) before a blue and
+        // before an orange sky: the same grey, the sky at SKY_GREY.
+        for sky in [[100u8, 160, 230], [230, 150, 60]] {
+            let crop = RgbImage::from_fn(10, 10, |x, _| {
+                if x < 2 {
+                    Rgb(sky.map(|v| v / 5))
+                } else {
+                    Rgb(sky)
+                }
+            });
+            let n = against_sky(&crop);
+            assert_eq!(n.get_pixel(5, 5).0, [SKY_GREY as u8; 3]);
+            let dark = n.get_pixel(0, 0).0;
+            assert!(dark[0] == dark[1] && dark[1] == dark[2]);
+            assert!(
+                (f64::from(dark[0]) - SKY_GREY / 5.0).abs() <= 1.5,
+                "{dark:?}"
+            );
+        }
     }
 
     #[test]

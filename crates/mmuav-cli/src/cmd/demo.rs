@@ -1,6 +1,7 @@
-//! `mmuav demo`: the main job on built-in data. Simulates a small dataset, trains every learned
-//! part, runs the original and the full method on the test split, scores both, prints the
-//! table and the ablation, and writes the HTML report.
+//! `mmuav demo`: the main job on built-in data. Simulates a small dataset (with camera images
+//! at `--image-hz`), trains every learned part (the type stage too), runs the original and the
+//! full method on the test split, scores both (pose and type), prints the table and the
+//! ablation, and writes the HTML report.
 
 use std::path::PathBuf;
 use std::time::Instant;
@@ -33,6 +34,10 @@ pub struct Args {
     /// Training epochs of each network.
     #[arg(long, default_value_t = 20)]
     pub epochs: usize,
+    /// Camera frames per second for the type stage (0: no images; then the type comes from
+    /// the lidar cue alone). A few frames a second keep the demo's data under ~1 GB.
+    #[arg(long, default_value_t = 2.0)]
+    pub image_hz: f64,
 }
 
 pub fn run(a: Args) -> Result<()> {
@@ -53,7 +58,8 @@ pub fn run(a: Args) -> Result<()> {
         seconds: a.seconds,
         seed: a.seed,
         camera: mmuav_sim::config::CameraSimConfig {
-            enabled: false,
+            enabled: a.image_hz > 0.0,
+            hz: if a.image_hz > 0.0 { a.image_hz } else { 10.0 },
             ..Default::default()
         },
         ..SimConfig::default()

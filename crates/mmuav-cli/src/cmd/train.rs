@@ -35,8 +35,9 @@ pub struct Args {
     /// without it the calibration is estimated from the split's images and ground truth.
     #[arg(long, value_name = "FILE")]
     pub camera: Option<PathBuf>,
-    /// Epochs of the crop classifier.
-    #[arg(long, default_value_t = 25)]
+    /// Epochs of the crop classifier (at most: it stops early when held-out recordings stop
+    /// improving).
+    #[arg(long, default_value_t = 40)]
     pub image_epochs: usize,
 }
 

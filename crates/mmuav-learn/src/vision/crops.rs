@@ -180,12 +180,12 @@ impl Default for CropTrainConfig {
     fn default() -> Self {
         Self {
             schedule: Schedule {
-                epochs: 25,
+                epochs: 40,
                 batch_size: 32,
                 learning_rate: 3e-3,
                 weight_decay: 1e-4,
                 val_fraction: 0.2,
-                patience: Some(6),
+                patience: Some(8),
                 seed: 0,
             },
             max_per_group: 300,

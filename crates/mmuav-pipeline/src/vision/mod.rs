@@ -66,6 +66,27 @@ pub struct VisionConfig {
     /// How a candidate's box closes on the object before the crop.
     #[serde(default)]
     pub refine: Refine,
+    /// How the crops the classifier was trained on were put against their sky
+    /// ([`CROP_LOOK`]); files without it are of look 1.
+    #[serde(default = "first_look")]
+    pub crop_look: u32,
+    /// Classify each crop in its eight quarter-turn and mirror images and average
+    /// ([`VisionModels::classify`]).
+    #[serde(default = "yes")]
+    pub symmetric: bool,
+}
+
+fn yes() -> bool {
+    true
+}
+
+/// The crops this build cuts: 1 moved each channel's sky to mid-grey by subtraction, 2 is the
+/// grey ratio to the sky ([`against_sky`]). A classifier learnt on one look misreads the
+/// other, so loading refuses models of another look.
+pub const CROP_LOOK: u32 = 2;
+
+fn first_look() -> u32 {
+    1
 }
 
 impl Default for VisionConfig {
@@ -79,6 +100,8 @@ impl Default for VisionConfig {
             descriptor_frames: 4,
             calibration: "the simulator's default rig".into(),
             refine: Refine::default(),
+            crop_look: CROP_LOOK,
+            symmetric: true,
         }
     }
 }
@@ -97,15 +120,73 @@ pub struct VisionModels {
 impl VisionModels {
     /// Each crop's probability per type, from the user's ONNX classifier where given, else
     /// the built-in one; `None` with neither.
+    ///
+    /// With [`VisionConfig::symmetric`], each crop is classified in its eight rotations by
+    /// quarter turns and mirrors and the probabilities are averaged: seen from below, a UAV
+    /// shows at any yaw and either way up the image, so every one of them is the same object.
     pub fn classify(&self, crops: &[RgbImage]) -> Option<Result<Vec<Probs>, String>> {
-        let widen = |v: Vec<[f32; 4]>| v.into_iter().map(|p| p.map(f64::from)).collect();
+        let symmetric = self.config.symmetric;
         if let Some(o) = &self.onnx {
-            return Some(o.classify(crops).map(widen).map_err(|e| e.to_string()));
+            return Some(classify_with(
+                |c| o.classify(c).map_err(|e| e.to_string()),
+                crops,
+                symmetric,
+            ));
         }
-        self.crops
-            .as_ref()
-            .map(|c| c.predict(crops).map(widen).map_err(|e| e.to_string()))
+        let c = self.crops.as_ref()?;
+        Some(classify_with(
+            |x| c.predict(x).map_err(|e| e.to_string()),
+            crops,
+            symmetric,
+        ))
     }
+}
+
+/// `crops` scored by `predict`; with `symmetric`, each in its eight [`dihedral`] images, the
+/// probabilities averaged.
+pub(crate) fn classify_with(
+    predict: impl Fn(&[RgbImage]) -> Result<Vec<[f32; 4]>, String>,
+    crops: &[RgbImage],
+    symmetric: bool,
+) -> Result<Vec<Probs>, String> {
+    let n = if symmetric { 8 } else { 1 };
+    let raw = if symmetric {
+        let all: Vec<RgbImage> = crops.iter().flat_map(dihedral).collect();
+        predict(&all)?
+    } else {
+        predict(crops)?
+    };
+    Ok(raw
+        .chunks(n)
+        .map(|c| {
+            let mut p = [0.0f64; 4];
+            for q in c {
+                for (a, b) in p.iter_mut().zip(q) {
+                    *a += f64::from(*b) / n as f64;
+                }
+            }
+            p
+        })
+        .collect())
+}
+
+/// The eight images of `crop` under the square's symmetries: four quarter turns, each also
+/// mirrored.
+fn dihedral(crop: &RgbImage) -> [RgbImage; 8] {
+    use image::imageops::{flip_horizontal, rotate90};
+    let r1 = rotate90(crop);
+    let r2 = rotate90(&r1);
+    let r3 = rotate90(&r2);
+    [
+        flip_horizontal(crop),
+        flip_horizontal(&r1),
+        flip_horizontal(&r2),
+        flip_horizontal(&r3),
+        crop.clone(),
+        r1,
+        r2,
+        r3,
+    ]
 }
 
 /// One keyframe's vote.
@@ -483,6 +564,13 @@ pub fn read_from(source: &dyn ModelSource) -> Result<Option<VisionModels>, Pipel
     let conf = source.require(VISION_CONFIG)?;
     let config: VisionConfig = serde_json::from_slice(&conf.bytes)
         .map_err(|e| PipelineError::Data(format!("{}: {e}", conf.path.display())))?;
+    if config.crop_look != CROP_LOOK {
+        return Err(PipelineError::Data(format!(
+            "{}: its crop classifier was trained on crops of look {}, this build cuts look {CROP_LOOK} (retrain the type stage with mmuav train)",
+            conf.path.display(),
+            config.crop_look
+        )));
+    }
     let crops = CropClassifier::read_from(source)?;
     Ok(Some(VisionModels {
         rig,
@@ -495,6 +583,31 @@ pub fn read_from(source: &dyn ModelSource) -> Result<Option<VisionModels>, Pipel
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn symmetric_scores_average_the_eight_images() {
+        // A mark in one corner lands in each of the four corners twice under the eight
+        // symmetries; a scorer that sees only the top-left corner votes for it a quarter of
+        // the time.
+        let mut crop = RgbImage::new(5, 3);
+        crop.put_pixel(0, 0, image::Rgb([255, 255, 255]));
+        let top_left = |c: &[RgbImage]| -> Result<Vec<[f32; 4]>, String> {
+            Ok(c.iter()
+                .map(|i| {
+                    if i.get_pixel(0, 0)[0] > 0 {
+                        [1.0, 0.0, 0.0, 0.0]
+                    } else {
+                        [0.0, 1.0, 0.0, 0.0]
+                    }
+                })
+                .collect())
+        };
+        let two = [crop.clone(), RgbImage::new(4, 4)];
+        let p = classify_with(top_left, &two, true).unwrap();
+        assert_eq!(p, vec![[0.25, 0.75, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0]]);
+        let p = classify_with(top_left, &two, false).unwrap();
+        assert_eq!(p, vec![[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0]]);
+    }
 
     fn at(ms: i64, x: f64) -> Stamped<Point> {
         Stamped::new(Timestamp::from_micros(ms * 1000), Point::new(x, 0.0, 5.0))

@@ -32,7 +32,7 @@ use mmuav_vision::vote::{learn_lidar_weight, Ballots, Probs};
 use rayon::prelude::*;
 use serde::Serialize;
 
-use super::{interpolate, keyframes, spread, VisionConfig, VisionModels};
+use super::{classify_with, interpolate, keyframes, spread, VisionConfig, VisionModels};
 use crate::PipelineError;
 
 /// One labelled training sequence.
@@ -258,12 +258,15 @@ fn lidar_weight(
         let probs = if imgs.is_empty() {
             Vec::new()
         } else {
-            model
-                .predict(&imgs)
-                .map_err(|e| PipelineError::Data(format!("crop classifier: {e}")))?
+            classify_with(
+                |c| model.predict(c).map_err(|e| e.to_string()),
+                &imgs,
+                opts.config.symmetric,
+            )
+            .map_err(|e| PipelineError::Data(format!("crop classifier: {e}")))?
         };
         ballots.push(Ballots {
-            keyframes: probs.into_iter().map(|p| p.map(f64::from)).collect(),
+            keyframes: probs,
             lidar: inputs[i].lidar,
         });
     }
