@@ -5,7 +5,7 @@ mod cmd;
 
 use std::path::PathBuf;
 
-use anyhow::Result;
+use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
 
 #[derive(Parser)]
@@ -20,6 +20,10 @@ use clap::{Parser, Subcommand};
 struct Cli {
     #[command(subcommand)]
     command: Command,
+    /// Worker threads (default: one per core, or RAYON_NUM_THREADS). Outputs are the same
+    /// for any number.
+    #[arg(long, global = true, value_name = "N")]
+    jobs: Option<usize>,
 }
 
 #[derive(Subcommand)]
@@ -61,8 +65,29 @@ enum Command {
     Eval(cmd::eval::Args),
 }
 
+/// Ctrl-C (or SIGTERM): the files being written are removed, no more are started, and the
+/// process exits with 130. Finished files are whole; the others keep their previous content.
+fn on_interrupt() {
+    let removed = mmuav_core::atomic::abandon_in_flight();
+    eprintln!(
+        "\nmmuav: interrupted; {removed} unfinished output file(s) removed. Files already \
+         written are whole; the others keep their previous content."
+    );
+    std::process::exit(130);
+}
+
 fn main() -> Result<()> {
     let cli = Cli::parse();
+    ctrlc::set_handler(on_interrupt).context("installing the Ctrl-C handler")?;
+    if let Some(n) = cli.jobs {
+        if n == 0 {
+            anyhow::bail!("--jobs must be at least 1");
+        }
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(n)
+            .build_global()
+            .context("setting up the worker threads")?;
+    }
     match cli.command {
         Command::Demo(a) => cmd::demo::run(a),
         Command::Train(a) => cmd::train::run(a),

@@ -10,6 +10,7 @@ pub mod modality;
 pub mod sensor;
 pub mod time;
 pub mod uav;
+pub mod version;
 
 pub use modality::Modality;
 pub use sensor::Sensor;

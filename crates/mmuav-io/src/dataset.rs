@@ -334,8 +334,42 @@ pub struct Dataset {
 /// The split folder names looked for under a dataset root.
 pub const SPLITS: [&str; 3] = ["train", "val", "test"];
 
+/// A sequence folder that [`Dataset::folders`] found, not indexed yet: a caller that runs
+/// sequences one by one indexes each when it gets to it ([`SequenceFolder::open`]), so that
+/// the index of every sequence is never held at once.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct SequenceFolder {
+    pub path: PathBuf,
+    /// The split it is in, where known.
+    pub split: Option<String>,
+}
+
+impl SequenceFolder {
+    /// Indexes the sequence ([`Sequence::open`]).
+    pub fn open(&self) -> Result<Sequence, IoError> {
+        let mut s = Sequence::open(&self.path)?;
+        s.split = self.split.clone();
+        Ok(s)
+    }
+}
+
 impl Dataset {
     pub fn open(path: &Path) -> Result<Self, IoError> {
+        let (kind, folders) = Self::folders(path)?;
+        let sequences = folders
+            .iter()
+            .map(SequenceFolder::open)
+            .collect::<Result<_, _>>()?;
+        Ok(Dataset {
+            path: path.to_path_buf(),
+            kind,
+            sequences,
+        })
+    }
+
+    /// What [`Dataset::open`] would index: the kind of folder and its sequence folders, in
+    /// order (the same errors for a folder that is not a dataset).
+    pub fn folders(path: &Path) -> Result<(DatasetKind, Vec<SequenceFolder>), IoError> {
         let meta = fs::metadata(path).map_err(|e| IoError::io(path, e))?;
         if !meta.is_dir() {
             return Err(IoError::Layout {
@@ -344,13 +378,11 @@ impl Dataset {
             });
         }
         if is_sequence_dir(path) {
-            let mut seq = Sequence::open(path)?;
-            seq.split = split_name(path.parent());
-            return Ok(Dataset {
+            let one = SequenceFolder {
                 path: path.to_path_buf(),
-                kind: DatasetKind::Sequence,
-                sequences: vec![seq],
-            });
+                split: split_name(path.parent()),
+            };
+            return Ok((DatasetKind::Sequence, vec![one]));
         }
         let splits: Vec<PathBuf> = SPLITS
             .iter()
@@ -360,26 +392,18 @@ impl Dataset {
         if !splits.is_empty() {
             let mut sequences = Vec::new();
             for s in &splits {
-                sequences.extend(open_split(s)?);
+                sequences.extend(split_folders(s)?);
             }
-            return Ok(Dataset {
-                path: path.to_path_buf(),
-                kind: DatasetKind::Root,
-                sequences,
-            });
+            return Ok((DatasetKind::Root, sequences));
         }
-        let sequences = open_split(path)?;
+        let sequences = split_folders(path)?;
         if sequences.is_empty() {
             return Err(IoError::Layout {
                 path: path.to_path_buf(),
                 reason: "no sequence folders (with lidar_360/, livox_avia/, ... inside) and no train/val/test folders".into(),
             });
         }
-        Ok(Dataset {
-            path: path.to_path_buf(),
-            kind: DatasetKind::Split,
-            sequences,
-        })
+        Ok((DatasetKind::Split, sequences))
     }
 
     /// The sequences of one split (all of them for a split or sequence path).
@@ -403,7 +427,7 @@ fn is_sequence_dir(path: &Path) -> bool {
         .any(|f| path.join(f).is_dir())
 }
 
-fn open_split(dir: &Path) -> Result<Vec<Sequence>, IoError> {
+fn split_folders(dir: &Path) -> Result<Vec<SequenceFolder>, IoError> {
     let mut dirs = Vec::new();
     for entry in fs::read_dir(dir).map_err(|e| IoError::io(dir, e))? {
         let p = entry.map_err(|e| IoError::io(dir, e))?.path();
@@ -413,11 +437,11 @@ fn open_split(dir: &Path) -> Result<Vec<Sequence>, IoError> {
     }
     dirs.sort();
     let split = split_name(Some(dir));
-    dirs.iter()
-        .map(|d| {
-            let mut s = Sequence::open(d)?;
-            s.split = split.clone();
-            Ok(s)
+    Ok(dirs
+        .into_iter()
+        .map(|path| SequenceFolder {
+            path,
+            split: split.clone(),
         })
-        .collect()
+        .collect())
 }

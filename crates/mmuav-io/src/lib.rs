@@ -14,7 +14,7 @@ pub mod image;
 pub mod npy;
 pub mod stats;
 
-pub use dataset::{Dataset, FrameRef, Sequence, Skip, Stream};
+pub use dataset::{Dataset, DatasetKind, FrameRef, Sequence, SequenceFolder, Skip, Stream};
 pub use error::IoError;
 pub use npy::{CloudNotes, PointCloud};
 

@@ -255,9 +255,12 @@ impl BiasModel {
     pub fn from_blob(blob: &Blob) -> Result<Self> {
         let m: Self = parse_json(blob)?;
         let bad = |msg: &str| LearnError::Config(format!("{}: {msg}", blob.path.display()));
-        if m.format != FORMAT {
-            return Err(bad("unsupported format"));
-        }
+        mmuav_core::version::check("bias model", m.format.into(), FORMAT.into()).map_err(
+            |mismatch| LearnError::Format {
+                path: blob.path.clone(),
+                mismatch,
+            },
+        )?;
         if m.coef.len() != N_MONOMIALS {
             return Err(bad("expected 20 coefficient triples"));
         }

@@ -40,6 +40,12 @@ pub enum LearnError {
         path: PathBuf,
         mismatch: mmuav_core::features::SchemaMismatch,
     },
+    /// A model file of another format version than this build reads.
+    #[error("{}: {mismatch}", path.display())]
+    Format {
+        path: PathBuf,
+        mismatch: mmuav_core::version::FormatMismatch,
+    },
     /// A config (from JSON or from the caller) is inconsistent.
     #[error("invalid config: {0}")]
     Config(String),

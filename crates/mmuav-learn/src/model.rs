@@ -65,7 +65,8 @@ pub struct Trained<N: Network> {
 
 #[derive(Deserialize)]
 struct Header {
-    format: u32,
+    // Wider than the written field, so that any number a file records is reported as a version.
+    format: u64,
 }
 
 #[derive(Serialize, Deserialize)]
@@ -142,12 +143,12 @@ impl<N: Network> Trained<N> {
     pub fn from_blobs(weights: &Blob, config: &Blob) -> Result<Self> {
         let bad = |msg: String| LearnError::Config(format!("{}: {msg}", config.path.display()));
         let header: Header = parse_json(config)?;
-        if header.format != MODEL_FORMAT {
-            return Err(bad(format!(
-                "unsupported format {} (this build reads format {MODEL_FORMAT}, which records the feature schema: retrain the model)",
-                header.format
-            )));
-        }
+        mmuav_core::version::check("model", header.format, MODEL_FORMAT.into()).map_err(
+            |mismatch| LearnError::Format {
+                path: config.path.clone(),
+                mismatch,
+            },
+        )?;
         let file: ModelFile<N::Config, N::Norm> = parse_json(config)?;
         file.schema
             .check(&N::schema(&file.config))

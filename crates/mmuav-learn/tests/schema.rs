@@ -123,12 +123,25 @@ fn a_renamed_or_missing_column_or_other_version_fails() {
         v.as_object_mut().unwrap().remove("schema");
     });
     let e = Classifier::load(dir.path()).unwrap_err();
-    assert!(matches!(e, LearnError::Config(_)), "{e}");
+    assert!(matches!(e, LearnError::Format { .. }), "{e}");
     assert!(
-        e.to_string()
-            .contains("classifier.json: unsupported format 1"),
+        e.to_string().contains(
+            "classifier.json: model format version 1, but this build reads version 2: the file is older"
+        ),
         "{e}"
     );
+    // A file from a newer build (format 3, or a number past u32) is refused the same way.
+    for newer in [3u64, 1 << 40] {
+        clf.save(dir.path()).unwrap();
+        edit_json(&json, |v| v["format"] = newer.into());
+        let e = Classifier::load(dir.path()).unwrap_err().to_string();
+        assert!(
+            e.contains(&format!(
+                "classifier.json: model format version {newer}, but this build reads version 2: the file was written by a newer mmuav"
+            )),
+            "{e}"
+        );
+    }
     // Untouched, it loads and predicts as before.
     clf.save(dir.path()).unwrap();
     let seqs: Vec<ClusterSeq> = common::cluster_dataset(9, 20)

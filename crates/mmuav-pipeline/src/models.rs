@@ -18,6 +18,48 @@ use crate::PipelineError;
 
 pub const TYPE_MODEL: &str = "uav_type.json";
 
+/// The format version of `uav_type.json` this build writes and reads. Files from before it
+/// was recorded (no `"format"`) are read as this version: their layout is the same.
+pub const TYPE_MODEL_FORMAT: u32 = 1;
+
+#[derive(serde::Serialize)]
+struct Versioned<'a, T> {
+    format: u32,
+    #[serde(flatten)]
+    inner: &'a T,
+}
+
+/// `value` as pretty JSON with `"format": format` first.
+pub(crate) fn versioned_json<T: serde::Serialize>(
+    value: &T,
+    format: u32,
+) -> Result<String, serde_json::Error> {
+    serde_json::to_string_pretty(&Versioned {
+        format,
+        inner: value,
+    })
+}
+
+/// Parses a model file written by [`versioned_json`]: one that records another format version
+/// than `reads` is refused, naming both; one without `"format"` is read as `reads`.
+pub(crate) fn parse_versioned<T: serde::de::DeserializeOwned>(
+    blob: &mmuav_learn::Blob,
+    what: &'static str,
+    reads: u32,
+) -> Result<T, PipelineError> {
+    #[derive(serde::Deserialize)]
+    struct Header {
+        format: Option<u64>,
+    }
+    let bad = |e: serde_json::Error| {
+        PipelineError::Data(format!("{}: not a {what} file: {e}", blob.path.display()))
+    };
+    let header: Header = serde_json::from_slice(&blob.bytes).map_err(bad)?;
+    mmuav_core::version::check(what, header.format.unwrap_or(reads.into()), reads.into())
+        .map_err(|m| PipelineError::Data(format!("{}: {m}", blob.path.display())))?;
+    serde_json::from_slice(&blob.bytes).map_err(bad)
+}
+
 /// `(name, bytes of models/default/name)`.
 macro_rules! embed {
     ($name:literal) => {
@@ -93,12 +135,7 @@ impl PipelineModels {
         let full = set("full")?;
         let original = set("original")?;
         let uav_type = match source.read(TYPE_MODEL)? {
-            Some(blob) => serde_json::from_slice(&blob.bytes).map_err(|e| {
-                PipelineError::Data(format!(
-                    "{}: not a UAV-type model: {e}",
-                    blob.path.display()
-                ))
-            })?,
+            Some(blob) => parse_versioned(&blob, "UAV-type model", TYPE_MODEL_FORMAT)?,
             None => TypeModel::default(),
         };
         let vision = crate::vision::read_from(&SubSource {
@@ -116,7 +153,7 @@ impl PipelineModels {
     pub fn save(&self, dir: &Path) -> Result<(), PipelineError> {
         self.full.save(&dir.join("full"))?;
         self.original.save(&dir.join("original"))?;
-        let text = serde_json::to_string_pretty(&self.uav_type)
+        let text = versioned_json(&self.uav_type, TYPE_MODEL_FORMAT)
             .map_err(|e| PipelineError::Data(e.to_string()))?;
         mmuav_io::atomic::write_bytes(&dir.join(TYPE_MODEL), text.as_bytes())?;
         if let Some(v) = &self.vision {

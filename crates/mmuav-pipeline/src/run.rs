@@ -324,6 +324,54 @@ pub fn run_dataset(
     Ok(out)
 }
 
+/// [`run_dataset`] over sequence folders, for the answers alone: each worker indexes its
+/// sequence when it gets to it, and each result is cut to its answer (name, queries,
+/// positions, type, fallback, timings, lidar cue) as soon as its sequence is done, so that
+/// memory does not grow with the index and the detections of every sequence. Where the
+/// models have a type stage, which decides over all sequences at once, this is
+/// [`run_dataset`] itself. The submission rows are the same as [`run_dataset`]'s.
+pub fn run_folders_answers(
+    folders: &[mmuav_io::SequenceFolder],
+    queries: Option<&std::collections::BTreeMap<String, Vec<Timestamp>>>,
+    cfg: &PipelineConfig,
+    models: &PipelineModels,
+    on_done: &(dyn Fn(&str) + Sync),
+) -> Result<Vec<SequenceResult>, PipelineError> {
+    use rayon::prelude::*;
+    if models.vision.is_some() {
+        let seqs = folders
+            .iter()
+            .map(mmuav_io::SequenceFolder::open)
+            .collect::<Result<Vec<_>, _>>()?;
+        return run_dataset(&seqs, queries, cfg, models, on_done);
+    }
+    let out: Vec<Option<SequenceResult>> = folders
+        .par_iter()
+        .map(|f| {
+            let s = f.open()?;
+            let (q, _) = crate::query::query_times(&s, queries);
+            let r = if q.is_empty() {
+                Ok(None)
+            } else {
+                run_sequence(&s, &q, cfg, models).map(|r| Some(r.answer_only()))
+            };
+            on_done(&s.name);
+            r
+        })
+        .collect::<Result<_, _>>()?;
+    Ok(out.into_iter().flatten().collect())
+}
+
+impl SequenceResult {
+    /// The result less its detections, their use and the track (what a trace shows).
+    pub fn answer_only(mut self) -> Self {
+        self.detections = Vec::new();
+        self.used = Vec::new();
+        self.track = Vec::new();
+        self
+    }
+}
+
 /// [`run_dataset`] with each sequence's ground ([`run_sequence_with_ground`]).
 pub fn run_dataset_with_ground(
     seqs: &[Sequence],

@@ -4,6 +4,7 @@ pub mod ablation;
 pub mod bench;
 pub mod demo;
 pub mod eval;
+pub mod output;
 pub mod progress;
 pub mod report;
 pub mod run;

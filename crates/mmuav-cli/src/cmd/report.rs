@@ -119,6 +119,7 @@ pub fn run(a: Args) -> Result<()> {
         }
         None => Vec::new(),
     };
+    super::output::sweep(&a.out, 2)?;
     let summary = report(
         &a.data,
         &a.pred,

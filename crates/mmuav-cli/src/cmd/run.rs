@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 use anyhow::{bail, Context, Result};
 use mmuav_core::Timestamp;
 use mmuav_io::csv::{read_results, write_results};
-use mmuav_pipeline::run::{run_dataset, submission_rows, SequenceResult};
+use mmuav_pipeline::run::{run_dataset, run_folders_answers, submission_rows, SequenceResult};
 use mmuav_pipeline::{Method, PipelineConfig, PipelineModels};
 
 use super::progress::bar;
@@ -93,12 +93,33 @@ pub fn run_split(
     cfg: &PipelineConfig,
     models: &PipelineModels,
 ) -> Result<Vec<SequenceResult>> {
-    let ds = mmuav_io::Dataset::open(data)?;
-    let b = bar(ds.sequences.len(), "run");
-    let res = run_dataset(&ds.sequences, q, cfg, models, &|name| {
+    run_split_as(data, q, cfg, models, true)
+}
+
+/// [`run_split`]; without `detail` the results hold the answers alone (memory that does not
+/// grow with the detections of every sequence; see `run_dataset_answers`).
+pub fn run_split_as(
+    data: &Path,
+    q: Option<&BTreeMap<String, Vec<Timestamp>>>,
+    cfg: &PipelineConfig,
+    models: &PipelineModels,
+    detail: bool,
+) -> Result<Vec<SequenceResult>> {
+    let on_done = |b: &indicatif::ProgressBar, name: &str| {
         b.set_message(name.to_string());
         b.inc(1);
-    })?;
+    };
+    let (b, res) = if detail {
+        let ds = mmuav_io::Dataset::open(data)?;
+        let b = bar(ds.sequences.len(), "run");
+        let res = run_dataset(&ds.sequences, q, cfg, models, &|n| on_done(&b, n))?;
+        (b, res)
+    } else {
+        let (_, folders) = mmuav_io::Dataset::folders(data)?;
+        let b = bar(folders.len(), "run");
+        let res = run_folders_answers(&folders, q, cfg, models, &|n| on_done(&b, n))?;
+        (b, res)
+    };
     b.finish_and_clear();
     Ok(res)
 }
@@ -159,8 +180,13 @@ pub fn run(a: Args) -> Result<()> {
     if cfg.uses_original_models() && models.original.classifier.is_none() {
         bail!("these models have no original-method set (trained with --no-original?)");
     }
+    super::output::sweep_beside(&a.out)?;
+    if let Some(t) = &a.trace {
+        super::output::sweep_beside(t)?;
+    }
     let q = queries(a.timestamps.as_deref())?;
-    let results = run_split(&a.data, q.as_ref(), &cfg, &models)?;
+    // The detections are kept only where the trace shows them.
+    let results = run_split_as(&a.data, q.as_ref(), &cfg, &models, a.trace.is_some())?;
     write_outputs(&results, &a.out, a.trace.as_deref())?;
     Ok(())
 }

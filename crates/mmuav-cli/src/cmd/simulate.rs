@@ -141,6 +141,8 @@ fn camera_of(a: &Args, cfg: &mut SimConfig) -> Result<()> {
 
 pub fn run(a: Args) -> Result<()> {
     let cfg = config_of(&a)?;
+    // DIR/<split>/seqNNNN/<modality>/ frame files: three levels below DIR.
+    super::output::sweep(&a.out, 3)?;
     simulate(&cfg, &a.out)?;
     Ok(())
 }

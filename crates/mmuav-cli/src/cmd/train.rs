@@ -52,6 +52,8 @@ pub fn run(a: Args) -> Result<()> {
         image_epochs: a.image_epochs,
         ..TrainOptions::default()
     };
+    // DIR/{full,original,vision}/ files: one level below DIR.
+    super::output::sweep(&a.models, 1)?;
     train_into(&a.data, &a.models, &opts)?;
     Ok(())
 }

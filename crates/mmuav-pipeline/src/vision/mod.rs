@@ -43,6 +43,9 @@ pub use train::{train_vision, VisionInput, VisionTrainOptions, VisionTrainReport
 
 /// File of the stage's settings in the models folder's `vision/`.
 pub const VISION_CONFIG: &str = "vision.json";
+/// The format version of `vision.json` this build writes and reads (files without one are
+/// read as it: the layout is the same).
+pub const VISION_CONFIG_FORMAT: u32 = 1;
 /// File of the calibration in the models folder's `vision/`.
 pub const CAMERAS: &str = "cameras.json";
 
@@ -459,7 +462,7 @@ pub fn save(vm: &VisionModels, dir: &Path) -> Result<(), PipelineError> {
     vm.rig
         .save(&dir.join(CAMERAS))
         .map_err(|e| PipelineError::Data(e.to_string()))?;
-    let json = serde_json::to_string_pretty(&vm.config)
+    let json = crate::models::versioned_json(&vm.config, VISION_CONFIG_FORMAT)
         .map_err(|e| PipelineError::Data(format!("{VISION_CONFIG}: {e}")))?;
     mmuav_core::atomic::write_bytes(&dir.join(VISION_CONFIG), json.as_bytes())
         .map_err(|e| PipelineError::Data(format!("{}: {e}", dir.join(VISION_CONFIG).display())))?;
@@ -481,8 +484,8 @@ pub fn read_from(source: &dyn ModelSource) -> Result<Option<VisionModels>, Pipel
     let rig = Rig::from_json(text)
         .map_err(|e| PipelineError::Data(format!("{}: {e}", cams.path.display())))?;
     let conf = source.require(VISION_CONFIG)?;
-    let config: VisionConfig = serde_json::from_slice(&conf.bytes)
-        .map_err(|e| PipelineError::Data(format!("{}: {e}", conf.path.display())))?;
+    let config: VisionConfig =
+        crate::models::parse_versioned(&conf, "type-stage settings", VISION_CONFIG_FORMAT)?;
     let crops = CropClassifier::read_from(source)?;
     Ok(Some(VisionModels {
         rig,
