@@ -43,11 +43,14 @@ pub fn parse_position(text: &str) -> Result<Option<Point>, String> {
         .strip_prefix('[')
         .and_then(|r| r.strip_suffix(']'))
         .unwrap_or(s);
-    let parts: Vec<&str> = inner
+    // Three numbers, no more: read without collecting (this runs once per row of files of
+    // millions of rows).
+    let mut parts = inner
         .split(|c: char| c == ',' || c.is_whitespace())
-        .filter(|p| !p.is_empty())
-        .collect();
-    let [x, y, z] = parts.as_slice() else {
+        .filter(|p| !p.is_empty());
+    let (Some(x), Some(y), Some(z), None) =
+        (parts.next(), parts.next(), parts.next(), parts.next())
+    else {
         return Err(format!("position {text:?} does not have three numbers"));
     };
     let num = |v: &str| {
@@ -63,7 +66,9 @@ pub fn parse_position(text: &str) -> Result<Option<Point>, String> {
 
 /// Reads a query, truth or submission CSV.
 pub fn read_results(path: &Path) -> Result<Vec<ResultRow>, IoError> {
-    Ok(read_numbered(path)?.into_iter().map(|(_, r)| r).collect())
+    let mut rows = Vec::new();
+    read_each(path, |_, r| rows.push(r))?;
+    Ok(rows)
 }
 
 /// A truth CSV as read by [`read_truth`]: every row, and which of them lack a position.
@@ -92,34 +97,37 @@ impl Truth {
 /// position (a header-only or position-less truth file is an error naming the file); the rows
 /// with an empty Position are counted in [`Truth::lines_without_position`].
 pub fn read_truth(path: &Path) -> Result<Truth, IoError> {
-    let numbered = read_numbered(path)?;
+    let mut rows = Vec::new();
+    let mut lines_without_position = Vec::new();
+    read_each(path, |line, r| {
+        if r.position.is_none() {
+            lines_without_position.push(line);
+        }
+        rows.push(r);
+    })?;
     let err = |reason: String| IoError::Csv {
         path: path.to_path_buf(),
         line: 1,
         reason,
     };
-    if numbered.is_empty() {
+    if rows.is_empty() {
         return Err(err("a truth file with no rows after the header".into()));
     }
-    let lines_without_position: Vec<u64> = numbered
-        .iter()
-        .filter(|(_, r)| r.position.is_none())
-        .map(|(line, _)| *line)
-        .collect();
-    if lines_without_position.len() == numbered.len() {
+    if lines_without_position.len() == rows.len() {
         return Err(err(format!(
             "none of the truth file's {} rows has a Position",
-            numbered.len()
+            rows.len()
         )));
     }
     Ok(Truth {
-        rows: numbered.into_iter().map(|(_, r)| r).collect(),
+        rows,
         lines_without_position,
     })
 }
 
-/// The rows of a challenge CSV with their line numbers.
-fn read_numbered(path: &Path) -> Result<Vec<(u64, ResultRow)>, IoError> {
+/// Each row of a challenge CSV with its line number, in order, handed to `row`. One record
+/// buffer serves every row.
+fn read_each(path: &Path, mut row: impl FnMut(u64, ResultRow)) -> Result<(), IoError> {
     let mut rdr = ::csv::ReaderBuilder::new()
         .has_headers(true)
         .flexible(true)
@@ -137,9 +145,11 @@ fn read_numbered(path: &Path) -> Result<Vec<(u64, ResultRow)>, IoError> {
             reason: format!("header {got:?} is not {HEADER:?}"),
         });
     }
-    let mut rows = Vec::new();
-    for rec in rdr.records() {
-        let rec = rec.map_err(|e| csv_err(path, &e, 0))?;
+    let mut rec = ::csv::StringRecord::new();
+    while rdr
+        .read_record(&mut rec)
+        .map_err(|e| csv_err(path, &e, 0))?
+    {
         let line = rec.position().map_or(0, |p| p.line());
         let bad = |reason: String| IoError::Csv {
             path: path.to_path_buf(),
@@ -165,7 +175,7 @@ fn read_numbered(path: &Path) -> Result<Vec<(u64, ResultRow)>, IoError> {
                 Some(UavType::from_index(i).map_err(|e| bad(e.to_string()))?)
             }
         };
-        rows.push((
+        row(
             line,
             ResultRow {
                 sequence,
@@ -173,9 +183,9 @@ fn read_numbered(path: &Path) -> Result<Vec<(u64, ResultRow)>, IoError> {
                 position,
                 class,
             },
-        ));
+        );
     }
-    Ok(rows)
+    Ok(())
 }
 
 fn csv_err(path: &Path, e: &::csv::Error, fallback_line: u64) -> IoError {

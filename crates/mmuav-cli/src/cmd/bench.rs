@@ -24,6 +24,102 @@ pub struct Args {
     pub method: MethodArg,
     #[arg(long, default_value_t = 15)]
     pub repeat: usize,
+    /// Instead of the pipeline: write, read and score a prediction and a truth CSV of N rows
+    /// each (1,000 sequences), in a temporary folder (the 10⁶-row paths: `--csv-rows 1000000`).
+    #[arg(long, value_name = "N")]
+    pub csv_rows: Option<usize>,
+}
+
+/// The target for `--csv-rows 1000000` (read both files and score, one thread): the figure
+/// `bench` prints beside the measured one.
+const CSV_TARGET: &str = "read both + score <= 2.5 s, peak memory <= 240 MB";
+
+/// `n` rows over 1,000 sequences, 10 Hz, positions and classes from a fixed generator;
+/// `noisy` moves the positions a little and changes some classes (a prediction).
+fn csv_rows(n: usize, noisy: bool) -> Vec<mmuav_io::csv::ResultRow> {
+    let per = n.div_ceil(1000).max(1);
+    // SplitMix64 of (row, draw): the same numbers for a row in both files.
+    let unit = |i: usize, j: u64| {
+        let mut z = (i as u64)
+            .wrapping_mul(8)
+            .wrapping_add(j)
+            .wrapping_mul(0x9E37_79B9_7F4A_7C15);
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        ((z ^ (z >> 31)) >> 11) as f64 / (1u64 << 53) as f64
+    };
+    (0..n)
+        .map(|i| {
+            let (s, k) = (i / per, i % per);
+            let mut j = 0;
+            let mut unit = || {
+                j += 1;
+                unit(i, j)
+            };
+            let mut p =
+                mmuav_core::Point::new(unit() * 100.0 - 50.0, unit() * 100.0 - 50.0, unit() * 40.0);
+            let mut class = (i % 4) as i64;
+            if noisy {
+                p.x += unit() - 0.5;
+                p.y += unit() - 0.5;
+                if unit() < 0.3 {
+                    class = (class + 1) % 4;
+                }
+            }
+            mmuav_io::csv::ResultRow {
+                sequence: format!("seq{:04}", s + 1),
+                t: mmuav_core::Timestamp::from_micros(
+                    1_706_255_621_000_000 + (s as i64) * 1_000_000_000 + (k as i64) * 100_000,
+                ),
+                position: Some(p),
+                class: mmuav_core::UavType::from_index(class).ok(),
+            }
+        })
+        .collect()
+}
+
+fn csv_bench(n: usize) -> Result<()> {
+    use mmuav_io::csv::{read_results, read_truth, write_results};
+    let dir = std::env::temp_dir().join(format!("mmuav-bench-csv-{}", std::process::id()));
+    let (pred_path, truth_path) = (dir.join("pred.csv"), dir.join("truth.csv"));
+    let ms = |t: Instant| t.elapsed().as_secs_f64() * 1e3;
+    let result = (|| -> Result<()> {
+        let t = Instant::now();
+        write_results(&truth_path, &csv_rows(n, false))?;
+        write_results(&pred_path, &csv_rows(n, true))?;
+        let write_ms = ms(t);
+        let before = peak_rss_mb();
+        let t = Instant::now();
+        let pred = read_results(&pred_path)?;
+        let read_pred_ms = ms(t);
+        let t = Instant::now();
+        let truth = read_truth(&truth_path)?.rows;
+        let read_truth_ms = ms(t);
+        let t = Instant::now();
+        let report = mmuav_eval::evaluate(&pred, &truth, mmuav_eval::EvalConfig::default())?;
+        let eval_ms = ms(t);
+        let bytes = std::fs::metadata(&pred_path)?.len();
+        println!(
+            "csv          {n} rows a file ({:.1} MB), 1,000 sequences, 1 thread; MSE {:.3}",
+            bytes as f64 / 1e6,
+            report.mse
+        );
+        println!("write both   {write_ms:8.1} ms  (generate + format + atomic write)");
+        println!("read pred    {read_pred_ms:8.1} ms");
+        println!("read truth   {read_truth_ms:8.1} ms");
+        println!("score        {eval_ms:8.1} ms");
+        println!(
+            "read + score {:8.1} ms",
+            read_pred_ms + read_truth_ms + eval_ms
+        );
+        if let (Some(b), Some(mb)) = (before, peak_rss_mb()) {
+            println!("peak memory  {mb:8.1} MB  (whole process, VmHWM; {b:.1} MB before reading)");
+        }
+        println!("target       {CSV_TARGET} (for 1000000 rows)");
+        Ok(())
+    })();
+    let _ = std::fs::remove_dir_all(&dir);
+    result
 }
 
 fn peak_rss_mb() -> Option<f64> {
@@ -39,6 +135,10 @@ fn median(mut v: Vec<u64>) -> f64 {
 }
 
 pub fn run(a: Args) -> Result<()> {
+    if let Some(n) = a.csv_rows {
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build()?;
+        return pool.install(|| csv_bench(n));
+    }
     let path = a
         .data
         .clone()
