@@ -61,7 +61,7 @@ pub fn monomials(u: [f64; 3]) -> [f64; N_MONOMIALS] {
 /// A fitted bias model: `bias(p) = Σ_k coef[k] · monomial_k((p − mean) / std)`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct BiasModel {
-    format: u32,
+    format: u64,
     /// Input standardisation.
     pub mean: [f64; 3],
     pub std: [f64; 3],
@@ -100,7 +100,7 @@ impl BiasModel {
     /// The model that predicts no bias anywhere.
     pub fn zero() -> Self {
         Self {
-            format: FORMAT,
+            format: FORMAT.into(),
             mean: [0.0; 3],
             std: [1.0; 3],
             coef: vec![[0.0; 3]; N_MONOMIALS],
@@ -175,7 +175,7 @@ impl BiasModel {
             max_norm = max_norm.max(b.norm());
         }
         Ok(Self {
-            format: FORMAT,
+            format: FORMAT.into(),
             mean,
             std,
             coef,
@@ -255,12 +255,12 @@ impl BiasModel {
     pub fn from_blob(blob: &Blob) -> Result<Self> {
         let m: Self = parse_json(blob)?;
         let bad = |msg: &str| LearnError::Config(format!("{}: {msg}", blob.path.display()));
-        mmuav_core::version::check("bias model", m.format.into(), FORMAT.into()).map_err(
-            |mismatch| LearnError::Format {
+        mmuav_core::version::check("bias model", m.format, FORMAT.into()).map_err(|mismatch| {
+            LearnError::Format {
                 path: blob.path.clone(),
                 mismatch,
-            },
-        )?;
+            }
+        })?;
         if m.coef.len() != N_MONOMIALS {
             return Err(bad("expected 20 coefficient triples"));
         }

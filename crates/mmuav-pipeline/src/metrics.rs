@@ -278,6 +278,7 @@ mod tests {
             timings: crate::run::Timings::default(),
             lidar_type: None,
             type_stage: None,
+            candidate_cap: None,
         };
         let row = |x: f64| ResultRow {
             sequence: "a".to_string(),

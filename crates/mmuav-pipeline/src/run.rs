@@ -57,6 +57,70 @@ pub struct SequenceResult {
     pub lidar_type: Option<[f64; 4]>,
     /// What the type stage saw and decided ([`crate::vision`]); `None` when it did not run.
     pub type_stage: Option<crate::vision::TypeOutcome>,
+    /// Where frames had more candidates than [`MAX_CANDIDATES_PER_FRAME`] (absent otherwise).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub candidate_cap: Option<CandidateCap>,
+}
+
+/// The most candidates one sensor's frame hands to scoring and tracking. Scoring costs about
+/// 20 µs a candidate and tracking grows with them, so a frame of coincident dense points
+/// (thousands of clusters) would cost without bound; real and simulated scenes have at most
+/// a few dozen (16 in the real sample). Past it, the frame's first candidates in detection
+/// order are kept, and the sequence's [`SequenceResult::candidate_cap`] says so.
+pub const MAX_CANDIDATES_PER_FRAME: usize = 256;
+
+/// A sequence whose frames hit the candidate cap: how many frames, and how many candidates
+/// were left out.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+pub struct CandidateCap {
+    pub max_per_frame: usize,
+    pub frames: u64,
+    pub dropped: u64,
+}
+
+impl std::fmt::Display for CandidateCap {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "{} frame(s) had more than {} candidates; {} candidates left out",
+            self.frames, self.max_per_frame, self.dropped
+        )
+    }
+}
+
+/// Keeps at most `max` candidates of each sensor's frame (candidates are time-sorted, a
+/// frame's contiguous), the first in detection order; `None` where no frame had more.
+pub fn cap_candidates(
+    candidates: &mut Vec<mmuav_detect::Candidate>,
+    max: usize,
+) -> Option<CandidateCap> {
+    let mut cap = CandidateCap {
+        max_per_frame: max,
+        frames: 0,
+        dropped: 0,
+    };
+    let mut run: Option<(Timestamp, mmuav_core::Sensor, usize)> = None;
+    let mut counted_frame = false;
+    candidates.retain(|c| {
+        let n = match run {
+            Some((t, s, n)) if t == c.t && s == c.sensor => n + 1,
+            _ => {
+                counted_frame = false;
+                1
+            }
+        };
+        run = Some((c.t, c.sensor, n));
+        if n <= max {
+            return true;
+        }
+        if !counted_frame {
+            cap.frames += 1;
+            counted_frame = true;
+        }
+        cap.dropped += 1;
+        false
+    });
+    (cap.frames > 0).then_some(cap)
 }
 
 fn us(since: Instant) -> u64 {
@@ -111,6 +175,7 @@ fn run_loaded_with_ground(
 ) -> Result<(SequenceResult, Option<GroundMap>), PipelineError> {
     let s = detect_and_score(data, cfg, models)?;
     let mut r = finish_scored(name, s.scored, s.ground.as_ref(), queries, cfg, models)?;
+    r.candidate_cap = s.cap;
     r.timings.detect_us = s.timings.detect_us;
     r.timings.score_us = s.timings.score_us;
     Ok((r, s.ground))
@@ -125,6 +190,8 @@ pub struct ScoredSequence {
     pub ground: Option<GroundMap>,
     /// `detect_us` and `score_us` filled, the rest zero.
     pub timings: Timings,
+    /// Where frames hit [`MAX_CANDIDATES_PER_FRAME`].
+    pub cap: Option<CandidateCap>,
 }
 
 /// The first half of a run: detect → score and correct.
@@ -136,7 +203,8 @@ pub fn detect_and_score(
     let mut timings = Timings::default();
     let clock = Instant::now();
     let detected = detect_candidates(&data.mid360, &data.avia, &data.radar, &cfg.detect)?;
-    let (cands, ground) = (detected.candidates, detected.ground);
+    let (mut cands, ground) = (detected.candidates, detected.ground);
+    let cap = cap_candidates(&mut cands, MAX_CANDIDATES_PER_FRAME);
     timings.detect_us = us(clock);
 
     let clock = Instant::now();
@@ -147,6 +215,7 @@ pub fn detect_and_score(
         scored,
         ground,
         timings,
+        cap,
     })
 }
 
@@ -207,6 +276,7 @@ pub fn finish_scored(
         timings,
         lidar_type,
         type_stage: None,
+        candidate_cap: None,
     })
 }
 

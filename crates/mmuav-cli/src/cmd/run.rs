@@ -207,6 +207,11 @@ pub fn write_outputs(results: &[SequenceResult], out: &Path, trace: Option<&Path
     for f in &fallbacks {
         eprintln!("  fallback in {f}");
     }
+    for r in results {
+        if let Some(c) = &r.candidate_cap {
+            eprintln!("  candidate cap in {}: {c}", r.name);
+        }
+    }
     eprintln!("{}", type_summary(results));
     if let Some(t) = trace {
         let text = serde_json::to_string(results)?;
