@@ -2,6 +2,7 @@
 //! and a read-only output folder. Each leaves every output file either as it was before or
 //! whole, with no partial or temporary file (a kill's temporaries are removed by the next run
 //! into that folder), and a failure names the path.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a panic is the report
 
 use std::collections::BTreeMap;
 use std::fs;

@@ -2,6 +2,7 @@
 //! repeated, as static scenery repeats): thousands of candidates a frame. The pipeline keeps
 //! at most `MAX_CANDIDATES_PER_FRAME` of each sensor's frame for scoring and tracking, so
 //! that the cost is bounded by the number of frames, and says so in the result.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a panic is the report
 
 use std::collections::BTreeMap;
 

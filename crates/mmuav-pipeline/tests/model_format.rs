@@ -1,6 +1,7 @@
 //! Model files record their format version; a file of an older or newer version is refused
 //! with a message that names the file, its version and the one this build reads. Files from
 //! before a version was recorded (the UAV-type model) are read as the current version.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a panic is the report
 
 use std::fs;
 use std::path::{Path, PathBuf};
