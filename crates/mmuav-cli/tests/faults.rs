@@ -14,18 +14,23 @@ use std::time::Duration;
 const BIN: &str = env!("CARGO_BIN_EXE_mmuav");
 const MARK: &str = ".mmuav-tmp-";
 
-/// Every file under `dir`, relative path -> bytes.
+/// Every file under `dir`, relative path -> bytes. While a command writes there, a
+/// temporary file can be renamed away between the listing and the read: such a file is left
+/// out (it is not there any more).
 fn files(dir: &Path) -> BTreeMap<PathBuf, Vec<u8>> {
     fn walk(root: &Path, dir: &Path, out: &mut BTreeMap<PathBuf, Vec<u8>>) {
         for e in fs::read_dir(dir).unwrap() {
             let p = e.unwrap().path();
             if p.is_dir() {
                 walk(root, &p, out);
-            } else {
-                out.insert(
-                    p.strip_prefix(root).unwrap().to_path_buf(),
-                    fs::read(&p).unwrap(),
-                );
+                continue;
+            }
+            match fs::read(&p) {
+                Ok(bytes) => {
+                    out.insert(p.strip_prefix(root).unwrap().to_path_buf(), bytes);
+                }
+                Err(e) if e.kind() == std::io::ErrorKind::NotFound && is_temp(&p) => {}
+                Err(e) => panic!("{}: {e}", p.display()),
             }
         }
     }
