@@ -43,6 +43,9 @@ pub use train::{train_vision, VisionInput, VisionTrainOptions, VisionTrainReport
 
 /// File of the stage's settings in the models folder's `vision/`.
 pub const VISION_CONFIG: &str = "vision.json";
+/// The format version of `vision.json` this build writes and reads (files without one are
+/// read as it: the layout is the same).
+pub const VISION_CONFIG_FORMAT: u32 = 1;
 /// File of the calibration in the models folder's `vision/`.
 pub const CAMERAS: &str = "cameras.json";
 
@@ -540,7 +543,7 @@ pub fn save(vm: &VisionModels, dir: &Path) -> Result<(), PipelineError> {
     vm.rig
         .save(&dir.join(CAMERAS))
         .map_err(|e| PipelineError::Data(e.to_string()))?;
-    let json = serde_json::to_string_pretty(&vm.config)
+    let json = crate::models::versioned_json(&vm.config, VISION_CONFIG_FORMAT)
         .map_err(|e| PipelineError::Data(format!("{VISION_CONFIG}: {e}")))?;
     mmuav_core::atomic::write_bytes(&dir.join(VISION_CONFIG), json.as_bytes())
         .map_err(|e| PipelineError::Data(format!("{}: {e}", dir.join(VISION_CONFIG).display())))?;
@@ -562,8 +565,8 @@ pub fn read_from(source: &dyn ModelSource) -> Result<Option<VisionModels>, Pipel
     let rig = Rig::from_json(text)
         .map_err(|e| PipelineError::Data(format!("{}: {e}", cams.path.display())))?;
     let conf = source.require(VISION_CONFIG)?;
-    let config: VisionConfig = serde_json::from_slice(&conf.bytes)
-        .map_err(|e| PipelineError::Data(format!("{}: {e}", conf.path.display())))?;
+    let config: VisionConfig =
+        crate::models::parse_versioned(&conf, "type-stage settings", VISION_CONFIG_FORMAT)?;
     if config.crop_look != CROP_LOOK {
         return Err(PipelineError::Data(format!(
             "{}: its crop classifier was trained on crops of look {}, this build cuts look {CROP_LOOK} (retrain the type stage with mmuav train)",
