@@ -62,10 +62,29 @@ pub struct Framing {
     /// roofs), and the report found only UAVs near the image centre.
     #[serde(default = "default_off_axis")]
     pub max_off_axis_deg: f64,
+    /// Where no frame of a sequence reaches `min_span_px`, frames down to this span are read
+    /// instead (a UAV within ~17 m): a few blurred pixels of airframe still tell more than
+    /// the prior's guess, which is all such a sequence would otherwise get.
+    #[serde(default = "default_far_span")]
+    pub far_min_span_px: f64,
 }
 
 fn default_off_axis() -> f64 {
     65.0
+}
+
+fn default_far_span() -> f64 {
+    20.0
+}
+
+impl Framing {
+    /// The same framing, reading frames down to `far_min_span_px`.
+    pub fn far(&self) -> Framing {
+        Framing {
+            min_span_px: self.far_min_span_px.min(self.min_span_px),
+            ..*self
+        }
+    }
 }
 
 impl Default for Framing {
@@ -76,6 +95,7 @@ impl Default for Framing {
             min_side: 16.0,
             min_span_px: 36.0,
             max_off_axis_deg: default_off_axis(),
+            far_min_span_px: default_far_span(),
         }
     }
 }
@@ -175,6 +195,9 @@ mod tests {
         // 2·atan(0.06)·300 = 35.96 px, just under 36): 10 and 40 m are left out.
         let near = track_candidates(&rig, &times, at, &Framing::default());
         assert_eq!(near.iter().map(|c| c.frame).collect::<Vec<_>>(), vec![0]);
+        // The far framing (20 px) reads 10 m too (35 px) but not 40 m (9 px).
+        let far = track_candidates(&rig, &times, at, &Framing::default().far());
+        assert_eq!(far.iter().map(|c| c.frame).collect::<Vec<_>>(), vec![0, 1]);
         let wide = Framing {
             min_span_px: 6.0,
             ..Framing::default()

@@ -299,7 +299,11 @@ pub(crate) fn keyframes(
 ) -> Keyframes {
     let frames = seq.frames(Modality::Image);
     let times: Vec<Timestamp> = frames.iter().map(|f| f.t).collect();
-    let cands = track_candidates(rig, &times, |t| interpolate(track, t), &config.framing);
+    let at = |t| interpolate(track, t);
+    let mut cands = track_candidates(rig, &times, at, &config.framing);
+    if cands.is_empty() {
+        cands = track_candidates(rig, &times, at, &config.framing.far());
+    }
     let keys: Vec<Candidate> = select(&cands, k, gap_us);
     let mut picks: Vec<Pick> = keys.iter().map(|c| Pick::Index(c.frame)).collect();
     picks.extend(
