@@ -65,12 +65,13 @@ enum Command {
     Eval(cmd::eval::Args),
 }
 
-/// Ctrl-C (or SIGTERM): the files being written are removed, no more are started, and the
-/// process exits with 130. Finished files are whole; the others keep their previous content.
+/// Ctrl-C (or SIGTERM): the files and folders being written are removed, no more are
+/// started, and the process exits with 130. Finished files are whole; the others, and the
+/// output folders that are replaced whole, keep their previous content.
 fn on_interrupt() {
     let removed = mmuav_core::atomic::abandon_in_flight();
     eprintln!(
-        "\nmmuav: interrupted; {removed} unfinished output file(s) removed. Files already \
+        "\nmmuav: interrupted; {removed} unfinished output(s) removed. Outputs already \
          written are whole; the others keep their previous content."
     );
     std::process::exit(130);
@@ -79,6 +80,16 @@ fn on_interrupt() {
 fn main() -> Result<()> {
     let cli = Cli::parse();
     ctrlc::set_handler(on_interrupt).context("installing the Ctrl-C handler")?;
+    // Fault injection for the fault tests: stall every writer after N files, so that a test
+    // can stop the process at a known point part-way through its output.
+    if let Some(n) = std::env::var_os("MMUAV_FAULT_STALL_AFTER_WRITES") {
+        let n = n
+            .to_str()
+            .and_then(|s| s.parse::<u64>().ok())
+            .filter(|&n| n > 0)
+            .context("MMUAV_FAULT_STALL_AFTER_WRITES: not a positive count")?;
+        mmuav_core::atomic::stall_after_writes(n);
+    }
     if let Some(n) = cli.jobs {
         if n == 0 {
             anyhow::bail!("--jobs must be at least 1");

@@ -29,9 +29,18 @@ pub struct Args {
     /// Ablation rows JSON `mmuav ablation --json` wrote.
     #[arg(long)]
     pub ablation: Option<PathBuf>,
+    /// Output folder: DIR/index.html and DIR/plots/. It is replaced whole (built beside it
+    /// in .DIR.mmuav-tmp-PID-N, then swapped in: a stopped run leaves the previous report as
+    /// it was); a folder holding anything else is refused.
     #[arg(long)]
     pub out: PathBuf,
 }
+
+/// What a report's folder holds at its top level.
+pub const REPORT: super::output::Folder = super::output::Folder {
+    what: "report folder",
+    owns: &["index.html", mmuav_report::PLOTS_DIR],
+};
 
 #[derive(serde::Deserialize)]
 struct TraceSeq {
@@ -119,7 +128,6 @@ pub fn run(a: Args) -> Result<()> {
         }
         None => Vec::new(),
     };
-    super::output::sweep(&a.out, 2)?;
     let summary = report(
         &a.data,
         &a.pred,
@@ -133,7 +141,7 @@ pub fn run(a: Args) -> Result<()> {
     Ok(())
 }
 
-/// Writes the report; returns the path of its index.html.
+/// Writes the report, replacing the folder `out` whole; returns the path of its index.html.
 pub fn report(
     data: &Path,
     pred: &Path,
@@ -143,6 +151,7 @@ pub fn report(
     notes: Vec<String>,
     out: &Path,
 ) -> Result<PathBuf> {
+    super::output::prepare(out, &REPORT)?;
     let pred_rows = read_results(pred)?;
     let truth_rows: Vec<ResultRow> = match truth {
         Some(t) => {
@@ -250,7 +259,9 @@ pub fn report(
         ablation,
         notes,
     };
-    let s = write_report(&input, out)
-        .with_context(|| format!("writing the report into {}", out.display()))?;
-    Ok(s.index)
+    super::output::whole_folder(out, |tmp| {
+        write_report(&input, tmp)
+            .with_context(|| format!("writing the report into {}", out.display()))
+    })?;
+    Ok(out.join("index.html"))
 }

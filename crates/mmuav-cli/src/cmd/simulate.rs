@@ -10,6 +10,9 @@ use mmuav_sim::{FlightProfile, SimConfig};
 #[derive(clap::Args)]
 pub struct Args {
     /// Output folder: DIR/{train,val,test}/seqNNNN/ and DIR/{val,test}_{timestamps,truth}.csv.
+    /// It is replaced whole (built beside it in .DIR.mmuav-tmp-PID-N, then swapped in: a
+    /// stopped run leaves the previous dataset as it was); a folder holding anything else is
+    /// refused.
     #[arg(long)]
     pub out: PathBuf,
     /// Sequences with ground truth and class.
@@ -141,25 +144,42 @@ fn camera_of(a: &Args, cfg: &mut SimConfig) -> Result<()> {
 
 pub fn run(a: Args) -> Result<()> {
     let cfg = config_of(&a)?;
-    // DIR/<split>/seqNNNN/<modality>/ frame files: three levels below DIR.
-    super::output::sweep(&a.out, 3)?;
     simulate(&cfg, &a.out)?;
     Ok(())
 }
 
-/// Simulates with a progress bar and prints what was written.
+/// What a simulated dataset's folder holds at its top level.
+pub const DATASET: super::output::Folder = super::output::Folder {
+    what: "dataset folder",
+    owns: &[
+        "train",
+        "val",
+        "test",
+        "val_timestamps.csv",
+        "val_truth.csv",
+        "test_timestamps.csv",
+        "test_truth.csv",
+        mmuav_sim::writer::CONFIG_FILE,
+    ],
+};
+
+/// Simulates with a progress bar and prints what was written. The dataset folder `out` is
+/// replaced whole (`super::output::whole_folder`).
 pub fn simulate(cfg: &SimConfig, out: &std::path::Path) -> Result<mmuav_sim::DatasetSummary> {
+    super::output::prepare(out, &DATASET)?;
     eprintln!("{}", describe_world(cfg));
     let total = (cfg.train + cfg.val + cfg.test) as u64;
     let bar = ProgressBar::new(total).with_style(
         ProgressStyle::with_template("simulate {bar:30} {pos}/{len} sequences {elapsed} {msg}")
             .unwrap_or_else(|_| ProgressStyle::default_bar()),
     );
-    let summary = mmuav_sim::write_dataset(cfg, out, &|name: &str| {
-        bar.set_message(name.to_string());
-        bar.inc(1);
-    })
-    .with_context(|| format!("simulating into {}", out.display()))?;
+    let summary = super::output::whole_folder(out, |tmp| {
+        mmuav_sim::write_dataset(cfg, tmp, &|name: &str| {
+            bar.set_message(name.to_string());
+            bar.inc(1);
+        })
+        .with_context(|| format!("simulating into {}", out.display()))
+    })?;
     bar.finish_and_clear();
     eprintln!(
         "simulated {} sequences ({} train, {} val, {} test, {} s each, seed {}) into {}: {} files",

@@ -15,7 +15,11 @@ pub struct Args {
     /// A split (or dataset root, or sequence) with ground_truth/ and class/.
     #[arg(long)]
     pub data: PathBuf,
-    /// Where the models go: DIR/full/, DIR/original/, DIR/uav_type.json.
+    /// Where the models go: DIR/full/, DIR/original/, DIR/uav_type.json (and DIR/vision/).
+    /// The folder is replaced whole when training ends (built beside it in
+    /// .DIR.mmuav-tmp-PID-N, then swapped in: a stopped run leaves the previous models as
+    /// they were, and no model of an earlier training stays behind); a folder holding
+    /// anything else is refused before training starts.
     #[arg(long)]
     pub models: PathBuf,
     #[arg(long, default_value_t = 7)]
@@ -53,13 +57,24 @@ pub fn run(a: Args) -> Result<()> {
         image_epochs: a.image_epochs,
         ..TrainOptions::default()
     };
-    // DIR/{full,original,vision}/ files: one level below DIR.
-    super::output::sweep(&a.models, 1)?;
     train_into(&a.data, &a.models, &opts)?;
     Ok(())
 }
 
+/// What a models folder holds at its top level (`PipelineModels::save`).
+pub const MODELS: super::output::Folder = super::output::Folder {
+    what: "models folder",
+    owns: &[
+        "full",
+        "original",
+        "vision",
+        mmuav_pipeline::models::TYPE_MODEL,
+    ],
+};
+
+/// Trains on `data` and replaces the models folder `models` whole with what it learned.
 pub fn train_into(data: &Path, models: &Path, opts: &TrainOptions) -> Result<TrainReport> {
+    super::output::prepare(models, &MODELS)?;
     let ds = mmuav_io::Dataset::open(data)?;
     let seqs: Vec<_> = ds.split("train").cloned().collect();
     let n = seqs.len();
@@ -136,9 +151,11 @@ pub fn train_into(data: &Path, models: &Path, opts: &TrainOptions) -> Result<Tra
             b.finish_and_clear();
         }
     }
-    trained
-        .save(models)
-        .with_context(|| format!("saving models into {}", models.display()))?;
+    super::output::whole_folder(models, |tmp| {
+        trained
+            .save(tmp)
+            .with_context(|| format!("saving models into {}", models.display()))
+    })?;
     let line = |name: &str, r: &mmuav_pipeline::train::SetReport| {
         eprintln!(
             "{name:>8}: {} sequences, {} candidates, {} UAV / {} of {} clutter used; centre RMSE {:.3} m (centroid {:.3} m, after bias {:.3} m)",
