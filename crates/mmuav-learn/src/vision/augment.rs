@@ -160,6 +160,10 @@ pub struct Photometric {
     pub blur_prob: f64,
     /// Uniform noise in ±this on every value.
     pub noise: f32,
+    /// Gain uniform in `1 ± this` on every value (0: none; no draw is made): a change of
+    /// exposure that keeps ratios, where `brightness` would shift them.
+    #[serde(default)]
+    pub gain: f32,
 }
 
 impl Default for Photometric {
@@ -169,6 +173,7 @@ impl Default for Photometric {
             contrast: 0.2,
             blur_prob: 0.3,
             noise: 0.02,
+            gain: 0.0,
         }
     }
 }
@@ -181,6 +186,7 @@ impl Photometric {
             contrast: 0.0,
             blur_prob: 0.0,
             noise: 0.0,
+            gain: 0.0,
         }
     }
 
@@ -188,12 +194,13 @@ impl Photometric {
         let ok = (0.0..=1.0).contains(&self.brightness)
             && (0.0..1.0).contains(&self.contrast)
             && (0.0..=1.0).contains(&self.blur_prob)
-            && (0.0..=1.0).contains(&self.noise);
+            && (0.0..=1.0).contains(&self.noise)
+            && (0.0..1.0).contains(&self.gain);
         if ok {
             Ok(())
         } else {
             Err(LearnError::Config(
-                "photometric: brightness, blur_prob and noise must lie in [0, 1], contrast in [0, 1)"
+                "photometric: brightness, blur_prob and noise must lie in [0, 1], contrast and gain in [0, 1)"
                     .into(),
             ))
         }
@@ -210,6 +217,11 @@ impl Photometric {
             1.0 + f64::from(self.contrast),
         );
         let b = uniform(rng, -f64::from(self.brightness), f64::from(self.brightness));
+        let g = if self.gain > 0.0 {
+            uniform(rng, 1.0 - f64::from(self.gain), 1.0 + f64::from(self.gain)) as f32
+        } else {
+            1.0
+        };
         let (c, b) = (c as f32, b as f32);
         let noise = self.noise;
         for v in &mut img.data {
@@ -218,7 +230,7 @@ impl Photometric {
             } else {
                 0.0
             };
-            *v = ((*v - 0.5) * c + 0.5 + b + n).clamp(0.0, 1.0);
+            *v = ((*v * g - 0.5) * c + 0.5 + b + n).clamp(0.0, 1.0);
         }
     }
 }
@@ -248,6 +260,37 @@ pub fn blurred(img: &Pixels) -> Pixels {
 mod tests {
     use super::*;
     use rand::SeedableRng;
+
+    #[test]
+    fn gain_keeps_ratios_and_draws_nothing_when_off() {
+        let img = Pixels {
+            width: 2,
+            height: 1,
+            data: vec![0.2, 0.2, 0.2, 0.4, 0.4, 0.4],
+        };
+        let gain = Photometric {
+            gain: 0.3,
+            ..Photometric::none()
+        };
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        let mut seen = Vec::new();
+        for _ in 0..20 {
+            let mut x = img.clone();
+            gain.apply(&mut x, &mut rng);
+            assert!((x.data[3] / x.data[0] - 2.0).abs() < 1e-5, "{:?}", x.data);
+            assert!((0.7 * 0.2 - 1e-6..=1.3 * 0.2 + 1e-6).contains(&x.data[0]));
+            seen.push(x.data[0]);
+        }
+        assert!(seen.iter().any(|v| *v < 0.19) && seen.iter().any(|v| *v > 0.21));
+        // Off, it leaves the image as it was.
+        let mut x = img.clone();
+        Photometric::none().apply(&mut x, &mut rng);
+        assert!(x
+            .data
+            .iter()
+            .zip(&img.data)
+            .all(|(a, b)| (a - b).abs() < 1e-6));
+    }
 
     /// A 4×4 image, black but for one white pixel at `(x, y)`.
     fn dot(x: usize, y: usize) -> Pixels {
