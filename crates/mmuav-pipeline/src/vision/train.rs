@@ -70,10 +70,21 @@ impl Default for VisionTrainOptions {
             calibration_frames: 48,
             crop_frames: 100,
             holdout_every: 4,
-            crop_train: CropTrainConfig::default(),
+            crop_train: fixed_epochs(CropTrainConfig::default()),
             config: VisionConfig::default(),
         }
     }
+}
+
+/// The crop classifier's schedule here: its epochs on every group, no early stopping. On
+/// held-out recordings the loss rises from the first epoch while the accuracy rises too (the
+/// net grows confident, on some recordings wrongly), so stopping on that loss hands back a
+/// net of one epoch: on a development split (64 recordings, tested on 21 others, 40 epochs)
+/// it gave 0.29 of the crops and 0.33 of the recordings, fixed epochs 0.75 and 0.81.
+fn fixed_epochs(mut c: CropTrainConfig) -> CropTrainConfig {
+    c.schedule.val_fraction = 0.0;
+    c.schedule.patience = None;
+    c
 }
 
 /// One view's calibration fit.
