@@ -221,6 +221,25 @@ fn rerun_replaces_whole(
 
 const KILLED_LEFT: &str = "removed 1 temporary file(s) or folder(s) that a killed run left beside";
 
+/// Stops `args` after `n` written files with `stop` (the previous `target` must survive it:
+/// [`stop_part_way`]), then reruns it to its end ([`rerun_replaces_whole`]); the rerun reports
+/// removing a killed run's leftover exactly when the stop was a kill.
+fn stop_then_rerun(
+    args: &[String],
+    target: &Path,
+    n: u64,
+    stop: Stop,
+    new: &BTreeMap<PathBuf, Vec<u8>>,
+) {
+    stop_part_way(args, target, n, stop);
+    let err = rerun_replaces_whole(args, target, new);
+    assert_eq!(
+        err.contains(KILLED_LEFT),
+        matches!(stop, Stop::Kill),
+        "{err}"
+    );
+}
+
 struct Splits {
     _dir: tempfile::TempDir,
     /// The first simulation's folder (seed 1), for the command under test to write over.
@@ -345,13 +364,7 @@ fn a_stopped_train_leaves_the_previous_models_folder_and_a_rerun_replaces_it_who
         let dir = tempfile::tempdir().unwrap();
         let (train, models, new) = models_setup(dir.path());
         let args = train_args(&train, &models, 2);
-        stop_part_way(&args, &models, 3, stop);
-        let err = rerun_replaces_whole(&args, &models, &new);
-        assert_eq!(
-            err.contains(KILLED_LEFT),
-            matches!(stop, Stop::Kill),
-            "{err}"
-        );
+        stop_then_rerun(&args, &models, 3, stop, &new);
     }
 }
 
@@ -391,13 +404,7 @@ fn a_stopped_report_leaves_the_previous_report_and_a_rerun_replaces_it_whole() {
         run_ok(&report_args(&split, &truth, &truth, &out));
         fs::write(out.join("plots/999-stale-top.svg"), b"<svg/>").unwrap();
         let args = report_args(&split, &pred, &truth, &out);
-        stop_part_way(&args, &out, 2, stop);
-        let err = rerun_replaces_whole(&args, &out, &new);
-        assert_eq!(
-            err.contains(KILLED_LEFT),
-            matches!(stop, Stop::Kill),
-            "{err}"
-        );
+        stop_then_rerun(&args, &out, 2, stop, &new);
     }
 }
 
