@@ -110,6 +110,17 @@ fn trains_calibrates_and_types_every_sequence() {
     std::fs::write(&vjson, serde_json::to_string(&v).unwrap()).unwrap();
     let e = PipelineModels::load(&old).unwrap_err().to_string();
     assert!(e.contains("vision.json") && e.contains("look 1"), "{e}");
+    // So is one whose fusion threshold was learnt on the first sequence descriptor.
+    v.as_object_mut()
+        .unwrap()
+        .insert("crop_look".into(), serde_json::json!(2));
+    v.as_object_mut().unwrap().remove("fusion_look");
+    std::fs::write(&vjson, serde_json::to_string(&v).unwrap()).unwrap();
+    let e = PipelineModels::load(&old).unwrap_err().to_string();
+    assert!(
+        e.contains("fusion threshold") && e.contains("look 1"),
+        "{e}"
+    );
 
     // Every test sequence gets a type, decided by the vote over its group; the keyframes
     // come from its own track, inside the frames it has.

@@ -4,73 +4,109 @@
 //!
 //! The report describes each sequence by EfficientNet-B7 features averaged over 1 in 100
 //! frames and groups by a cosine-similarity threshold. Those ImageNet weights are not to be had
-//! here, so a frame's descriptor is built from what distinguishes one recording from another
-//! (the sky's colours, the clouds' layout, the sun, the buildings and trees at the rim): the
-//! mean colour of a coarse grid of cells in each view, and a coarse colour histogram
-//! ([`frame_descriptor`]). A sequence's descriptor is the mean over its sampled frames.
+//! here, so a frame's descriptor is built from what stays put within one recording and differs
+//! between recordings: the skyline at the rim of each upward fisheye (buildings, trees, masts).
+//! Each view is shrunk to [`EDGE_GRID`] grey cells, and the descriptor is the gradient
+//! magnitude of that grey image over its mean (so exposure and time of day drop out), at the
+//! cells of the rim, farther than [`RIM`] of the image circle's radius from the view's centre
+//! ([`frame_descriptor`]). The sky inside the rim carries clouds that drift and a UAV that
+//! moves, so it is left out. A sequence's descriptor is the mean over its sampled frames.
 //!
-//! Descriptors are centred on the split's mean before the cosine, so that what every sequence
-//! shares (the black rim outside the image circle, the common sky blue) does not make them all
-//! alike. Groups come from average-linkage agglomeration: the two groups whose mean pairwise
+//! Measured on development splits (136 training sequences, two a recording, seeds 9601 and
+//! 9602): with the rim's edges every pair of siblings is more alike (cosine ≥ 0.54) than any
+//! two sequences of different recordings (≤ 0.37), and the threshold learnt from the types
+//! groups them all (purity and completeness 1.0). The first descriptor here, the mean colour
+//! of a coarse grid and a colour histogram, left siblings as low as 0.23 with strangers up to
+//! 0.98: its learnt threshold merged nothing. What this descriptor cannot tell apart are two
+//! recordings made from one spot; where a training split holds such a pair with two types,
+//! the threshold learnt on it rises above them.
+//!
+//! Descriptors are centred on a reference before the cosine, so that what every sequence
+//! shares (the edge of the image circle, the common horizon) does not make them all alike:
+//! the training split's per-dimension median, kept with the models. Centring on the split's
+//! own mean instead made two bare rims (an open field under overcast) alike through what they
+//! both lack, and tied the similarity to the split's size. Groups come from average-linkage agglomeration: the two groups whose mean pairwise
 //! similarity is highest merge while it reaches the threshold ([`group`]). The threshold is
 //! chosen on a labelled split ([`learn_threshold`]) and the grouping is scored against the true
 //! recordings where they are known ([`GroupingScore`]).
 
 use std::collections::BTreeMap;
 
+use image::imageops::FilterType;
 use image::RgbImage;
 use mmuav_camera::Rig;
 use mmuav_core::UavType;
 use serde::{Deserialize, Serialize};
 
-/// Cells per view, across and down.
-pub const GRID: (u32, u32) = (8, 6);
-/// Levels per colour channel of the histogram.
-pub const HIST_LEVELS: usize = 4;
-/// Every `STRIDE`-th pixel in each direction is read (the descriptor is coarse by design).
-const STRIDE: u32 = 4;
+/// Grey cells each view is shrunk to, across and down, before its edges are taken.
+pub const EDGE_GRID: (u32, u32) = (96, 72);
+/// Cells nearer the view's centre than this share of the image circle's radius (half the
+/// view's height: the fisheye's ~180° fill it top to bottom) are sky, and left out.
+pub const RIM: f64 = 0.6;
+
+/// Whether cell `(x, y)` of the edge grid lies on the rim.
+fn on_rim(x: u32, y: u32) -> bool {
+    let (w, h) = (f64::from(EDGE_GRID.0), f64::from(EDGE_GRID.1));
+    let dx = f64::from(x) + 0.5 - w / 2.0;
+    let dy = f64::from(y) + 0.5 - h / 2.0;
+    (dx * dx + dy * dy).sqrt() > RIM * h / 2.0
+}
 
 /// The length of a descriptor for a rig with `views` cameras.
 pub fn descriptor_len(views: usize) -> usize {
-    views * (GRID.0 * GRID.1) as usize * 3 + HIST_LEVELS.pow(3)
+    let rim = (0..EDGE_GRID.1)
+        .flat_map(|y| (0..EDGE_GRID.0).map(move |x| (x, y)))
+        .filter(|&(x, y)| on_rim(x, y))
+        .count();
+    views * rim
+}
+
+/// Rec. 601 luma of a pixel, 0..255.
+fn luma(p: &image::Rgb<u8>) -> f32 {
+    0.299 * f32::from(p[0]) + 0.587 * f32::from(p[1]) + 0.114 * f32::from(p[2])
 }
 
 /// The descriptor of one frame, whole or downscaled (the views are found by scaling the
-/// rig's layout to the image's size). Colours are in [0, 1].
+/// rig's layout to the image's size): per view, the rim cells' gradient magnitude over the
+/// view's mean grey (see the module docs). A view that lies outside the image gives zeros.
 pub fn frame_descriptor(img: &RgbImage, rig: &Rig) -> Vec<f32> {
     let sx = f64::from(img.width()) / f64::from(rig.width.max(1));
     let sy = f64::from(img.height()) / f64::from(rig.height.max(1));
+    let (gw, gh) = (EDGE_GRID.0 as usize, EDGE_GRID.1 as usize);
     let mut out = Vec::with_capacity(descriptor_len(rig.cameras.len()));
-    let mut hist = vec![0f64; HIST_LEVELS.pow(3)];
-    let mut hist_n = 0f64;
     for cam in &rig.cameras {
-        let x0 = (f64::from(cam.offset_x) * sx) as u32;
-        let w = ((f64::from(cam.width) * sx) as u32).max(1);
-        let h = ((f64::from(cam.height) * sy) as u32).max(1);
-        let mut sums = vec![[0f64; 4]; (GRID.0 * GRID.1) as usize];
-        for y in (0..h.min(img.height())).step_by(STRIDE as usize) {
-            let cy = (y * GRID.1 / h).min(GRID.1 - 1);
-            for x in (0..w).step_by(STRIDE as usize) {
-                let Some(p) = img.get_pixel_checked(x0 + x, y) else {
+        let x0 = ((f64::from(cam.offset_x) * sx) as u32).min(img.width());
+        let w = ((f64::from(cam.width) * sx) as u32).min(img.width() - x0);
+        let h = ((f64::from(cam.height) * sy) as u32).min(img.height());
+        let grey: Vec<f32> = if w == 0 || h == 0 {
+            vec![0.0; gw * gh]
+        } else {
+            let view = image::imageops::crop_imm(img, x0, 0, w, h);
+            let small =
+                image::imageops::resize(&*view, EDGE_GRID.0, EDGE_GRID.1, FilterType::Triangle);
+            small.pixels().map(luma).collect()
+        };
+        let mean = (grey.iter().sum::<f32>() / grey.len().max(1) as f32).max(1.0);
+        for y in 0..gh {
+            for x in 0..gw {
+                if !on_rim(x as u32, y as u32) {
                     continue;
-                };
-                let cx = (x * GRID.0 / w).min(GRID.0 - 1);
-                let cell = &mut sums[(cy * GRID.0 + cx) as usize];
-                for c in 0..3 {
-                    cell[c] += f64::from(p[c]) / 255.0;
                 }
-                cell[3] += 1.0;
-                let bin = |v: u8| usize::from(v) * HIST_LEVELS / 256;
-                hist[(bin(p[0]) * HIST_LEVELS + bin(p[1])) * HIST_LEVELS + bin(p[2])] += 1.0;
-                hist_n += 1.0;
+                let at = |xx: usize, yy: usize| grey[yy * gw + xx];
+                let gx = if x + 1 < gw {
+                    at(x + 1, y) - at(x, y)
+                } else {
+                    0.0
+                };
+                let gy = if y + 1 < gh {
+                    at(x, y + 1) - at(x, y)
+                } else {
+                    0.0
+                };
+                out.push((gx * gx + gy * gy).sqrt() / mean);
             }
         }
-        for cell in sums {
-            let n = cell[3].max(1.0);
-            out.extend((0..3).map(|c| (cell[c] / n) as f32));
-        }
     }
-    out.extend(hist.iter().map(|v| (v / hist_n.max(1.0)) as f32));
     out
 }
 
@@ -89,16 +125,60 @@ pub fn mean_descriptor(frames: &[Vec<f32>]) -> Option<Vec<f32>> {
     )
 }
 
-/// Pairwise cosine similarities of descriptors centred on their mean (row-major, n×n).
-pub fn similarities(descs: &[Vec<f32>]) -> Vec<Vec<f64>> {
+/// The per-dimension median of descriptors (the lower middle value where their count is
+/// even): what a typical rim looks like. Training keeps the training split's as the
+/// reference the run centres on; `None` without descriptors or when they differ in length.
+pub fn median_descriptor(descs: &[Vec<f32>]) -> Option<Vec<f32>> {
+    let first = descs.first()?;
+    if descs.iter().any(|d| d.len() != first.len()) {
+        return None;
+    }
+    let mut column = Vec::with_capacity(descs.len());
+    Some(
+        (0..first.len())
+            .map(|i| {
+                column.clear();
+                column.extend(descs.iter().map(|d| d[i]));
+                column.sort_by(f32::total_cmp);
+                column[(column.len() - 1) / 2]
+            })
+            .collect(),
+    )
+}
+
+/// Pairwise cosine similarities of descriptors centred on `reference` (row-major, n×n). The
+/// reference is the training split's [`median_descriptor`]: what every rim shares (the image
+/// circle's edge) drops out, and how alike two sequences are does not depend on how many
+/// others the split holds. Where `reference` is `None` or of another length, the split's own
+/// median stands in. A descriptor equal to the reference (a rim with nothing on it), and one
+/// of another length than the rest (a sequence without frames), is alike to nothing (0).
+pub fn similarities(descs: &[Vec<f32>], reference: Option<&[f32]>) -> Vec<Vec<f64>> {
     let n = descs.len();
-    let dim = descs.iter().map(Vec::len).min().unwrap_or(0);
-    let mean: Vec<f64> = (0..dim)
-        .map(|i| descs.iter().map(|d| f64::from(d[i])).sum::<f64>() / n.max(1) as f64)
-        .collect();
+    let dim = reference
+        .filter(|r| descs.iter().any(|d| d.len() == r.len()))
+        .map(<[f32]>::len)
+        .or_else(|| descs.iter().map(Vec::len).find(|&l| l > 0))
+        .unwrap_or(0);
+    let usable: Vec<Vec<f32>> = descs.iter().filter(|d| d.len() == dim).cloned().collect();
+    let own;
+    let centre: &[f32] = match reference {
+        Some(r) if r.len() == dim => r,
+        _ => {
+            own = median_descriptor(&usable).unwrap_or_default();
+            &own
+        }
+    };
     let centred: Vec<Vec<f64>> = descs
         .iter()
-        .map(|d| (0..dim).map(|i| f64::from(d[i]) - mean[i]).collect())
+        .map(|d| {
+            if d.len() != dim || centre.len() != dim {
+                return vec![0.0; dim];
+            }
+            d.iter()
+                .zip(centre)
+                .map(|(&v, &c)| f64::from(v) - f64::from(c))
+                .collect()
+        })
         .collect();
     let norms: Vec<f64> = centred
         .iter()
@@ -319,9 +399,28 @@ mod tests {
         // All share a large constant part; the small parts tell two groups apart.
         let d = |a: f32, b: f32| vec![10.0, 10.0, a, b];
         let descs = vec![d(1.0, 0.0), d(0.9, 0.1), d(0.0, 1.0), d(0.1, 0.9)];
-        let s = similarities(&descs);
-        assert!(s[0][1] > 0.9 && s[0][2] < -0.5, "{s:?}");
+        let s = similarities(&descs, None);
+        assert!(s[0][1] > 0.9 && s[0][2] < 0.0, "{s:?}");
         assert_eq!(group(&s, 0.5), vec![0, 0, 1, 1]);
+        // Centred on a reference, a descriptor equal to it is alike to nothing, and the
+        // result does not depend on which others the split holds.
+        let reference = d(0.5, 0.5);
+        let mut with_bare = descs.clone();
+        with_bare.push(reference.clone());
+        let r = similarities(&with_bare, Some(&reference));
+        assert!(r[4][..4].iter().all(|&v| v == 0.0), "{r:?}");
+        let pair = similarities(&descs[..2], Some(&reference));
+        assert!((pair[0][1] - r[0][1]).abs() < 1e-12);
+    }
+
+    #[test]
+    fn median_descriptor_by_hand() {
+        let m = median_descriptor(&[vec![1.0, 9.0], vec![3.0, 7.0], vec![2.0, 8.0]]).unwrap();
+        assert_eq!(m, vec![2.0, 8.0]);
+        let even = median_descriptor(&[vec![1.0], vec![4.0]]).unwrap();
+        assert_eq!(even, vec![1.0], "the lower middle");
+        assert!(median_descriptor(&[vec![1.0], vec![1.0, 2.0]]).is_none());
+        assert!(median_descriptor(&[]).is_none());
     }
 
     #[test]
@@ -349,25 +448,43 @@ mod tests {
     }
 
     #[test]
-    fn frame_descriptor_reads_each_view() {
+    fn frame_descriptor_reads_the_rim_of_each_view() {
         let rig = Rig::mmaud_default();
-        // Left view red, right view blue, at a quarter size.
-        let img = RgbImage::from_fn(640, 240, |x, _| {
-            if x < 320 {
-                image::Rgb([255, 0, 0])
-            } else {
-                image::Rgb([0, 0, 255])
-            }
-        });
-        let d = frame_descriptor(&img, &rig);
+        // A flat frame has no edges; a dark block at the left view's rim gives edges there
+        // and nowhere else, and a block in the middle of a view (the sky) gives none.
+        let flat = RgbImage::from_pixel(640, 240, image::Rgb([120, 150, 200]));
+        let d = frame_descriptor(&flat, &rig);
         assert_eq!(d.len(), descriptor_len(2));
-        let cells = (GRID.0 * GRID.1) as usize;
-        assert_eq!(&d[0..3], &[1.0, 0.0, 0.0]);
-        assert_eq!(&d[cells * 3..cells * 3 + 3], &[0.0, 0.0, 1.0]);
-        // Histogram: half the samples in the top red bin, half in the top blue bin.
-        let hist = &d[2 * cells * 3..];
-        let top = HIST_LEVELS - 1;
-        assert!((hist[top * HIST_LEVELS * HIST_LEVELS] - 0.5).abs() < 1e-6);
-        assert!((hist[top] - 0.5).abs() < 1e-6);
+        assert!(d.iter().all(|v| v.abs() < 1e-6));
+        let mut rim = flat.clone();
+        for y in 0..40 {
+            for x in 0..60 {
+                rim.put_pixel(x, y, image::Rgb([20, 20, 20]));
+            }
+        }
+        let d = frame_descriptor(&rim, &rig);
+        let half = d.len() / 2;
+        assert!(d[..half].iter().any(|&v| v > 0.1), "edges in the left view");
+        assert!(
+            d[half..].iter().all(|v| v.abs() < 1e-6),
+            "none in the right view"
+        );
+        let mut sky = flat.clone();
+        for y in 100..140 {
+            for x in 140..180 {
+                sky.put_pixel(x, y, image::Rgb([20, 20, 20]));
+            }
+        }
+        let d = frame_descriptor(&sky, &rig);
+        assert!(d.iter().all(|v| v.abs() < 1e-6), "the sky is left out");
+        // Exposure drops out: the same frame half as bright gives the same descriptor.
+        let dim = RgbImage::from_fn(640, 240, |x, y| {
+            image::Rgb(rim.get_pixel(x, y).0.map(|c| c / 2))
+        });
+        let (a, b) = (frame_descriptor(&rim, &rig), frame_descriptor(&dim, &rig));
+        assert!(
+            a.iter().zip(&b).all(|(x, y)| (x - y).abs() < 0.02),
+            "exposure"
+        );
     }
 }

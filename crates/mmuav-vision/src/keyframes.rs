@@ -67,6 +67,15 @@ pub struct Framing {
     /// the prior's guess, which is all such a sequence would otherwise get.
     #[serde(default = "default_far_span")]
     pub far_min_span_px: f64,
+    /// ... and frames up to this far off the axis, degrees: a UAV that stays low over the
+    /// rim is squeezed and often behind the skyline, but where it is all a sequence shows,
+    /// a few crops of it tell more than the prior.
+    #[serde(default = "default_far_off_axis")]
+    pub far_max_off_axis_deg: f64,
+}
+
+fn default_far_off_axis() -> f64 {
+    80.0
 }
 
 fn default_off_axis() -> f64 {
@@ -78,10 +87,12 @@ fn default_far_span() -> f64 {
 }
 
 impl Framing {
-    /// The same framing, reading frames down to `far_min_span_px`.
+    /// The same framing, reading frames down to `far_min_span_px` and out to
+    /// `far_max_off_axis_deg`.
     pub fn far(&self) -> Framing {
         Framing {
             min_span_px: self.far_min_span_px.min(self.min_span_px),
+            max_off_axis_deg: self.far_max_off_axis_deg.max(self.max_off_axis_deg),
             ..*self
         }
     }
@@ -96,6 +107,7 @@ impl Default for Framing {
             min_span_px: 36.0,
             max_off_axis_deg: default_off_axis(),
             far_min_span_px: default_far_span(),
+            far_max_off_axis_deg: default_far_off_axis(),
         }
     }
 }

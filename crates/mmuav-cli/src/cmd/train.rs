@@ -39,8 +39,9 @@ pub struct Args {
     /// without it the calibration is estimated from the split's images and ground truth.
     #[arg(long, value_name = "FILE")]
     pub camera: Option<PathBuf>,
-    /// Epochs of the crop classifier (at most: it stops early when held-out recordings stop
-    /// improving).
+    /// Epochs of the crop classifier. All of them run, on every recording: held-out
+    /// recordings' loss rises long before their accuracy stops rising, so it does not stop
+    /// early.
     #[arg(long, default_value_t = 40)]
     pub image_epochs: usize,
 }

@@ -40,6 +40,10 @@ pub struct Schedule {
     pub patience: Option<usize>,
     /// Seed of the run's `ChaCha8Rng`.
     pub seed: u64,
+    /// Lower the learning rate along a half cosine, from `learning_rate` in the first epoch to
+    /// near zero in the last (`false`: constant). With fixed epochs the last epoch's weights
+    /// are kept, and a decayed rate lets them settle instead of ending on a noisy step.
+    pub cosine: bool,
 }
 
 impl Default for Schedule {
@@ -52,6 +56,7 @@ impl Default for Schedule {
             val_fraction: 0.2,
             patience: Some(6),
             seed: 0,
+            cosine: false,
         }
     }
 }
@@ -70,6 +75,18 @@ impl Schedule {
             return Err(LearnError::Config("val_fraction must lie in [0, 1)".into()));
         }
         Ok(())
+    }
+}
+
+impl Schedule {
+    /// The learning rate of epoch `epoch` (1-based): constant, or on the half cosine from
+    /// `learning_rate` at epoch 1 down to about `learning_rate · (π / 2·epochs)²` at the last.
+    pub fn rate_at(&self, epoch: usize) -> f64 {
+        if !self.cosine || self.epochs <= 1 {
+            return self.learning_rate;
+        }
+        let done = (epoch.saturating_sub(1)) as f64 / self.epochs as f64;
+        self.learning_rate * 0.5 * (1.0 + (std::f64::consts::PI * done).cos())
     }
 }
 
@@ -136,6 +153,7 @@ pub(crate) fn fit<N: Network>(
     let mut best: Option<Best> = None;
     let mut since_best = 0usize;
     for epoch in 1..=schedule.epochs {
+        opt.set_learning_rate(schedule.rate_at(epoch));
         order.shuffle(rng);
         let mut loss_sum = 0f64;
         for (bi, chunk) in order.chunks(schedule.batch_size).enumerate() {
@@ -211,6 +229,30 @@ fn detached<N: Network>(config: &N::Config, vars: &Trainable) -> Result<(N, Weig
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn cosine_rate_falls_from_the_full_rate_to_near_zero() {
+        let s = Schedule {
+            epochs: 40,
+            learning_rate: 2e-3,
+            cosine: true,
+            ..Schedule::default()
+        };
+        assert_eq!(s.rate_at(1), 2e-3);
+        assert!(
+            (s.rate_at(21) - 1e-3).abs() < 1e-12,
+            "half way: half the rate"
+        );
+        let last = s.rate_at(40);
+        let expected = 2e-3 * (std::f64::consts::PI / 80.0).powi(2);
+        assert!(
+            (last - expected).abs() < 0.05 * expected,
+            "{last} vs {expected}"
+        );
+        assert!((1..40).all(|e| s.rate_at(e + 1) < s.rate_at(e)));
+        let flat = Schedule { cosine: false, ..s };
+        assert!((1..=40).all(|e| flat.rate_at(e) == 2e-3));
+    }
     use crate::nn::linear::Linear;
     use candle_core::Device;
     use mmuav_core::features::FeatureSchema;

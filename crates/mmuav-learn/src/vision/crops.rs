@@ -9,8 +9,8 @@
 //! keeps its arms and body visible; the model file records the size and loading refuses
 //! another.
 //!
-//! Network ([`CropNet`]): three 3×3 convolution blocks (16, 32, 64 channels, ReLU; 2×2 max
-//! pooling after the first two), global average pooling and one linear layer to the four
+//! Network ([`CropNet`]): 3×3 convolution blocks (by default three, of 16, 32 and 64 channels;
+//! ReLU; 2×2 max pooling after each but the last), global average pooling and one linear layer to the four
 //! logits, in [`UavType`] index order. Training ([`CropClassifier::fit`]) follows the report:
 //! from `(crop, type, group)` samples, where the group is the real sequence, at most
 //! [`CropTrainConfig::max_per_group`] crops per group (drawn at random), class-balanced by
@@ -58,15 +58,16 @@ pub struct CropConfig {
     /// Side the crops are resized to. This build reads [`CROP_SIZE`] only; the value is
     /// recorded so that a model made for another size is refused on load.
     pub size: usize,
-    /// Channels of the three convolution blocks.
-    pub channels: [usize; 3],
+    /// Channels of the convolution blocks, one entry a block (2×2 max pooling after every
+    /// block but the last, so at most five blocks on a 32 px crop).
+    pub channels: Vec<usize>,
 }
 
 impl Default for CropConfig {
     fn default() -> Self {
         Self {
             size: CROP_SIZE,
-            channels: [16, 32, 64],
+            channels: vec![16, 32, 64],
         }
     }
 }
@@ -79,6 +80,12 @@ impl CropConfig {
                 self.size
             )));
         }
+        if self.channels.is_empty() || self.channels.len() > 5 {
+            return Err(LearnError::Config(format!(
+                "crop classifier: {} convolution blocks, but it takes 1 to 5",
+                self.channels.len()
+            )));
+        }
         positive_sizes("crop classifier channels", &self.channels)
     }
 }
@@ -86,17 +93,20 @@ impl CropConfig {
 /// The crop classifier's layers.
 #[derive(Debug, Clone)]
 pub struct CropNet {
-    pub(crate) convs: [Conv2d; 3],
+    pub(crate) convs: Vec<Conv2d>,
     pub(crate) head: Linear,
 }
 
 impl CropNet {
     /// Logits `[N, 4]` of standardised crops `[N, S, S, 3]`.
     pub fn forward(&self, x: &Tensor) -> Result<Tensor> {
-        let [c1, c2, c3] = &self.convs;
-        let h = max_pool2(&c1.forward_relu(x)?)?;
-        let h = max_pool2(&c2.forward_relu(&h)?)?;
-        let h = c3.forward_relu(&h)?;
+        let mut h = x.clone();
+        for (i, conv) in self.convs.iter().enumerate() {
+            h = conv.forward_relu(&h)?;
+            if i + 1 < self.convs.len() {
+                h = max_pool2(&h)?;
+            }
+        }
         self.head.forward(&global_avg_pool(&h)?)
     }
 }
@@ -117,14 +127,19 @@ impl Network for CropNet {
     }
 
     fn build(config: &CropConfig, p: &mut Params) -> Result<Self> {
-        let [a, b, c] = config.channels;
+        let mut convs = Vec::with_capacity(config.channels.len());
+        let mut from = 3;
+        for (i, &to) in config.channels.iter().enumerate() {
+            convs.push(Conv2d::new(
+                p,
+                &format!("conv{}", i + 1),
+                ConvSpec::same(from, to, 3),
+            )?);
+            from = to;
+        }
         Ok(Self {
-            convs: [
-                Conv2d::new(p, "conv1", ConvSpec::same(3, a, 3))?,
-                Conv2d::new(p, "conv2", ConvSpec::same(a, b, 3))?,
-                Conv2d::new(p, "conv3", ConvSpec::same(b, c, 3))?,
-            ],
-            head: p.scoped("head", |p| Linear::new(p, "w", "b", c, N_TYPES))?,
+            convs,
+            head: p.scoped("head", |p| Linear::new(p, "w", "b", from, N_TYPES))?,
         })
     }
 }
@@ -187,6 +202,7 @@ impl Default for CropTrainConfig {
                 val_fraction: 0.2,
                 patience: Some(8),
                 seed: 0,
+                cosine: false,
             },
             max_per_group: 300,
             augment: CropAugment::default(),

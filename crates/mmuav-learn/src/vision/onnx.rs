@@ -263,7 +263,7 @@ pub fn crop_classifier_onnx(model: &CropClassifier) -> Result<Vec<u8>> {
     for (i, conv) in net.convs.iter().enumerate() {
         x = g.conv(&x, &format!("conv{}", i + 1), conv, None)?;
         x = g.relu(&x);
-        if i < 2 {
+        if i + 1 < net.convs.len() {
             x = g.max_pool(&x);
         }
     }

@@ -338,6 +338,7 @@ impl Default for SpotterTrainConfig {
                 val_fraction: 0.2,
                 patience: Some(6),
                 seed: 0,
+                cosine: false,
             },
             patch: 96,
             patches_per_view: 2,

@@ -77,6 +77,15 @@ pub struct VisionConfig {
     /// ([`VisionModels::classify`]).
     #[serde(default = "yes")]
     pub symmetric: bool,
+    /// The sequence descriptor the fusion threshold was learnt on ([`FUSION_LOOK`]); files
+    /// without it are of look 1.
+    #[serde(default = "first_look")]
+    pub fusion_look: u32,
+    /// The training split's median sequence descriptor, which the run's descriptors are
+    /// centred on before their cosine ([`mmuav_vision::fusion::similarities`]); empty: the
+    /// run's own median.
+    #[serde(default)]
+    pub fusion_reference: Vec<f32>,
 }
 
 fn yes() -> bool {
@@ -87,6 +96,11 @@ fn yes() -> bool {
 /// grey ratio to the sky ([`against_sky`]). A classifier learnt on one look misreads the
 /// other, so loading refuses models of another look.
 pub const CROP_LOOK: u32 = 2;
+
+/// The sequence descriptors this build computes: 1 was a colour grid and histogram, 2 is
+/// the edges of the skyline at each view's rim ([`mmuav_vision::fusion`]). A threshold learnt
+/// on one means nothing on the other, so loading refuses models of another look.
+pub const FUSION_LOOK: u32 = 2;
 
 fn first_look() -> u32 {
     1
@@ -105,6 +119,8 @@ impl Default for VisionConfig {
             refine: Refine::default(),
             crop_look: CROP_LOOK,
             symmetric: true,
+            fusion_look: FUSION_LOOK,
+            fusion_reference: Vec::new(),
         }
     }
 }
@@ -391,7 +407,7 @@ pub fn decide(
     config: &VisionConfig,
     prior: UavType,
 ) -> (Vec<usize>, Vec<Decision>) {
-    let groups = fusion_groups(evidence, config.fusion_threshold);
+    let groups = fusion_groups(evidence, config);
     let ballots: Vec<Ballots> = evidence.iter().map(TypeEvidence::ballots).collect();
     let vote = Vote {
         lidar_weight: config.lidar_weight,
@@ -401,9 +417,9 @@ pub fn decide(
     (groups, d)
 }
 
-/// Fusion groups: sequences with descriptors grouped at `threshold`; those without are each
-/// their own group.
-pub fn fusion_groups(evidence: &[TypeEvidence], threshold: f64) -> Vec<usize> {
+/// Fusion groups: sequences with descriptors grouped at the config's threshold, centred on
+/// its reference; those without descriptors are each their own group.
+pub fn fusion_groups(evidence: &[TypeEvidence], config: &VisionConfig) -> Vec<usize> {
     let with: Vec<usize> = (0..evidence.len())
         .filter(|&i| evidence[i].descriptor.is_some())
         .collect();
@@ -411,8 +427,9 @@ pub fn fusion_groups(evidence: &[TypeEvidence], threshold: f64) -> Vec<usize> {
         .iter()
         .filter_map(|&i| evidence[i].descriptor.clone())
         .collect();
-    let sim = mmuav_vision::fusion::similarities(&descs);
-    let found = mmuav_vision::fusion::group(&sim, threshold);
+    let reference = (!config.fusion_reference.is_empty()).then_some(&config.fusion_reference[..]);
+    let sim = mmuav_vision::fusion::similarities(&descs, reference);
+    let found = mmuav_vision::fusion::group(&sim, config.fusion_threshold);
     let mut groups = vec![usize::MAX; evidence.len()];
     for (k, &i) in with.iter().enumerate() {
         groups[i] = found[k];
@@ -576,6 +593,13 @@ pub fn read_from(source: &dyn ModelSource) -> Result<Option<VisionModels>, Pipel
             "{}: its crop classifier was trained on crops of look {}, this build cuts look {CROP_LOOK} (retrain the type stage with mmuav train)",
             conf.path.display(),
             config.crop_look
+        )));
+    }
+    if config.fusion_look != FUSION_LOOK {
+        return Err(PipelineError::Data(format!(
+            "{}: its fusion threshold was learnt on sequence descriptors of look {}, this build computes look {FUSION_LOOK} (retrain the type stage with mmuav train)",
+            conf.path.display(),
+            config.fusion_look
         )));
     }
     let crops = CropClassifier::read_from(source)?;

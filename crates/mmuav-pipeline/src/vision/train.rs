@@ -9,7 +9,7 @@
 //!    spans most pixels, spread in time, give the training crops, labelled with the sequence's
 //!    type. Their frames also give each sequence's fusion descriptor.
 //! 3. **Fusion threshold**: the lowest at which no group of training sequences mixes two types,
-//!    plus a margin ([`mmuav_vision::fusion::learn_threshold`]); the groups found there are the
+//!    plus [`FUSION_MARGIN`] ([`mmuav_vision::fusion::learn_threshold`]); the groups found there are the
 //!    crops' groups (held out together, capped together).
 //! 4. **Lidar weight**: a classifier trained without a quarter of the groups votes on that
 //!    quarter, and the weight that decides it best is kept
@@ -27,7 +27,9 @@ use mmuav_learn::vision::{CropClassifier, CropConfig, CropSample, CropTrainConfi
 use mmuav_learn::TrainEvent;
 use mmuav_vision::blobs::BlobConfig;
 use mmuav_vision::calibrate::{correspondences, SampledFrames};
-use mmuav_vision::fusion::{group, learn_threshold, similarities, GroupingScore};
+use mmuav_vision::fusion::{
+    group, learn_threshold, median_descriptor, similarities, GroupingScore,
+};
 use mmuav_vision::vote::{learn_lidar_weight, Ballots, Probs};
 use rayon::prelude::*;
 use serde::Serialize;
@@ -86,6 +88,13 @@ fn fixed_epochs(mut c: CropTrainConfig) -> CropTrainConfig {
     c.schedule.patience = None;
     c
 }
+
+/// Added to the lowest threshold at which no training group mixes two types. A wrong merge
+/// is the costly error, and the most alike strangers of a test split may be a little more
+/// alike than the training split's: on the development splits strangers reached 0.37 and
+/// siblings went down to 0.54 (the rim descriptor of [`mmuav_vision::fusion`]), so 0.1 keeps
+/// clear of both.
+pub const FUSION_MARGIN: f64 = 0.1;
 
 /// One view's calibration fit.
 #[derive(Debug, Clone, Serialize)]
@@ -322,8 +331,10 @@ pub fn train_vision(
         .map(|c| c.descriptor.clone().unwrap_or_default())
         .collect();
     let types: Vec<UavType> = inputs.iter().map(|i| i.uav).collect();
-    let sim = similarities(&descs);
-    let th = learn_threshold(&sim, &types, None, 0.02);
+    let with: Vec<Vec<f32>> = descs.iter().filter(|d| !d.is_empty()).cloned().collect();
+    let reference = median_descriptor(&with).unwrap_or_default();
+    let sim = similarities(&descs, Some(&reference));
+    let th = learn_threshold(&sim, &types, None, FUSION_MARGIN);
     let groups = group(&sim, th.threshold);
     let (lidar_weight, heldout_images, heldout_vote) =
         lidar_weight(&inputs, &crops, &groups, opts, progress)?;
@@ -335,6 +346,7 @@ pub fn train_vision(
     let (classifier, val) = fit_crops(&all, opts, progress)?;
     let config = VisionConfig {
         fusion_threshold: th.threshold,
+        fusion_reference: reference,
         lidar_weight,
         calibration: calibration.clone(),
         ..opts.config.clone()

@@ -63,10 +63,14 @@ impl SensorNoise {
     }
 }
 
-/// `rgb` (8-bit RGB, `width × height`) as a PNG, fast compression with adaptive filters.
+/// `rgb` (8-bit RGB, `width × height`) as a PNG, fast compression with the `Sub` filter. The
+/// adaptive filter (each row tries all five) made files 4 % smaller and cost 30 % more time:
+/// one core encoded a 2560×960 frame in 14.8 ms adaptive, 11.3 ms `Sub` (1.40 against
+/// 1.45 MB), and a whole frame (render and encode) went from 21.5 to 16.8 ms
+/// (`taskset -c 0 cargo bench -p mmuav-sim --bench render`).
 pub fn encode_png(rgb: &[u8], width: u32, height: u32) -> Result<Vec<u8>, image::ImageError> {
     let mut out = Vec::with_capacity(rgb.len() / 4);
-    PngEncoder::new_with_quality(&mut out, CompressionType::Fast, FilterType::Adaptive)
+    PngEncoder::new_with_quality(&mut out, CompressionType::Fast, FilterType::Sub)
         .write_image(rgb, width, height, ExtendedColorType::Rgb8)?;
     Ok(out)
 }
