@@ -48,6 +48,8 @@ pub struct TrainOptions {
     pub camera: Option<std::path::PathBuf>,
     /// Epochs of the crop classifier.
     pub image_epochs: usize,
+    /// Epochs of the spotter (at most: it stops early on held-out views); 0 trains none.
+    pub spotter_epochs: usize,
 }
 
 impl TrainOptions {
@@ -75,6 +77,7 @@ impl Default for TrainOptions {
             images: true,
             camera: None,
             image_epochs: 40,
+            spotter_epochs: 30,
         }
     }
 }
@@ -437,6 +440,12 @@ fn train_type_stage(
     };
     vopts.crop_train.schedule.epochs = opts.image_epochs;
     vopts.crop_train.schedule.seed = opts.seed;
+    vopts.spotter_train = (opts.spotter_epochs > 0).then(|| {
+        let mut c = vopts.spotter_train.clone().unwrap_or_default();
+        c.schedule.epochs = opts.spotter_epochs;
+        c.schedule.seed = opts.seed;
+        c
+    });
     train_vision(&inputs, &vopts, &|m: &str| {
         progress(TrainProgress::Vision(m.to_string()))
     })

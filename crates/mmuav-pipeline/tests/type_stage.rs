@@ -9,9 +9,11 @@ use mmuav_camera::{Lens, Rig};
 use mmuav_io::Dataset;
 use mmuav_pipeline::run::run_dataset;
 use mmuav_pipeline::train::{train, TrainOptions};
+use mmuav_pipeline::vision::evidence;
 use mmuav_pipeline::{Method, PipelineConfig, PipelineModels};
 use mmuav_sim::config::CameraSimConfig;
 use mmuav_sim::SimConfig;
+use mmuav_vision::keyframes::Source;
 use mmuav_vision::vote::Evidence;
 
 /// The default rig turned about its vertical axis, with another focal length and centre.
@@ -66,6 +68,7 @@ fn trains_calibrates_and_types_every_sequence() {
         classifier_epochs: 4,
         centre_epochs: 4,
         image_epochs: 3,
+        spotter_epochs: 3,
         original: false,
         ..TrainOptions::default()
     };
@@ -147,6 +150,36 @@ fn trains_calibrates_and_types_every_sequence() {
         voted += usize::from(!o.evidence.keyframes.is_empty());
     }
     assert!(voted >= 2, "keyframes in {voted} of 4 sequences");
+    assert!(res
+        .iter()
+        .flat_map(|r| &r.type_stage.as_ref().unwrap().evidence.keyframes)
+        .all(|k| k.source == Source::Track && k.range_m.is_some()));
+
+    // Without a track, the spotter frames the keyframes (here with its threshold at 0, so
+    // that the 3-epoch spotter's best cells are read whatever their score): boxes inside the
+    // views, no range; without a spotter, such a sequence has no keyframes.
+    let lv = loaded.vision.as_ref().expect("the vision models loaded");
+    assert!(
+        lv.spotter.is_some(),
+        "the spotter was trained, saved and loaded"
+    );
+    let mut eager = lv.clone();
+    eager.config.spotter_detect.threshold = 0.0;
+    let ev = evidence(&test[0], &[], None, &eager).unwrap();
+    assert!(!ev.keyframes.is_empty(), "{:?}", ev.skipped);
+    for k in &ev.keyframes {
+        assert_eq!(k.source, Source::Spotter);
+        assert!(k.range_m.is_none());
+        let cam = &lv.rig.cameras[k.view];
+        assert!(k.roi.x >= cam.offset_x && k.roi.x + k.roi.w <= cam.offset_x + cam.width);
+        assert!(k.roi.y + k.roi.h <= cam.height);
+    }
+    let mut blind = lv.clone();
+    blind.spotter = None;
+    assert!(evidence(&test[0], &[], None, &blind)
+        .unwrap()
+        .keyframes
+        .is_empty());
 
     // The same inputs give the same answer.
     let again = run_dataset(&test, None, &cfg, &loaded, &|_| {}).unwrap();

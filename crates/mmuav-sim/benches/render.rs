@@ -39,7 +39,10 @@ fn render(c: &mut Criterion) {
         b.iter(|| scene.render_into(black_box(1.0), &objects, 3, black_box(&mut img)))
     });
     let rgb = scene.render(1.0, &objects, 3);
-    eprintln!("PNG of one frame: {} bytes", encode_png(&rgb, w as u32, h as u32).unwrap().len());
+    eprintln!(
+        "PNG of one frame: {} bytes",
+        encode_png(&rgb, w as u32, h as u32).unwrap().len()
+    );
     g.bench_function("PNG encoding (fast)", |b| {
         b.iter(|| black_box(encode_png(black_box(&rgb), w as u32, h as u32).unwrap()))
     });

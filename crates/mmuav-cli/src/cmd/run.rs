@@ -149,6 +149,7 @@ pub fn with_camera_overrides(
             rig: r,
             crops: None,
             onnx: None,
+            spotter: None,
             config: VisionConfig {
                 calibration: "given to run (--camera)".into(),
                 ..VisionConfig::default()

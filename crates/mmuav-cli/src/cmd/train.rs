@@ -44,6 +44,10 @@ pub struct Args {
     /// early.
     #[arg(long, default_value_t = 40)]
     pub image_epochs: usize,
+    /// Epochs of the spotter, the image detector for sequences no track frames (at most: it
+    /// stops early on held-out views); 0 trains none.
+    #[arg(long, default_value_t = 30)]
+    pub spotter_epochs: usize,
 }
 
 pub fn run(a: Args) -> Result<()> {
@@ -56,6 +60,7 @@ pub fn run(a: Args) -> Result<()> {
         images: !a.no_images,
         camera: a.camera,
         image_epochs: a.image_epochs,
+        spotter_epochs: a.spotter_epochs,
         ..TrainOptions::default()
     };
     train_into(&a.data, &a.models, &opts)?;
@@ -188,13 +193,8 @@ fn print_vision(v: &mmuav_pipeline::vision::VisionTrainReport) {
     }
     let pct = |x: Option<f64>| x.map_or("-".to_string(), |a| format!("{:.3}", a));
     eprintln!(
-        "          {} crops (per type {:?}); fusion threshold {:.3}: purity {:.3}, completeness {:.3}, {} groups",
-        v.crops,
-        v.crops_per_type,
-        v.fusion_threshold,
-        v.fusion.purity,
-        v.fusion.completeness,
-        v.fusion.groups
+        "          {} crops (per type {:?}); fusion threshold {:.3}: {} groups, type purity {:.3}",
+        v.crops, v.crops_per_type, v.fusion_threshold, v.fusion.groups, v.fusion.purity,
     );
     eprintln!(
         "          lidar weight {:.2}; held-out accuracy images {} vote {}; classifier val accuracy {}",
@@ -203,4 +203,14 @@ fn print_vision(v: &mmuav_pipeline::vision::VisionTrainReport) {
         pct(v.heldout_vote),
         pct(v.classifier_val_accuracy)
     );
+    match &v.spotter {
+        Some(s) => eprintln!(
+            "          spotter: {} views ({} with the UAV); held-out recall {}, precision {}",
+            s.views,
+            s.views_with_uav,
+            pct(s.val_recall),
+            pct(s.val_precision)
+        ),
+        None => eprintln!("          spotter: none (no training view shows the UAV near enough)"),
+    }
 }

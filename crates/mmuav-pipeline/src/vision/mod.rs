@@ -21,12 +21,12 @@ use std::path::Path;
 use image::RgbImage;
 use mmuav_camera::{Rig, Roi};
 use mmuav_core::{Modality, Point, Stamped, Timestamp, UavType};
-use mmuav_io::image::{load_frames, Pick, ReadOptions};
+use mmuav_io::image::{load_frames, Downscale, Pick, ReadOptions};
 use mmuav_io::Sequence;
-use mmuav_learn::vision::CropClassifier;
+use mmuav_learn::vision::{CropClassifier, DetectParams, Spotter};
 use mmuav_learn::ModelSource;
 use mmuav_vision::fusion::{frame_descriptor, mean_descriptor};
-use mmuav_vision::keyframes::{select, track_candidates, Candidate, Framing};
+use mmuav_vision::keyframes::{select, track_candidates, Candidate, Framing, Source};
 use mmuav_vision::onnx::OnnxClassifier;
 use mmuav_vision::refine::{against_sky, Refine};
 use mmuav_vision::vote::{Ballots, Decision, Probs, Vote};
@@ -86,7 +86,30 @@ pub struct VisionConfig {
     /// run's own median.
     #[serde(default)]
     pub fusion_reference: Vec<f32>,
+    /// Frames of a sequence the spotter reads (downscaled by [`SPOTTER_DOWNSCALE`]) where no
+    /// track gives a candidate.
+    #[serde(default = "default_spotter_frames")]
+    pub spotter_frames: usize,
+    /// How the spotter's heat map becomes candidates.
+    #[serde(default)]
+    pub spotter_detect: DetectParams,
+    /// Side of the box cut around a spotter candidate (full-resolution pixels) before it
+    /// closes on the object ([`Refine`]): the spotter does not know the range.
+    #[serde(default = "default_spotter_box")]
+    pub spotter_box_px: f64,
 }
+
+fn default_spotter_frames() -> usize {
+    8
+}
+
+fn default_spotter_box() -> f64 {
+    64.0
+}
+
+/// The spotter reads frames shrunk by this factor (a UAV within ~10 m still spans a few
+/// pixels there, and a 320×240 view costs a few milliseconds).
+pub const SPOTTER_DOWNSCALE: Downscale = Downscale::X4;
 
 fn yes() -> bool {
     true
@@ -121,6 +144,9 @@ impl Default for VisionConfig {
             symmetric: true,
             fusion_look: FUSION_LOOK,
             fusion_reference: Vec::new(),
+            spotter_frames: default_spotter_frames(),
+            spotter_detect: DetectParams::default(),
+            spotter_box_px: default_spotter_box(),
         }
     }
 }
@@ -133,6 +159,8 @@ pub struct VisionModels {
     /// A user's ONNX crop classifier, used instead of `crops` where given (`mmuav run
     /// --type-onnx`); never saved with the models.
     pub onnx: Option<OnnxClassifier>,
+    /// The image detector for sequences no track frames (trained by `mmuav train`).
+    pub spotter: Option<Spotter>,
     pub config: VisionConfig,
 }
 
@@ -218,6 +246,13 @@ pub struct KeyframeVote {
     pub span_px: f64,
     pub range_m: Option<f64>,
     pub probs: Probs,
+    /// What framed it: the track, or the spotter where no track did.
+    #[serde(default = "track_source")]
+    pub source: Source,
+}
+
+fn track_source() -> Source {
+    Source::Track
 }
 
 /// What one sequence offers the vote.
@@ -312,6 +347,7 @@ pub(crate) fn keyframes(
     config: &VisionConfig,
     k: usize,
     gap_us: i64,
+    spotter: Option<&Spotter>,
 ) -> Keyframes {
     let frames = seq.frames(Modality::Image);
     let times: Vec<Timestamp> = frames.iter().map(|f| f.t).collect();
@@ -319,6 +355,10 @@ pub(crate) fn keyframes(
     let mut cands = track_candidates(rig, &times, at, &config.framing);
     if cands.is_empty() {
         cands = track_candidates(rig, &times, at, &config.framing.far());
+    }
+    let mut spotter_notes = Vec::new();
+    if let (true, Some(sp)) = (cands.is_empty(), spotter) {
+        (cands, spotter_notes) = spotter_candidates(seq, rig, sp, config);
     }
     let keys: Vec<Candidate> = select(&cands, k, gap_us);
     let mut picks: Vec<Pick> = keys.iter().map(|c| Pick::Index(c.frame)).collect();
@@ -340,15 +380,95 @@ pub(crate) fn keyframes(
             Some((c, crop, roi))
         })
         .collect();
+    let mut skipped: Vec<String> = notes
+        .skipped
+        .iter()
+        .map(|s| format!("{}: {}", s.path.display(), s.reason))
+        .collect();
+    skipped.extend(spotter_notes);
     Keyframes {
         crops,
         descriptor: mean_descriptor(&descs),
-        skipped: notes
-            .skipped
-            .iter()
-            .map(|s| format!("{}: {}", s.path.display(), s.reason))
-            .collect(),
+        skipped,
     }
+}
+
+/// Candidates from the spotter, for a sequence no track frames: `config.spotter_frames`
+/// frames spread in time, decoded at [`SPOTTER_DOWNSCALE`], each view searched, each find a
+/// `spotter_box_px` box at full resolution with the find's probability as its confidence.
+/// Frames that do not decode, and views the spotter fails on, are named in the notes.
+fn spotter_candidates(
+    seq: &Sequence,
+    rig: &Rig,
+    spotter: &Spotter,
+    config: &VisionConfig,
+) -> (Vec<Candidate>, Vec<String>) {
+    let frames = seq.frames(Modality::Image);
+    let picks: Vec<Pick> = spread(frames.len(), config.spotter_frames)
+        .into_iter()
+        .map(Pick::Index)
+        .collect();
+    let opts = ReadOptions {
+        downscale: SPOTTER_DOWNSCALE,
+        ..ReadOptions::expecting(rig.width, rig.height)
+    };
+    let (loaded, read) = load_frames(seq, &picks, &opts);
+    let mut notes: Vec<String> = read
+        .skipped
+        .iter()
+        .map(|s| format!("{} (spotter): {}", s.path.display(), s.reason))
+        .collect();
+    let f = f64::from(SPOTTER_DOWNSCALE.factor());
+    let mut out = Vec::new();
+    for fr in &loaded {
+        let Some(meta) = frames.get(fr.index) else {
+            continue;
+        };
+        for (vi, cam) in rig.cameras.iter().enumerate() {
+            let Some(view) = spotter_view(&fr.image, cam) else {
+                continue;
+            };
+            let found = match spotter.detect(&view, &config.spotter_detect) {
+                Ok(found) => found,
+                Err(e) => {
+                    notes.push(format!(
+                        "{}: frame {} view {vi}: spotter: {e}",
+                        seq.name, fr.index
+                    ));
+                    continue;
+                }
+            };
+            for c in found {
+                let at = mmuav_camera::Pixel {
+                    u: (f64::from(c.x) + 0.5) * f - 0.5 + f64::from(cam.offset_x),
+                    v: (f64::from(c.y) + 0.5) * f - 0.5,
+                };
+                let Some(roi) = cam.square(at, config.spotter_box_px) else {
+                    continue;
+                };
+                out.push(Candidate {
+                    frame: fr.index,
+                    t: meta.t,
+                    view: vi,
+                    roi,
+                    confidence: f64::from(c.score),
+                    range_m: None,
+                    span_px: None,
+                    source: Source::Spotter,
+                });
+            }
+        }
+    }
+    (out, notes)
+}
+
+/// One view of a frame decoded at [`SPOTTER_DOWNSCALE`]; `None` where the view lies outside
+/// the image.
+pub(crate) fn spotter_view(img: &RgbImage, cam: &mmuav_camera::Camera) -> Option<RgbImage> {
+    let f = SPOTTER_DOWNSCALE.factor();
+    let (x0, w, h) = (cam.offset_x / f, cam.width / f, cam.height / f);
+    (w > 0 && h > 0 && x0 + w <= img.width() && h <= img.height())
+        .then(|| image::imageops::crop_imm(img, x0, 0, w, h).to_image())
 }
 
 /// One sequence's evidence: keyframes from `track` (the UAV's positions, time-sorted), their
@@ -369,7 +489,15 @@ pub fn evidence(
         return Ok(ev);
     }
     let c = &vm.config;
-    let kf = keyframes(seq, track, &vm.rig, c, c.keyframes, c.keyframe_gap_us);
+    let kf = keyframes(
+        seq,
+        track,
+        &vm.rig,
+        c,
+        c.keyframes,
+        c.keyframe_gap_us,
+        vm.spotter.as_ref(),
+    );
     ev.skipped = kf.skipped;
     ev.descriptor = kf.descriptor;
     let (meta, crops): (Vec<(Candidate, Roi)>, Vec<RgbImage>) = kf
@@ -396,6 +524,7 @@ pub fn evidence(
             span_px: c.span_px.unwrap_or(c.confidence),
             range_m: c.range_m,
             probs: p,
+            source: c.source,
         })
         .collect();
     Ok(ev)
@@ -572,6 +701,10 @@ pub fn save(vm: &VisionModels, dir: &Path) -> Result<(), PipelineError> {
         c.save(dir)
             .map_err(|e| PipelineError::Data(e.to_string()))?;
     }
+    if let Some(sp) = &vm.spotter {
+        sp.save(dir)
+            .map_err(|e| PipelineError::Data(e.to_string()))?;
+    }
     Ok(())
 }
 
@@ -603,10 +736,12 @@ pub fn read_from(source: &dyn ModelSource) -> Result<Option<VisionModels>, Pipel
         )));
     }
     let crops = CropClassifier::read_from(source)?;
+    let spotter = Spotter::read_from(source)?;
     Ok(Some(VisionModels {
         rig,
         crops,
         onnx: None,
+        spotter,
         config,
     }))
 }
@@ -673,6 +808,7 @@ mod tests {
                     span_px: 40.0,
                     range_m: None,
                     probs: *p,
+                    source: Source::Track,
                 })
                 .collect(),
             lidar,

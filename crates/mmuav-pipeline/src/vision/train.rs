@@ -23,7 +23,10 @@ use mmuav_camera::Rig;
 use mmuav_core::{Modality, Point, Stamped, UavType};
 use mmuav_io::image::{load_frames, Downscale, Pick, ReadOptions};
 use mmuav_io::Sequence;
-use mmuav_learn::vision::{CropClassifier, CropConfig, CropSample, CropTrainConfig};
+use mmuav_learn::vision::{
+    CropClassifier, CropConfig, CropSample, CropTrainConfig, Spotter, SpotterConfig, SpotterSample,
+    SpotterTrainConfig,
+};
 use mmuav_learn::TrainEvent;
 use mmuav_vision::blobs::BlobConfig;
 use mmuav_vision::calibrate::{correspondences, SampledFrames};
@@ -34,7 +37,10 @@ use mmuav_vision::vote::{learn_lidar_weight, Ballots, Probs};
 use rayon::prelude::*;
 use serde::Serialize;
 
-use super::{classify_with, interpolate, keyframes, spread, VisionConfig, VisionModels};
+use super::{
+    classify_with, interpolate, keyframes, spotter_view, spread, VisionConfig, VisionModels,
+    SPOTTER_DOWNSCALE,
+};
 use crate::PipelineError;
 
 /// One labelled training sequence.
@@ -61,6 +67,10 @@ pub struct VisionTrainOptions {
     /// Every `holdout_every`-th group is held out to set the lidar weight.
     pub holdout_every: usize,
     pub crop_train: CropTrainConfig,
+    /// Frames per sequence read (downscaled, [`SPOTTER_DOWNSCALE`]) to train the spotter.
+    pub spotter_frames: usize,
+    /// How the spotter trains; `None`: no spotter.
+    pub spotter_train: Option<SpotterTrainConfig>,
     pub config: VisionConfig,
 }
 
@@ -73,6 +83,8 @@ impl Default for VisionTrainOptions {
             crop_frames: 100,
             holdout_every: 4,
             crop_train: fixed_epochs(CropTrainConfig::default()),
+            spotter_frames: 6,
+            spotter_train: Some(SpotterTrainConfig::default()),
             config: VisionConfig::default(),
         }
     }
@@ -123,6 +135,8 @@ pub struct VisionTrainReport {
     pub heldout_images: Option<f64>,
     pub heldout_vote: Option<f64>,
     pub classifier_val_accuracy: Option<f64>,
+    /// The spotter's training, where one was trained.
+    pub spotter: Option<SpotterReport>,
 }
 
 /// A sequence's crops (with each one's span in pixels) and descriptor.
@@ -200,6 +214,7 @@ fn crops_of(inp: &VisionInput, rig: &Rig, opts: &VisionTrainOptions) -> SeqCrops
         &opts.config,
         opts.crop_frames,
         50_000,
+        None,
     );
     SeqCrops {
         crops: kf
@@ -249,6 +264,115 @@ fn fit_crops(
     })
     .map_err(|e| PipelineError::Data(format!("crop classifier: {e}")))?;
     Ok((model, val))
+}
+
+/// Smallest span (full-resolution pixels) of the UAV's body at which a spotter view counts it
+/// as a target: below it the UAV is a pixel or two of the shrunk view, and such views are
+/// left out of the spotter's training rather than taught as empty sky.
+const SPOTTER_MIN_SPAN_PX: f64 = 8.0;
+/// The body size those spans are of, metres (the Mavic 3's diagonal).
+const SPOTTER_BODY_M: f64 = 0.38;
+
+/// The spotter's training views of one sequence: `opts.spotter_frames` frames spread in time,
+/// each view with the ground truth's pixel where the UAV spans at least
+/// [`SPOTTER_MIN_SPAN_PX`], or none where it is out of the view.
+fn spotter_samples(inp: &VisionInput, rig: &Rig, opts: &VisionTrainOptions) -> Vec<SpotterSample> {
+    let frames = inp.seq.frames(Modality::Image);
+    let picks: Vec<Pick> = spread(frames.len(), opts.spotter_frames)
+        .into_iter()
+        .map(Pick::Index)
+        .collect();
+    let read = ReadOptions {
+        downscale: SPOTTER_DOWNSCALE,
+        ..ReadOptions::expecting(rig.width, rig.height)
+    };
+    let (loaded, _) = load_frames(inp.seq, &picks, &read);
+    let f = f64::from(SPOTTER_DOWNSCALE.factor());
+    let mut out = Vec::new();
+    for fr in &loaded {
+        let Some(meta) = frames.get(fr.index) else {
+            continue;
+        };
+        let p = interpolate(&inp.truth, meta.t);
+        for cam in &rig.cameras {
+            let Some(view) = spotter_view(&fr.image, cam) else {
+                continue;
+            };
+            let seen =
+                p.and_then(|p| Some((cam.project(&p)?, cam.pixels_across(&p, SPOTTER_BODY_M)?)));
+            let targets = match seen {
+                None => Vec::new(),
+                Some((_, span)) if span < SPOTTER_MIN_SPAN_PX => continue,
+                Some((px, _)) => {
+                    let x = ((px.u - f64::from(cam.offset_x) + 0.5) / f - 0.5) as f32;
+                    let y = ((px.v + 0.5) / f - 0.5) as f32;
+                    let inside =
+                        x >= 0.0 && y >= 0.0 && x < view.width() as f32 && y < view.height() as f32;
+                    if !inside {
+                        continue;
+                    }
+                    vec![[x, y]]
+                }
+            };
+            out.push(SpotterSample {
+                image: view,
+                targets,
+            });
+        }
+    }
+    out
+}
+
+/// What training the spotter found.
+#[derive(Debug, Clone, Serialize)]
+pub struct SpotterReport {
+    pub views: usize,
+    pub views_with_uav: usize,
+    /// On the held-out views: the share of UAVs found, and of finds that were UAVs.
+    pub val_recall: Option<f64>,
+    pub val_precision: Option<f64>,
+}
+
+/// Trains the spotter on every sequence's views, where the options ask for one and some
+/// view shows a UAV.
+fn fit_spotter(
+    inputs: &[VisionInput],
+    rig: &Rig,
+    opts: &VisionTrainOptions,
+    progress: &(dyn Fn(&str) + Sync),
+) -> Result<(Option<Spotter>, Option<SpotterReport>), PipelineError> {
+    let Some(cfg) = &opts.spotter_train else {
+        return Ok((None, None));
+    };
+    progress("reading the spotter's views");
+    let samples: Vec<SpotterSample> = inputs
+        .par_iter()
+        .flat_map_iter(|inp| spotter_samples(inp, rig, opts))
+        .collect();
+    let with_uav = samples.iter().filter(|s| !s.targets.is_empty()).count();
+    if with_uav == 0 {
+        return Ok((None, None));
+    }
+    let mut report = SpotterReport {
+        views: samples.len(),
+        views_with_uav: with_uav,
+        val_recall: None,
+        val_precision: None,
+    };
+    let model = Spotter::fit(&samples, &SpotterConfig::default(), cfg, &mut |e| {
+        if let TrainEvent::Epoch(r) = &e {
+            if let Some(m) = &r.val_metrics {
+                report.val_recall = Some(f64::from(m.recall));
+                report.val_precision = Some(f64::from(m.precision));
+            }
+            progress(&format!(
+                "spotter epoch {}: loss {:.3}",
+                r.epoch, r.train_loss
+            ));
+        }
+    })
+    .map_err(|e| PipelineError::Data(format!("spotter: {e}")))?;
+    Ok((Some(model), Some(report)))
 }
 
 /// The held-out quarter's vote: the lidar weight, and the accuracy of images alone and of
@@ -344,6 +468,7 @@ pub fn train_vision(
         crops_per_type[usize::from(s.uav.index())] += 1;
     }
     let (classifier, val) = fit_crops(&all, opts, progress)?;
+    let (spotter, spotter_report) = fit_spotter(&inputs, &rig, opts, progress)?;
     let config = VisionConfig {
         fusion_threshold: th.threshold,
         fusion_reference: reference,
@@ -363,12 +488,14 @@ pub fn train_vision(
         heldout_images,
         heldout_vote,
         classifier_val_accuracy: val,
+        spotter: spotter_report,
     };
     Ok(Some((
         VisionModels {
             rig,
             crops: Some(classifier),
             onnx: None,
+            spotter,
             config,
         },
         report,
