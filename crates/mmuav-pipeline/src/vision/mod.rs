@@ -404,15 +404,7 @@ fn spotter_candidates(
     config: &VisionConfig,
 ) -> (Vec<Candidate>, Vec<String>) {
     let frames = seq.frames(Modality::Image);
-    let picks: Vec<Pick> = spread(frames.len(), config.spotter_frames)
-        .into_iter()
-        .map(Pick::Index)
-        .collect();
-    let opts = ReadOptions {
-        downscale: SPOTTER_DOWNSCALE,
-        ..ReadOptions::expecting(rig.width, rig.height)
-    };
-    let (loaded, read) = load_frames(seq, &picks, &opts);
+    let (loaded, read) = spotter_frames(seq, rig, config.spotter_frames);
     let mut notes: Vec<String> = read
         .skipped
         .iter()
@@ -460,6 +452,27 @@ fn spotter_candidates(
         }
     }
     (out, notes)
+}
+
+/// `n` frames of `seq` spread in time, decoded at [`SPOTTER_DOWNSCALE`]: what the spotter
+/// reads, in training and in a run.
+pub(crate) fn spotter_frames(
+    seq: &Sequence,
+    rig: &Rig,
+    n: usize,
+) -> (
+    Vec<mmuav_io::image::LoadedFrame>,
+    mmuav_io::image::ImageNotes,
+) {
+    let picks: Vec<Pick> = spread(seq.frames(Modality::Image).len(), n)
+        .into_iter()
+        .map(Pick::Index)
+        .collect();
+    let opts = ReadOptions {
+        downscale: SPOTTER_DOWNSCALE,
+        ..ReadOptions::expecting(rig.width, rig.height)
+    };
+    load_frames(seq, &picks, &opts)
 }
 
 /// One view of a frame decoded at [`SPOTTER_DOWNSCALE`]; `None` where the view lies outside

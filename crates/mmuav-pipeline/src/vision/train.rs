@@ -38,8 +38,8 @@ use rayon::prelude::*;
 use serde::Serialize;
 
 use super::{
-    classify_with, interpolate, keyframes, spotter_view, spread, VisionConfig, VisionModels,
-    SPOTTER_DOWNSCALE,
+    classify_with, interpolate, keyframes, spotter_frames, spotter_view, spread, VisionConfig,
+    VisionModels, SPOTTER_DOWNSCALE,
 };
 use crate::PipelineError;
 
@@ -278,15 +278,7 @@ const SPOTTER_BODY_M: f64 = 0.38;
 /// [`SPOTTER_MIN_SPAN_PX`], or none where it is out of the view.
 fn spotter_samples(inp: &VisionInput, rig: &Rig, opts: &VisionTrainOptions) -> Vec<SpotterSample> {
     let frames = inp.seq.frames(Modality::Image);
-    let picks: Vec<Pick> = spread(frames.len(), opts.spotter_frames)
-        .into_iter()
-        .map(Pick::Index)
-        .collect();
-    let read = ReadOptions {
-        downscale: SPOTTER_DOWNSCALE,
-        ..ReadOptions::expecting(rig.width, rig.height)
-    };
-    let (loaded, _) = load_frames(inp.seq, &picks, &read);
+    let (loaded, _) = spotter_frames(inp.seq, rig, opts.spotter_frames);
     let f = f64::from(SPOTTER_DOWNSCALE.factor());
     let mut out = Vec::new();
     for fr in &loaded {
