@@ -233,6 +233,11 @@ pub fn type_summary(results: &[SequenceResult]) -> String {
     }
     let with_images = staged.iter().filter(|o| o.evidence.frames > 0).count();
     let keyframes: usize = staged.iter().map(|o| o.evidence.keyframes.len()).sum();
+    let spotted = staged
+        .iter()
+        .flat_map(|o| &o.evidence.keyframes)
+        .filter(|k| k.source == mmuav_vision::keyframes::Source::Spotter)
+        .count();
     let skipped: usize = staged.iter().map(|o| o.evidence.skipped.len()).sum();
     let mut groups: Vec<usize> = staged.iter().map(|o| o.group).collect();
     groups.sort_unstable();
@@ -243,7 +248,7 @@ pub fn type_summary(results: &[SequenceResult]) -> String {
     }
     let by: Vec<String> = by.iter().map(|(k, n)| format!("{n} by {k}")).collect();
     format!(
-        "type: {with_images} of {} sequences with images, {keyframes} keyframes voted, {} fused groups; decided {}{}",
+        "type: {with_images} of {} sequences with images, {keyframes} keyframes ({spotted} framed by the spotter, which vote only in groups no track framed), {} fused groups; decided {}{}",
         staged.len(),
         groups.len(),
         by.join(", "),

@@ -550,7 +550,8 @@ pub fn decide(
     prior: UavType,
 ) -> (Vec<usize>, Vec<Decision>) {
     let groups = fusion_groups(evidence, config);
-    let ballots: Vec<Ballots> = evidence.iter().map(TypeEvidence::ballots).collect();
+    let refs: Vec<&TypeEvidence> = evidence.iter().collect();
+    let ballots = ballots_in(&refs, &groups);
     let vote = Vote {
         lidar_weight: config.lidar_weight,
         prior,
@@ -649,6 +650,35 @@ pub fn apply(
     Ok(())
 }
 
+/// Each sequence's ballots when the split is grouped as `groups`. The spotter's keyframes (no
+/// range, no track behind them) vote only in groups where no member has a keyframe framed by
+/// its track: on a fresh split one spotter pair of crops outvoted a sibling's four track
+/// keyframes and turned an M30 recording into an M300.
+fn ballots_in(evidence: &[&TypeEvidence], groups: &[usize]) -> Vec<Ballots> {
+    let tracked: std::collections::BTreeSet<usize> = evidence
+        .iter()
+        .zip(groups)
+        .filter(|(ev, _)| ev.keyframes.iter().any(|k| k.source == Source::Track))
+        .map(|(_, &g)| g)
+        .collect();
+    evidence
+        .iter()
+        .zip(groups)
+        .map(|(ev, g)| {
+            let mut b = ev.ballots();
+            if tracked.contains(g) {
+                b.keyframes = ev
+                    .keyframes
+                    .iter()
+                    .filter(|k| k.source == Source::Track)
+                    .map(|k| k.probs)
+                    .collect();
+            }
+            b
+        })
+        .collect()
+}
+
 /// The type stage's ablation: each sequence's answer with parts of the vote left out, from
 /// what the stage saw (`outcomes`, one per sequence of a split, in its order):
 /// `lidar cue alone`, `images alone` (each sequence's own keyframes, no fusion, no lidar),
@@ -661,15 +691,13 @@ pub fn variants(
 ) -> Vec<(&'static str, Vec<UavType>)> {
     let own: Vec<usize> = (0..outcomes.len()).collect();
     let fused: Vec<usize> = outcomes.iter().map(|o| o.group).collect();
-    let ballots = |images: bool, lidar: bool| -> Vec<Ballots> {
-        outcomes
-            .iter()
-            .map(|o| {
-                let b = o.evidence.ballots();
-                Ballots {
-                    keyframes: if images { b.keyframes } else { Vec::new() },
-                    lidar: if lidar { b.lidar } else { None },
-                }
+    let evidence: Vec<&TypeEvidence> = outcomes.iter().map(|o| &o.evidence).collect();
+    let ballots = |groups: &[usize], images: bool, lidar: bool| -> Vec<Ballots> {
+        ballots_in(&evidence, groups)
+            .into_iter()
+            .map(|b| Ballots {
+                keyframes: if images { b.keyframes } else { Vec::new() },
+                lidar: if lidar { b.lidar } else { None },
             })
             .collect()
     };
@@ -684,16 +712,22 @@ pub fn variants(
         .collect()
     };
     vec![
-        ("lidar cue alone", run(&own, &ballots(false, true), 1.0)),
-        ("images alone", run(&own, &ballots(true, false), 0.0)),
-        ("images + fusion", run(&fused, &ballots(true, false), 0.0)),
+        (
+            "lidar cue alone",
+            run(&own, &ballots(&own, false, true), 1.0),
+        ),
+        ("images alone", run(&own, &ballots(&own, true, false), 0.0)),
+        (
+            "images + fusion",
+            run(&fused, &ballots(&fused, true, false), 0.0),
+        ),
         (
             "images + lidar cue",
-            run(&own, &ballots(true, true), lidar_weight),
+            run(&own, &ballots(&own, true, true), lidar_weight),
         ),
         (
             "images + fusion + lidar cue",
-            run(&fused, &ballots(true, true), lidar_weight),
+            run(&fused, &ballots(&fused, true, true), lidar_weight),
         ),
     ]
 }
@@ -863,6 +897,29 @@ mod tests {
             get("images + fusion + lidar cue"),
             vec![Phantom4, Phantom4, Phantom4]
         );
+    }
+
+    #[test]
+    fn spotter_keyframes_vote_only_where_no_track_framed_the_group() {
+        let m300 = [0.0, 0.0, 1.0, 0.0];
+        let m30 = [0.1, 0.6, 0.2, 0.1];
+        let spotted = |name: &str, group: usize| {
+            let mut o = outcome(name, group, &[m300, m300, m300], None);
+            for k in &mut o.evidence.keyframes {
+                k.source = Source::Spotter;
+            }
+            o
+        };
+        // a: one M30 keyframe from its track; b, in a's group: three M300 keyframes from the
+        // spotter; c: spotter keyframes alone in its group.
+        let a = outcome("a", 0, &[m30], None);
+        let (b, c) = (spotted("b", 0), spotted("c", 1));
+        let v = variants(&[&a, &b, &c], 0.0, UavType::Mavic3);
+        let get = |name: &str| v.iter().find(|(n, _)| *n == name).unwrap().1.clone();
+        use UavType::*;
+        assert_eq!(get("images + fusion"), vec![M30, M30, M300]);
+        // Unfused, b is a group of its own without a track keyframe: its spotter votes.
+        assert_eq!(get("images alone"), vec![M30, M300, M300]);
     }
 
     #[test]
