@@ -178,7 +178,7 @@ fn run_takes_a_calibration_and_a_user_classifier_or_says_why_not() {
     let j = junk.to_str().unwrap();
     // The built-in models have no camera part: an ONNX classifier alone has nothing to frame with.
     let (ok, _, err) = mmuav(&["run", "--data", d, "--out", o, "--type-onnx", j]);
-    assert!(!ok && err.contains("needs a camera calibration"), "{err}");
+    assert!(!ok && err.contains("need a camera calibration"), "{err}");
     // With the rendered calibration, the broken model is named.
     let cam = data.join("camera-truth.json");
     let c = cam.to_str().unwrap();

@@ -14,6 +14,8 @@ use mmuav_pipeline::{Method, PipelineConfig, PipelineModels};
 use mmuav_sim::config::CameraSimConfig;
 use mmuav_sim::SimConfig;
 use mmuav_vision::keyframes::Source;
+use mmuav_vision::onnx::{OnnxConfig, OnnxDetector};
+use mmuav_vision::onnx_build::fixed_boxes_model;
 use mmuav_vision::vote::Evidence;
 
 /// The default rig turned about its vertical axis, with another focal length and centre.
@@ -180,6 +182,34 @@ fn trains_calibrates_and_types_every_sequence() {
         .unwrap()
         .keyframes
         .is_empty());
+
+    // A user's ONNX detector takes the spotter's place: one box at the centre of its
+    // 128×128 input, (64, 64), is the centre of the view, (640, 480) of a 1280×960 view.
+    let onnx = dir.path().join("detector.onnx");
+    std::fs::write(
+        &onnx,
+        fixed_boxes_model(&[[64.0, 64.0, 8.0, 8.0]], &[vec![0.9]], 128, true),
+    )
+    .unwrap();
+    let mut user = lv.clone();
+    let config = OnnxConfig {
+        input: (128, 128),
+        class: 0,
+        ..Default::default()
+    };
+    user.detector = Some(OnnxDetector::load(&onnx, config).unwrap());
+    let ev = evidence(&test[0], &[], None, &user).unwrap();
+    assert!(!ev.keyframes.is_empty(), "{:?}", ev.skipped);
+    for k in &ev.keyframes {
+        assert_eq!(k.source, Source::Onnx);
+        let cam = &lv.rig.cameras[k.view];
+        let cx = f64::from(k.roi.x) + f64::from(k.roi.w) / 2.0 - f64::from(cam.offset_x);
+        let cy = f64::from(k.roi.y) + f64::from(k.roi.h) / 2.0;
+        assert!(
+            (cx - 640.0).abs() < 60.0 && (cy - 480.0).abs() < 60.0,
+            "{k:?}"
+        );
+    }
 
     // The same inputs give the same answer.
     let again = run_dataset(&test, None, &cfg, &loaded, &|_| {}).unwrap();

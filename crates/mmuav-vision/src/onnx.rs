@@ -124,6 +124,7 @@ fn with_first_output<R>(
 }
 
 /// A loaded detector.
+#[derive(Clone)]
 pub struct OnnxDetector {
     path: PathBuf,
     plan: Plan,

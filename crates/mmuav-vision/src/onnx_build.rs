@@ -150,3 +150,54 @@ impl Graph {
         model.encode_to_vec()
     }
 }
+
+/// A stand-in YOLO-style detector for tests and examples: its output is the fixed `boxes`
+/// (centre x, centre y, width, height in input pixels) with their class `scores`, as
+/// `[1, 4 + classes, n]` (channels first) or `[1, n, 4 + classes]`, plus zero times the input's
+/// mean so that the input flows through the graph. Input `[1, 3, side, side]`.
+pub fn fixed_boxes_model(
+    boxes: &[[f32; 4]],
+    scores: &[Vec<f32>],
+    side: i64,
+    channels_first: bool,
+) -> Vec<u8> {
+    let n = boxes.len();
+    let classes = scores.first().map_or(0, Vec::len);
+    let ch = 4 + classes;
+    let mut data = vec![0f32; ch * n];
+    for (k, (b, sc)) in boxes.iter().zip(scores).enumerate() {
+        let row = b
+            .iter()
+            .copied()
+            .chain((0..classes).map(|j| sc.get(j).copied().unwrap_or(0.0)));
+        for (c, v) in row.enumerate() {
+            let i = if channels_first {
+                c * n + k
+            } else {
+                k * ch + c
+            };
+            data[i] = v;
+        }
+    }
+    let dims = if channels_first {
+        vec![1, ch as i64, n as i64]
+    } else {
+        vec![1, n as i64, ch as i64]
+    };
+    let mut g = Graph::default();
+    g.input("image", &[1, 3, side, side])
+        .constant("boxes", &dims, &data)
+        .constant("zero", &[1], &[0.0])
+        .constant_i64("flat", &[1, 1, 1])
+        .node(
+            "ReduceMean",
+            &["image"],
+            &["m"],
+            &[("keepdims", Attr::Int(1))],
+        )
+        .node("Reshape", &["m", "flat"], &["m3"], &[])
+        .node("Mul", &["m3", "zero"], &["z"], &[])
+        .node("Add", &["boxes", "z"], &["out"], &[])
+        .output("out", &dims);
+    g.encode("mmuav-test")
+}

@@ -2,52 +2,16 @@
 
 use image::RgbImage;
 use mmuav_vision::onnx::{suppress, BoxDet, OnnxConfig, OnnxDetector};
-use mmuav_vision::onnx_build::{Attr, Graph};
+use mmuav_vision::onnx_build::fixed_boxes_model;
 
-/// A "detector" whose output is fixed boxes (plus zero times the input's mean, so that the
-/// input flows through the graph): `[1, 4 + classes, n]`, channels first, or transposed.
+/// A "detector" whose output is fixed boxes.
 fn fixed_boxes(
     boxes: &[[f32; 4]],
     scores: &[Vec<f32>],
     side: i64,
     channels_first: bool,
 ) -> Vec<u8> {
-    let n = boxes.len();
-    let classes = scores[0].len();
-    let ch = 4 + classes;
-    let mut data = vec![0f32; ch * n];
-    for k in 0..n {
-        for c in 0..ch {
-            let v = if c < 4 { boxes[k][c] } else { scores[k][c - 4] };
-            let i = if channels_first {
-                c * n + k
-            } else {
-                k * ch + c
-            };
-            data[i] = v;
-        }
-    }
-    let dims = if channels_first {
-        vec![1, ch as i64, n as i64]
-    } else {
-        vec![1, n as i64, ch as i64]
-    };
-    let mut g = Graph::default();
-    g.input("image", &[1, 3, side, side])
-        .constant("boxes", &dims, &data)
-        .constant("zero", &[1], &[0.0])
-        .constant_i64("flat", &[1, 1, 1])
-        .node(
-            "ReduceMean",
-            &["image"],
-            &["m"],
-            &[("keepdims", Attr::Int(1))],
-        )
-        .node("Reshape", &["m", "flat"], &["m3"], &[])
-        .node("Mul", &["m3", "zero"], &["z"], &[])
-        .node("Add", &["boxes", "z"], &["out"], &[])
-        .output("out", &dims);
-    g.encode("mmuav-test")
+    fixed_boxes_model(boxes, scores, side, channels_first)
 }
 
 #[test]

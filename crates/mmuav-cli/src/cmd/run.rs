@@ -47,6 +47,18 @@ pub struct Args {
     /// The ONNX classifier's first output is already probabilities (else: logits).
     #[arg(long)]
     pub type_onnx_probabilities: bool,
+    /// A user's YOLO-style ONNX detector (input [1, 3, S, S] RGB in [0, 1], output
+    /// [1, 4 + classes, boxes] or [1, boxes, 4 + classes]: centre, size, class scores), which
+    /// proposes the keyframe boxes of sequences no track frames, instead of the built-in
+    /// spotter. Needs camera models or --camera.
+    #[arg(long, value_name = "FILE")]
+    pub detect_onnx: Option<PathBuf>,
+    /// The class the ONNX detector's boxes are kept for (COCO "airplane", 4, as the report).
+    #[arg(long, default_value_t = mmuav_vision::onnx::COCO_AIRPLANE, value_name = "N")]
+    pub detect_onnx_class: usize,
+    /// The side S of the ONNX detector's input.
+    #[arg(long, default_value_t = 640, value_name = "S")]
+    pub detect_onnx_size: usize,
 }
 
 #[derive(Clone, Copy, clap::ValueEnum)]
@@ -124,14 +136,16 @@ pub fn run_split_as(
     Ok(res)
 }
 
-/// The models' type stage with the user's calibration and ONNX classifier, where given.
+/// The models' type stage with the user's calibration, ONNX classifier and ONNX detector,
+/// where given.
 pub fn with_camera_overrides(
     mut models: PipelineModels,
     camera: Option<&Path>,
     onnx: Option<(&Path, usize, bool)>,
+    detector: Option<(&Path, mmuav_vision::onnx::OnnxConfig)>,
 ) -> Result<PipelineModels> {
     use mmuav_pipeline::vision::{VisionConfig, VisionModels};
-    if camera.is_none() && onnx.is_none() {
+    if camera.is_none() && onnx.is_none() && detector.is_none() {
         return Ok(models);
     }
     let rig = match camera {
@@ -150,18 +164,25 @@ pub fn with_camera_overrides(
             crops: None,
             onnx: None,
             spotter: None,
+            detector: None,
             config: VisionConfig {
                 calibration: "given to run (--camera)".into(),
                 ..VisionConfig::default()
             },
         },
         (None, None) => bail!(
-            "--type-onnx needs a camera calibration: models trained on images, or --camera FILE"
+            "--type-onnx and --detect-onnx need a camera calibration: models trained on images, or --camera FILE"
         ),
     };
     if let Some((path, size, probabilities)) = onnx {
         vm.onnx = Some(
             mmuav_vision::onnx::OnnxClassifier::load(path, size, probabilities)
+                .with_context(|| format!("loading {}", path.display()))?,
+        );
+    }
+    if let Some((path, config)) = detector {
+        vm.detector = Some(
+            mmuav_vision::onnx::OnnxDetector::load(path, config)
                 .with_context(|| format!("loading {}", path.display()))?,
         );
     }
@@ -176,6 +197,14 @@ pub fn run(a: Args) -> Result<()> {
         a.type_onnx
             .as_deref()
             .map(|p| (p, a.type_onnx_size, a.type_onnx_probabilities)),
+        a.detect_onnx.as_deref().map(|p| {
+            let config = mmuav_vision::onnx::OnnxConfig {
+                input: (a.detect_onnx_size, a.detect_onnx_size),
+                class: a.detect_onnx_class,
+                ..Default::default()
+            };
+            (p, config)
+        }),
     )?;
     let cfg = PipelineConfig::method(a.method.into());
     if cfg.uses_original_models() && models.original.classifier.is_none() {

@@ -27,7 +27,7 @@ use mmuav_learn::vision::{CropClassifier, DetectParams, Spotter};
 use mmuav_learn::ModelSource;
 use mmuav_vision::fusion::{frame_descriptor, mean_descriptor};
 use mmuav_vision::keyframes::{select, track_candidates, Candidate, Framing, Source};
-use mmuav_vision::onnx::OnnxClassifier;
+use mmuav_vision::onnx::{OnnxClassifier, OnnxDetector};
 use mmuav_vision::refine::{against_sky, Refine};
 use mmuav_vision::vote::{Ballots, Decision, Probs, Vote};
 use serde::{Deserialize, Serialize};
@@ -161,6 +161,9 @@ pub struct VisionModels {
     pub onnx: Option<OnnxClassifier>,
     /// The image detector for sequences no track frames (trained by `mmuav train`).
     pub spotter: Option<Spotter>,
+    /// A user's YOLO-style ONNX detector (`mmuav run --detect-onnx`), used instead of the
+    /// spotter where given; never saved with the models.
+    pub detector: Option<OnnxDetector>,
     pub config: VisionConfig,
 }
 
@@ -347,7 +350,7 @@ pub(crate) fn keyframes(
     config: &VisionConfig,
     k: usize,
     gap_us: i64,
-    spotter: Option<&Spotter>,
+    finder: Finder<'_>,
 ) -> Keyframes {
     let frames = seq.frames(Modality::Image);
     let times: Vec<Timestamp> = frames.iter().map(|f| f.t).collect();
@@ -357,8 +360,14 @@ pub(crate) fn keyframes(
         cands = track_candidates(rig, &times, at, &config.framing.far());
     }
     let mut spotter_notes = Vec::new();
-    if let (true, Some(sp)) = (cands.is_empty(), spotter) {
-        (cands, spotter_notes) = spotter_candidates(seq, rig, sp, config);
+    if cands.is_empty() {
+        match finder {
+            Finder::None => {}
+            Finder::Spotter(sp) => {
+                (cands, spotter_notes) = spotter_candidates(seq, rig, sp, config)
+            }
+            Finder::Onnx(det) => (cands, spotter_notes) = onnx_candidates(seq, rig, det, config),
+        }
     }
     let keys: Vec<Candidate> = select(&cands, k, gap_us);
     let mut picks: Vec<Pick> = keys.iter().map(|c| Pick::Index(c.frame)).collect();
@@ -393,49 +402,73 @@ pub(crate) fn keyframes(
     }
 }
 
-/// Candidates from the spotter, for a sequence no track frames: `config.spotter_frames`
-/// frames spread in time, decoded at [`SPOTTER_DOWNSCALE`], each view searched, each find a
-/// `spotter_box_px` box at full resolution with the find's probability as its confidence.
-/// Frames that do not decode, and views the spotter fails on, are named in the notes.
-fn spotter_candidates(
+/// What proposes boxes in a sequence no track frames.
+#[derive(Clone, Copy)]
+pub(crate) enum Finder<'a> {
+    None,
+    Spotter(&'a Spotter),
+    Onnx(&'a OnnxDetector),
+}
+
+impl VisionModels {
+    /// The user's ONNX detector where given, else the spotter.
+    pub(crate) fn finder(&self) -> Finder<'_> {
+        match (&self.detector, &self.spotter) {
+            (Some(d), _) => Finder::Onnx(d),
+            (None, Some(s)) => Finder::Spotter(s),
+            (None, None) => Finder::None,
+        }
+    }
+}
+
+/// A detector's find in one view: where (whole-image pixels), the side of its box and its
+/// score.
+struct Find {
+    at: mmuav_camera::Pixel,
+    side: f64,
+    score: f64,
+}
+
+/// Candidates from an image detector over frames already decoded: `find` searches one view
+/// of one frame (`None` where the view lies outside the image, an error to name in the notes);
+/// each find becomes a box of its side, with its score as the confidence. Frames that did not
+/// decode (`read`) and views the detector failed on are named in the notes, after `what`.
+fn finds_to_candidates(
     seq: &Sequence,
     rig: &Rig,
-    spotter: &Spotter,
-    config: &VisionConfig,
+    (loaded, read): (
+        Vec<mmuav_io::image::LoadedFrame>,
+        mmuav_io::image::ImageNotes,
+    ),
+    what: &str,
+    source: Source,
+    find: impl Fn(&RgbImage, &mmuav_camera::Camera) -> Option<Result<Vec<Find>, String>>,
 ) -> (Vec<Candidate>, Vec<String>) {
     let frames = seq.frames(Modality::Image);
-    let (loaded, read) = spotter_frames(seq, rig, config.spotter_frames);
     let mut notes: Vec<String> = read
         .skipped
         .iter()
-        .map(|s| format!("{} (spotter): {}", s.path.display(), s.reason))
+        .map(|s| format!("{} ({what}): {}", s.path.display(), s.reason))
         .collect();
-    let f = f64::from(SPOTTER_DOWNSCALE.factor());
     let mut out = Vec::new();
     for fr in &loaded {
         let Some(meta) = frames.get(fr.index) else {
             continue;
         };
         for (vi, cam) in rig.cameras.iter().enumerate() {
-            let Some(view) = spotter_view(&fr.image, cam) else {
-                continue;
-            };
-            let found = match spotter.detect(&view, &config.spotter_detect) {
-                Ok(found) => found,
-                Err(e) => {
+            let finds = match find(&fr.image, cam) {
+                None => continue,
+                Some(Ok(f)) => f,
+                Some(Err(e)) => {
                     notes.push(format!(
-                        "{}: frame {} view {vi}: spotter: {e}",
+                        "{}: frame {} view {vi}: {what}: {e}",
                         seq.name, fr.index
                     ));
                     continue;
                 }
             };
-            for c in found {
-                let at = mmuav_camera::Pixel {
-                    u: (f64::from(c.x) + 0.5) * f - 0.5 + f64::from(cam.offset_x),
-                    v: (f64::from(c.y) + 0.5) * f - 0.5,
-                };
-                let Some(roi) = cam.square(at, config.spotter_box_px) else {
+            for f in finds {
+                let Some(roi) = cam.square(f.at, f.side) else {
                     continue;
                 };
                 out.push(Candidate {
@@ -443,15 +476,98 @@ fn spotter_candidates(
                     t: meta.t,
                     view: vi,
                     roi,
-                    confidence: f64::from(c.score),
+                    confidence: f.score,
                     range_m: None,
                     span_px: None,
-                    source: Source::Spotter,
+                    source,
                 });
             }
         }
     }
     (out, notes)
+}
+
+/// Candidates from a user's ONNX detector, for a sequence no track frames: the spotter's
+/// `config.spotter_frames` frames, at full resolution, each view given to the detector whole;
+/// each box becomes a square of its larger side times the framing's context (at least the
+/// framing's smallest side).
+fn onnx_candidates(
+    seq: &Sequence,
+    rig: &Rig,
+    det: &OnnxDetector,
+    config: &VisionConfig,
+) -> (Vec<Candidate>, Vec<String>) {
+    let picks: Vec<Pick> = spread(seq.frames(Modality::Image).len(), config.spotter_frames)
+        .into_iter()
+        .map(Pick::Index)
+        .collect();
+    let frames = load_frames(seq, &picks, &ReadOptions::expecting(rig.width, rig.height));
+    finds_to_candidates(
+        seq,
+        rig,
+        frames,
+        "ONNX detector",
+        Source::Onnx,
+        |img, cam| {
+            let fits = cam.width > 0
+                && cam.height > 0
+                && cam.offset_x + cam.width <= img.width()
+                && cam.height <= img.height();
+            if !fits {
+                return None;
+            }
+            let view =
+                image::imageops::crop_imm(img, cam.offset_x, 0, cam.width, cam.height).to_image();
+            Some(det.detect(&view).map_err(|e| e.to_string()).map(|boxes| {
+                boxes
+                    .into_iter()
+                    .map(|b| Find {
+                        at: mmuav_camera::Pixel {
+                            u: f64::from(b.cx) - 0.5 + f64::from(cam.offset_x),
+                            v: f64::from(b.cy) - 0.5,
+                        },
+                        side: (f64::from(b.w.max(b.h)) * config.framing.context)
+                            .max(config.framing.min_side),
+                        score: f64::from(b.score),
+                    })
+                    .collect()
+            }))
+        },
+    )
+}
+
+/// Candidates from the spotter, for a sequence no track frames: `config.spotter_frames`
+/// frames spread in time, decoded at [`SPOTTER_DOWNSCALE`], each view searched, each find a
+/// `spotter_box_px` box at full resolution with the find's probability as its confidence.
+fn spotter_candidates(
+    seq: &Sequence,
+    rig: &Rig,
+    spotter: &Spotter,
+    config: &VisionConfig,
+) -> (Vec<Candidate>, Vec<String>) {
+    let f = f64::from(SPOTTER_DOWNSCALE.factor());
+    let frames = spotter_frames(seq, rig, config.spotter_frames);
+    finds_to_candidates(seq, rig, frames, "spotter", Source::Spotter, |img, cam| {
+        let view = spotter_view(img, cam)?;
+        Some(
+            spotter
+                .detect(&view, &config.spotter_detect)
+                .map_err(|e| e.to_string())
+                .map(|found| {
+                    found
+                        .into_iter()
+                        .map(|c| Find {
+                            at: mmuav_camera::Pixel {
+                                u: (f64::from(c.x) + 0.5) * f - 0.5 + f64::from(cam.offset_x),
+                                v: (f64::from(c.y) + 0.5) * f - 0.5,
+                            },
+                            side: config.spotter_box_px,
+                            score: f64::from(c.score),
+                        })
+                        .collect()
+                }),
+        )
+    })
 }
 
 /// `n` frames of `seq` spread in time, decoded at [`SPOTTER_DOWNSCALE`]: what the spotter
@@ -509,7 +625,7 @@ pub fn evidence(
         c,
         c.keyframes,
         c.keyframe_gap_us,
-        vm.spotter.as_ref(),
+        vm.finder(),
     );
     ev.skipped = kf.skipped;
     ev.descriptor = kf.descriptor;
@@ -650,9 +766,9 @@ pub fn apply(
     Ok(())
 }
 
-/// Each sequence's ballots when the split is grouped as `groups`. The spotter's keyframes (no
-/// range, no track behind them) vote only in groups where no member has a keyframe framed by
-/// its track: on a fresh split one spotter pair of crops outvoted a sibling's four track
+/// Each sequence's ballots when the split is grouped as `groups`. The keyframes of an image
+/// detector (the spotter, a user's ONNX model: no range, no track behind them) vote only in
+/// groups where no member has a keyframe framed by its track: on a fresh split one spotter pair of crops outvoted a sibling's four track
 /// keyframes and turned an M30 recording into an M300.
 fn ballots_in(evidence: &[&TypeEvidence], groups: &[usize]) -> Vec<Ballots> {
     let tracked: std::collections::BTreeSet<usize> = evidence
@@ -789,6 +905,7 @@ pub fn read_from(source: &dyn ModelSource) -> Result<Option<VisionModels>, Pipel
         crops,
         onnx: None,
         spotter,
+        detector: None,
         config,
     }))
 }

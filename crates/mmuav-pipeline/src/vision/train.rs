@@ -214,7 +214,7 @@ fn crops_of(inp: &VisionInput, rig: &Rig, opts: &VisionTrainOptions) -> SeqCrops
         &opts.config,
         opts.crop_frames,
         50_000,
-        None,
+        super::Finder::None,
     );
     SeqCrops {
         crops: kf
@@ -488,6 +488,7 @@ pub fn train_vision(
             crops: Some(classifier),
             onnx: None,
             spotter,
+            detector: None,
             config,
         },
         report,
