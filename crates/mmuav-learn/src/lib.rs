@@ -22,6 +22,7 @@ pub mod error;
 pub mod model;
 pub mod nn;
 pub mod params;
+pub mod pth;
 mod store;
 pub mod train;
 pub mod vision;
