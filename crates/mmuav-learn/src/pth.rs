@@ -17,12 +17,13 @@
 //! any other element type is [`PthErrorKind::UnsupportedStorage`].
 //!
 //! The pickle interpreter is written here by hand, for the opcode subset `torch.save` emits,
-//! because candle's `candle_core::pickle` only reads the zip container (it opens the file as a
-//! zip archive and has no path for the legacy stream, which is what the project's reference
-//! model is), returns its tensors in a hash map (losing the state_dict's order), and panics-free
-//! handling of hostile input is easier to guarantee in code we own. The interpreter never
-//! executes anything: globals are recorded as names, and only the few torch rebuild functions
-//! and `collections.OrderedDict` are given meaning.
+//! because candle's `candle_core::pickle` only reads the zip container: its readers open the
+//! file as a zip archive and have no path for the legacy stream, which is what the project's
+//! reference model is; they also keep the tensors in a hash map, losing the state_dict's order.
+//! The interpreter never executes anything: globals are recorded as names, and only the torch
+//! rebuild functions (`_rebuild_tensor_v2`, `_rebuild_tensor`, `_rebuild_parameter`) and
+//! `collections.OrderedDict` are given meaning; any other call stays an opaque object (and is
+//! refused if it is where a tensor must be).
 //!
 //! Every malformed input (truncation, an unknown opcode, a wrong magic number, a missing
 //! storage, sizes that do not fit, a value that is not a tensor) is a [`PthError`] naming the
@@ -210,7 +211,7 @@ fn read_legacy(bytes: &[u8]) -> KResult<Vec<(String, StateTensor)>> {
             }
         }
     }
-    let main = unpickle(bytes, &mut pos)?;
+    let (main, dtypes) = unpickle_main(bytes, &mut pos)?;
     let keys = unpickle(bytes, &mut pos)?;
     let keys = match &*keys {
         Value::List(items) | Value::Tuple(items) => items
@@ -223,7 +224,6 @@ fn read_legacy(bytes: &[u8]) -> KResult<Vec<(String, StateTensor)>> {
         _ => return Err(not_dict("the storage key list is not a list")),
     };
     let entries = state_dict_entries(&main)?;
-    let storages = storages_of(&entries)?;
     // The storage blocks, in key order; each is read with its own dtype.
     let mut data: HashMap<String, &[u8]> = HashMap::new();
     for key in &keys {
@@ -231,9 +231,15 @@ fn read_legacy(bytes: &[u8]) -> KResult<Vec<(String, StateTensor)>> {
             format!("the size of storage {key:?}")
         })?;
         let count = u64::from_le_bytes(count.try_into().map_err(|_| trunc("a storage size"))?);
-        // A storage no tensor refers to is skipped with the f32 element size as a guess; its
-        // real type is unknown, so only a referenced storage fixes the block length.
-        let elem = storages.get(key.as_str()).map_or(4, |s| s.dtype.size());
+        // The element type, hence the block's length, comes from the storage's persistent id.
+        let elem = dtypes
+            .get(key.as_str())
+            .ok_or_else(|| {
+                not_dict(&format!(
+                    "storage {key:?} is listed but no persistent id names it"
+                ))
+            })?
+            .size();
         let len = usize::try_from(count)
             .ok()
             .and_then(|c| c.checked_mul(elem))
@@ -271,13 +277,14 @@ fn read_zip(bytes: &[u8]) -> KResult<Vec<(String, StateTensor)>> {
     }
     let pickle = zip_entry(&mut archive, pkl, bytes.len())?;
     let mut pos = 0;
-    let main = unpickle(&pickle, &mut pos)?;
+    let (main, _) = unpickle_main(&pickle, &mut pos)?;
     let entries = state_dict_entries(&main)?;
     let storages = storages_of(&entries)?;
+    let names: std::collections::HashSet<&str> = names.iter().map(String::as_str).collect();
     let mut data: HashMap<String, Vec<u8>> = HashMap::new();
     for key in storages.keys() {
         let name = format!("{prefix}data/{key}");
-        if !names.contains(&name) {
+        if !names.contains(name.as_str()) {
             return Err(PthErrorKind::MissingStorage((*key).to_string()));
         }
         data.insert(
@@ -341,35 +348,34 @@ fn state_dict_entries(main: &Value) -> KResult<Vec<(String, TensorRef)>> {
             main.kind()
         )));
     };
-    items
-        .iter()
-        .map(|(k, v)| {
-            let Value::Str(name) = &**k else {
-                return Err(not_dict(&format!("a key is {}, not a string", k.kind())));
-            };
-            match &**v {
-                Value::Tensor(t) => Ok((name.clone(), t.clone())),
-                _ => Err(PthErrorKind::NotATensor(name.clone())),
-            }
-        })
-        .collect()
-}
-
-/// Every storage the tensors use, by key; two tensors may not disagree on a storage's type.
-fn storages_of(entries: &[(String, TensorRef)]) -> KResult<HashMap<&str, &StorageRef>> {
-    let mut out: HashMap<&str, &StorageRef> = HashMap::new();
-    for (_, t) in entries {
-        let s = &t.storage;
-        if let Some(prev) = out.insert(s.key.as_str(), s) {
-            if prev.dtype != s.dtype {
-                return Err(PthErrorKind::BadSize(format!(
-                    "storage {:?} is given two element types",
-                    s.key
-                )));
+    let mut out: Vec<(String, TensorRef)> = Vec::with_capacity(items.len());
+    let mut index: HashMap<&str, usize> = HashMap::new();
+    for (k, v) in items {
+        let Value::Str(name) = &**k else {
+            return Err(not_dict(&format!("a key is {}, not a string", k.kind())));
+        };
+        let Value::Tensor(t) = &**v else {
+            return Err(PthErrorKind::NotATensor(name.clone()));
+        };
+        // Python semantics: a repeated key keeps its first place and takes the last value.
+        match index.get(name.as_str()) {
+            Some(&i) => out[i].1 = t.clone(),
+            None => {
+                index.insert(name, out.len());
+                out.push((name.clone(), t.clone()));
             }
         }
     }
     Ok(out)
+}
+
+/// Every storage the tensors use, by key (the pickle already checked that the persistent ids
+/// of one key agree on its type).
+fn storages_of(entries: &[(String, TensorRef)]) -> KResult<HashMap<&str, &StorageRef>> {
+    Ok(entries
+        .iter()
+        .map(|(_, t)| (t.storage.key.as_str(), &t.storage))
+        .collect())
 }
 
 /// Gathers each tensor's elements from its storage bytes, following offset and strides.
@@ -482,14 +488,15 @@ fn take<'a>(
 // The pickle interpreter
 
 /// A pickled value. Children are shared (`Rc`), so memo gets copy nothing.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Clone)]
 enum Value {
     None,
     Bool(bool),
     Int(i128),
-    Float(f64),
+    /// A float or a bytes object: a state_dict has no use for their values.
+    Float,
     Str(String),
-    Bytes(Vec<u8>),
+    Bytes,
     Tuple(Vec<V>),
     List(Vec<V>),
     Dict(Vec<(V, V)>),
@@ -505,15 +512,49 @@ enum Value {
 
 type V = Rc<Value>;
 
+/// Dropping is iterative: a hostile pickle may nest containers far deeper than the call
+/// stack could unwind recursively.
+impl Drop for Value {
+    fn drop(&mut self) {
+        let mut pending: Vec<V> = Vec::new();
+        self.take_children(&mut pending);
+        while let Some(child) = pending.pop() {
+            if let Ok(mut value) = Rc::try_unwrap(child) {
+                value.take_children(&mut pending);
+                // `value` drops here with no children left.
+            }
+        }
+    }
+}
+
 impl Value {
+    /// Moves this value's children into `out`, leaving it childless.
+    fn take_children(&mut self, out: &mut Vec<V>) {
+        match self {
+            Value::Tuple(items) | Value::List(items) => out.append(items),
+            Value::Dict(items) => {
+                for (k, v) in std::mem::take(items) {
+                    out.push(k);
+                    out.push(v);
+                }
+            }
+            Value::Object(a, b) => {
+                let none = Rc::new(Value::None);
+                out.push(std::mem::replace(a, none.clone()));
+                out.push(std::mem::replace(b, none));
+            }
+            _ => {}
+        }
+    }
+
     fn kind(&self) -> &'static str {
         match self {
             Value::None => "None",
             Value::Bool(_) => "a bool",
             Value::Int(_) => "an int",
-            Value::Float(_) => "a float",
+            Value::Float => "a float",
             Value::Str(_) => "a string",
-            Value::Bytes(_) => "bytes",
+            Value::Bytes => "bytes",
             Value::Tuple(_) => "a tuple",
             Value::List(_) => "a list",
             Value::Dict(_) => "a dict",
@@ -538,10 +579,17 @@ struct Machine<'a> {
     marks: Vec<usize>,
     memo: HashMap<u32, V>,
     copied: usize,
+    /// The element type of every storage a persistent id named.
+    dtypes: HashMap<String, Dtype>,
 }
 
 /// Runs one pickle from `*pos` to its `STOP`, leaving `*pos` after it.
 fn unpickle(bytes: &[u8], pos: &mut usize) -> KResult<V> {
+    Ok(unpickle_main(bytes, pos)?.0)
+}
+
+/// [`unpickle`], also giving the element type of every storage its persistent ids named.
+fn unpickle_main(bytes: &[u8], pos: &mut usize) -> KResult<(V, HashMap<String, Dtype>)> {
     let mut m = Machine {
         bytes,
         pos: *pos,
@@ -550,10 +598,11 @@ fn unpickle(bytes: &[u8], pos: &mut usize) -> KResult<V> {
         marks: Vec::new(),
         memo: HashMap::new(),
         copied: 0,
+        dtypes: HashMap::new(),
     };
     let out = m.run()?;
     *pos = m.pos;
-    Ok(out)
+    Ok((out, std::mem::take(&mut m.dtypes)))
 }
 
 impl<'a> Machine<'a> {
@@ -702,13 +751,11 @@ impl<'a> Machine<'a> {
         let at = self.at;
         match self.top_mut()? {
             Value::Dict(d) => {
+                // Repeated keys are resolved where the state_dict is read (see
+                // `state_dict_entries`), so that filling a dict stays linear.
                 let mut it = items.into_iter();
                 while let (Some(k), Some(v)) = (it.next(), it.next()) {
-                    // Python semantics: a repeated key keeps its place and takes the new value.
-                    match d.iter_mut().find(|(old, _)| *old == k) {
-                        Some(slot) => slot.1 = v,
-                        None => d.push((k, v)),
-                    }
+                    d.push((k, v));
                 }
                 Ok(())
             }
@@ -807,8 +854,8 @@ impl<'a> Machine<'a> {
                     self.push(Value::Int(v));
                 }
                 b'G' => {
-                    let v = f64::from_be_bytes(self.array()?);
-                    self.push(Value::Float(v));
+                    self.array::<8>()?;
+                    self.push(Value::Float);
                 }
                 b'X' => {
                     let n = self.u32()?;
@@ -840,13 +887,13 @@ impl<'a> Machine<'a> {
                 // BINBYTES, SHORT_BINBYTES
                 b'B' => {
                     let n = self.u32()?;
-                    let b = self.sized(u64::from(n))?.to_vec();
-                    self.push(Value::Bytes(b));
+                    self.sized(u64::from(n))?;
+                    self.push(Value::Bytes);
                 }
                 b'C' => {
                     let n = self.u8()?;
-                    let b = self.sized(u64::from(n))?.to_vec();
-                    self.push(Value::Bytes(b));
+                    self.sized(u64::from(n))?;
+                    self.push(Value::Bytes);
                 }
                 b'}' => self.push(Value::Dict(Vec::new())),
                 b']' => self.push(Value::List(Vec::new())),
@@ -948,6 +995,18 @@ impl<'a> Machine<'a> {
                 b'Q' => {
                     let pid = self.pop()?;
                     let s = self.persistent(&pid)?;
+                    match self.dtypes.get(&s.key) {
+                        Some(&d) if d != s.dtype => {
+                            return Err(self.malformed(format!(
+                                "storage {:?} is given two element types",
+                                s.key
+                            )))
+                        }
+                        Some(_) => {}
+                        None => {
+                            self.dtypes.insert(s.key.clone(), s.dtype);
+                        }
+                    }
                     self.push(Value::Storage(s));
                 }
                 _ => {

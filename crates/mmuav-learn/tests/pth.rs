@@ -302,11 +302,14 @@ fn legacy_strides_offsets_and_dtypes() {
     p.str("x")
         .tensor("FloatStorage", "zz", 12, 0, &[2], &[1], true);
     let main = p.op(b"u").stop();
-    let err = read_bytes(&legacy_file(&main, &[("a", 12, &f32_bytes(&a))])).unwrap_err();
+    let err = read_bytes(&legacy_file(&main, &[])).unwrap_err();
     assert!(
         matches!(err.kind, PthErrorKind::MissingStorage(ref k) if k == "zz"),
         "{err}"
     );
+    // A listed storage no persistent id names: its element type, so its length, is unknown.
+    let err = read_bytes(&legacy_file(&main, &[("a", 12, &f32_bytes(&a))])).unwrap_err();
+    assert!(matches!(err.kind, PthErrorKind::NotAStateDict(_)), "{err}");
 
     // A huge claimed element count.
     let err = read_bytes(&legacy_file(&main, &[("zz", u64::MAX / 2, &f32_bytes(&a))])).unwrap_err();
@@ -429,4 +432,71 @@ fn zip_format() {
     for cut in [4, 30, file.len() / 2, file.len() - 1] {
         assert!(read_bytes(&file[..cut]).is_err(), "zip cut at {cut}");
     }
+}
+
+#[test]
+fn half_precision_storages_and_repeated_keys() {
+    // f16: 1, -2, the smallest subnormal (2^-24), +inf; bf16: 1.5, -0.
+    let h: Vec<u8> = [0x3c00u16, 0xc000, 0x0001, 0x7c00]
+        .iter()
+        .flat_map(|x| x.to_le_bytes())
+        .collect();
+    let bf: Vec<u8> = [0x3fc0u16, 0x8000]
+        .iter()
+        .flat_map(|x| x.to_le_bytes())
+        .collect();
+    let one = f32_bytes(&[7.0]);
+    let mut p = Pickle::default();
+    p.proto().op(b"}(");
+    p.str("h")
+        .tensor("HalfStorage", "h", 4, 0, &[4], &[1], true);
+    p.str("b")
+        .tensor("BFloat16Storage", "b", 2, 0, &[2], &[1], true);
+    // A repeated key keeps its first place and takes the last value.
+    p.str("h").tensor("FloatStorage", "f", 1, 0, &[], &[], true);
+    let main = p.op(b"u").stop();
+    let file = legacy_file(&main, &[("h", 4, &h), ("b", 2, &bf), ("f", 1, &one)]);
+    let sd = read_bytes(&file).unwrap();
+    assert_eq!(sd.len(), 2);
+    assert_eq!(
+        sd[0],
+        (
+            "h".to_string(),
+            StateTensor {
+                shape: vec![],
+                data: vec![7.0]
+            }
+        )
+    );
+    assert_eq!(sd[1].1.data[0], 1.5);
+    assert_eq!(sd[1].1.data[1].to_bits(), (-0.0f32).to_bits());
+
+    // The f16 values on their own.
+    let mut p = Pickle::default();
+    p.proto().op(b"}(");
+    p.str("h")
+        .tensor("HalfStorage", "h", 4, 0, &[4], &[1], true);
+    let main = p.op(b"u").stop();
+    let sd = read_bytes(&legacy_file(&main, &[("h", 4, &h)])).unwrap();
+    assert_eq!(sd[0].1.data, [1.0, -2.0, 2f32.powi(-24), f32::INFINITY]);
+}
+
+#[test]
+fn deeply_nested_pickles_do_not_overflow_the_stack() {
+    let depth = 300_000;
+    let mut main = vec![0x80, 2];
+    main.extend(std::iter::repeat_n(b'(', depth));
+    main.push(b')');
+    main.extend(std::iter::repeat_n(b't', depth));
+    main.push(b'.');
+    let err = read_bytes(&legacy_file(&main, &[])).unwrap_err();
+    assert!(matches!(err.kind, PthErrorKind::NotAStateDict(_)), "{err}");
+    // The same through the memo: each list holds the previous one.
+    let mut main = vec![0x80, 2, b']', b'q', 0];
+    for _ in 0..depth {
+        main.extend_from_slice(&[b'0', b']', b'h', 0, b'a', b'q', 0]);
+    }
+    main.push(b'.');
+    let err = read_bytes(&legacy_file(&main, &[])).unwrap_err();
+    assert!(matches!(err.kind, PthErrorKind::NotAStateDict(_)), "{err}");
 }
