@@ -14,6 +14,9 @@
 //! folder or from bytes in memory ([`ModelSource`]); loading errors name the file. Training is
 //! deterministic: every random draw comes from a `ChaCha8Rng` seeded by the training schedule,
 //! and training reports progress through a callback (the library never prints).
+//!
+//! [`pth`] reads PyTorch `.pth` state_dicts (the legacy stream and the zip format) into
+//! row-major f32 tensors, for importing weights trained in PyTorch.
 
 pub mod bias;
 pub mod centre;

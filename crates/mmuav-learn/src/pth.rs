@@ -279,7 +279,7 @@ fn read_zip(bytes: &[u8]) -> KResult<Vec<(String, StateTensor)>> {
     let mut pos = 0;
     let (main, _) = unpickle_main(&pickle, &mut pos)?;
     let entries = state_dict_entries(&main)?;
-    let storages = storages_of(&entries)?;
+    let storages = storages_of(&entries);
     let names: std::collections::HashSet<&str> = names.iter().map(String::as_str).collect();
     let mut data: HashMap<String, Vec<u8>> = HashMap::new();
     for key in storages.keys() {
@@ -371,11 +371,11 @@ fn state_dict_entries(main: &Value) -> KResult<Vec<(String, TensorRef)>> {
 
 /// Every storage the tensors use, by key (the pickle already checked that the persistent ids
 /// of one key agree on its type).
-fn storages_of(entries: &[(String, TensorRef)]) -> KResult<HashMap<&str, &StorageRef>> {
-    Ok(entries
+fn storages_of(entries: &[(String, TensorRef)]) -> HashMap<&str, &StorageRef> {
+    entries
         .iter()
         .map(|(_, t)| (t.storage.key.as_str(), &t.storage))
-        .collect())
+        .collect()
 }
 
 /// Gathers each tensor's elements from its storage bytes, following offset and strides.
