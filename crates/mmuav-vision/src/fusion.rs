@@ -159,11 +159,11 @@ pub fn similarities(descs: &[Vec<f32>], reference: Option<&[f32]>) -> Vec<Vec<f6
         .map(<[f32]>::len)
         .or_else(|| descs.iter().map(Vec::len).find(|&l| l > 0))
         .unwrap_or(0);
-    let usable: Vec<Vec<f32>> = descs.iter().filter(|d| d.len() == dim).cloned().collect();
     let own;
     let centre: &[f32] = match reference {
         Some(r) if r.len() == dim => r,
         _ => {
+            let usable: Vec<Vec<f32>> = descs.iter().filter(|d| d.len() == dim).cloned().collect();
             own = median_descriptor(&usable).unwrap_or_default();
             &own
         }

@@ -249,7 +249,8 @@ pub struct KeyframeVote {
     pub span_px: f64,
     pub range_m: Option<f64>,
     pub probs: Probs,
-    /// What framed it: the track, or the spotter where no track did.
+    /// What framed it: the track, or an image detector (the spotter, a user's ONNX model)
+    /// where no track did.
     #[serde(default = "track_source")]
     pub source: Source,
 }
@@ -359,14 +360,12 @@ pub(crate) fn keyframes(
     if cands.is_empty() {
         cands = track_candidates(rig, &times, at, &config.framing.far());
     }
-    let mut spotter_notes = Vec::new();
+    let mut finder_notes = Vec::new();
     if cands.is_empty() {
         match finder {
             Finder::None => {}
-            Finder::Spotter(sp) => {
-                (cands, spotter_notes) = spotter_candidates(seq, rig, sp, config)
-            }
-            Finder::Onnx(det) => (cands, spotter_notes) = onnx_candidates(seq, rig, det, config),
+            Finder::Spotter(sp) => (cands, finder_notes) = spotter_candidates(seq, rig, sp, config),
+            Finder::Onnx(det) => (cands, finder_notes) = onnx_candidates(seq, rig, det, config),
         }
     }
     let keys: Vec<Candidate> = select(&cands, k, gap_us);
@@ -394,7 +393,7 @@ pub(crate) fn keyframes(
         .iter()
         .map(|s| format!("{}: {}", s.path.display(), s.reason))
         .collect();
-    skipped.extend(spotter_notes);
+    skipped.extend(finder_notes);
     Keyframes {
         crops,
         descriptor: mean_descriptor(&descs),
@@ -509,15 +508,7 @@ fn onnx_candidates(
         "ONNX detector",
         Source::Onnx,
         |img, cam| {
-            let fits = cam.width > 0
-                && cam.height > 0
-                && cam.offset_x + cam.width <= img.width()
-                && cam.height <= img.height();
-            if !fits {
-                return None;
-            }
-            let view =
-                image::imageops::crop_imm(img, cam.offset_x, 0, cam.width, cam.height).to_image();
+            let view = view_of(img, cam, 1)?;
             Some(det.detect(&view).map_err(|e| e.to_string()).map(|boxes| {
                 boxes
                     .into_iter()
@@ -545,7 +536,6 @@ fn spotter_candidates(
     spotter: &Spotter,
     config: &VisionConfig,
 ) -> (Vec<Candidate>, Vec<String>) {
-    let f = f64::from(SPOTTER_DOWNSCALE.factor());
     let frames = spotter_frames(seq, rig, config.spotter_frames);
     finds_to_candidates(seq, rig, frames, "spotter", Source::Spotter, |img, cam| {
         let view = spotter_view(img, cam)?;
@@ -557,10 +547,7 @@ fn spotter_candidates(
                     found
                         .into_iter()
                         .map(|c| Find {
-                            at: mmuav_camera::Pixel {
-                                u: (f64::from(c.x) + 0.5) * f - 0.5 + f64::from(cam.offset_x),
-                                v: (f64::from(c.y) + 0.5) * f - 0.5,
-                            },
+                            at: from_spotter_view(cam, [c.x, c.y]),
                             side: config.spotter_box_px,
                             score: f64::from(c.score),
                         })
@@ -591,13 +578,41 @@ pub(crate) fn spotter_frames(
     load_frames(seq, &picks, &opts)
 }
 
-/// One view of a frame decoded at [`SPOTTER_DOWNSCALE`]; `None` where the view lies outside
-/// the image.
-pub(crate) fn spotter_view(img: &RgbImage, cam: &mmuav_camera::Camera) -> Option<RgbImage> {
-    let f = SPOTTER_DOWNSCALE.factor();
+/// One view of a frame decoded at 1 / `factor` of full size; `None` where the view lies
+/// outside the image.
+fn view_of(img: &RgbImage, cam: &mmuav_camera::Camera, factor: u32) -> Option<RgbImage> {
+    let f = factor.max(1);
     let (x0, w, h) = (cam.offset_x / f, cam.width / f, cam.height / f);
     (w > 0 && h > 0 && x0 + w <= img.width() && h <= img.height())
         .then(|| image::imageops::crop_imm(img, x0, 0, w, h).to_image())
+}
+
+/// One view of a frame decoded at [`SPOTTER_DOWNSCALE`]; `None` where the view lies outside
+/// the image.
+pub(crate) fn spotter_view(img: &RgbImage, cam: &mmuav_camera::Camera) -> Option<RgbImage> {
+    view_of(img, cam, SPOTTER_DOWNSCALE.factor())
+}
+
+/// A whole-image pixel of view `cam` in that view shrunk by [`SPOTTER_DOWNSCALE`] (pixel
+/// centres map to pixel centres); [`from_spotter_view`] is its inverse.
+pub(crate) fn to_spotter_view(cam: &mmuav_camera::Camera, px: mmuav_camera::Pixel) -> [f32; 2] {
+    let f = f64::from(SPOTTER_DOWNSCALE.factor());
+    [
+        ((px.u - f64::from(cam.offset_x) + 0.5) / f - 0.5) as f32,
+        ((px.v + 0.5) / f - 0.5) as f32,
+    ]
+}
+
+/// A pixel of view `cam` shrunk by [`SPOTTER_DOWNSCALE`] in whole-image pixels.
+pub(crate) fn from_spotter_view(
+    cam: &mmuav_camera::Camera,
+    [x, y]: [f32; 2],
+) -> mmuav_camera::Pixel {
+    let f = f64::from(SPOTTER_DOWNSCALE.factor());
+    mmuav_camera::Pixel {
+        u: (f64::from(x) + 0.5) * f - 0.5 + f64::from(cam.offset_x),
+        v: (f64::from(y) + 0.5) * f - 0.5,
+    }
 }
 
 /// One sequence's evidence: keyframes from `track` (the UAV's positions, time-sorted), their

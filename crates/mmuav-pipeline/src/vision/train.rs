@@ -38,8 +38,8 @@ use rayon::prelude::*;
 use serde::Serialize;
 
 use super::{
-    classify_with, interpolate, keyframes, spotter_frames, spotter_view, spread, VisionConfig,
-    VisionModels, SPOTTER_DOWNSCALE,
+    classify_with, interpolate, keyframes, spotter_frames, spotter_view, spread, to_spotter_view,
+    VisionConfig, VisionModels,
 };
 use crate::PipelineError;
 
@@ -67,7 +67,7 @@ pub struct VisionTrainOptions {
     /// Every `holdout_every`-th group is held out to set the lidar weight.
     pub holdout_every: usize,
     pub crop_train: CropTrainConfig,
-    /// Frames per sequence read (downscaled, [`SPOTTER_DOWNSCALE`]) to train the spotter.
+    /// Frames per sequence read (downscaled, [`super::SPOTTER_DOWNSCALE`]) to train the spotter.
     pub spotter_frames: usize,
     /// How the spotter trains; `None`: no spotter.
     pub spotter_train: Option<SpotterTrainConfig>,
@@ -279,7 +279,6 @@ const SPOTTER_BODY_M: f64 = 0.38;
 fn spotter_samples(inp: &VisionInput, rig: &Rig, opts: &VisionTrainOptions) -> Vec<SpotterSample> {
     let frames = inp.seq.frames(Modality::Image);
     let (loaded, _) = spotter_frames(inp.seq, rig, opts.spotter_frames);
-    let f = f64::from(SPOTTER_DOWNSCALE.factor());
     let mut out = Vec::new();
     for fr in &loaded {
         let Some(meta) = frames.get(fr.index) else {
@@ -296,8 +295,7 @@ fn spotter_samples(inp: &VisionInput, rig: &Rig, opts: &VisionTrainOptions) -> V
                 None => Vec::new(),
                 Some((_, span)) if span < SPOTTER_MIN_SPAN_PX => continue,
                 Some((px, _)) => {
-                    let x = ((px.u - f64::from(cam.offset_x) + 0.5) / f - 0.5) as f32;
-                    let y = ((px.v + 0.5) / f - 0.5) as f32;
+                    let [x, y] = to_spotter_view(cam, px);
                     let inside =
                         x >= 0.0 && y >= 0.0 && x < view.width() as f32 && y < view.height() as f32;
                     if !inside {
