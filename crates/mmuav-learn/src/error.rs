@@ -55,6 +55,9 @@ pub enum LearnError {
     /// An input to inference cannot be used (an empty image, a target outside its image).
     #[error("invalid input: {0}")]
     Input(String),
+    /// A PyTorch `.pth` file could not be read (the error names it).
+    #[error(transparent)]
+    Pth(#[from] crate::pth::PthError),
     /// The bias regression could not be solved.
     #[error("bias model: {0}")]
     Solve(String),

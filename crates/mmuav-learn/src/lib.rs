@@ -26,6 +26,7 @@ pub mod model;
 pub mod nn;
 pub mod params;
 pub mod pth;
+pub mod seed;
 mod store;
 pub mod train;
 pub mod vision;
@@ -41,6 +42,7 @@ pub use classifier::{
 };
 pub use error::{LearnError, Result};
 pub use model::{Network, Trained, MODEL_FORMAT};
+pub use seed::SeedLstm;
 pub use store::{Blob, DirSource, MemorySource, ModelSource, SubSource};
 pub use train::{ClassMetrics, EpochReport, Schedule, TrainEvent};
 pub use vision::{CropClassifier, Spotter};

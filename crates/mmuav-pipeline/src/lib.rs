@@ -24,6 +24,7 @@ pub mod models;
 pub mod oracle;
 pub mod query;
 pub mod run;
+pub mod seed;
 pub mod sensors;
 pub mod stage;
 pub mod train;

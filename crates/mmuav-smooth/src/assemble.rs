@@ -368,27 +368,40 @@ pub fn smooth_trajectory(
     Ok(SmoothedTrajectory::fit(track, cfg)?.positions(queries))
 }
 
+/// What [`interpolate_linear`] answers outside the track's time span.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum LinearEnds {
+    /// The end positions are held.
+    Hold,
+    /// The first and last segments are extended (scipy's `interp1d(fill_value="extrapolate")`;
+    /// a one-sample track is held).
+    Extend,
+}
+
 /// Linear interpolation of `track` (times ascending; duplicates averaged) at `queries` (any
-/// order). Outside the track the end positions are held.
+/// order); outside the track, `ends` decides.
 pub fn interpolate_linear(
     track: &[Stamped<Point>],
     queries: &[Timestamp],
+    ends: LinearEnds,
 ) -> Result<Vec<Point>, SmoothError> {
     let samples = clean(track)?;
     let n = samples.len();
+    let segment = |j: usize, q: Timestamp| {
+        let (ta, pa) = samples[j - 1];
+        let (tb, pb) = samples[j];
+        let f = q.secs_since(ta) / tb.secs_since(ta);
+        pa + (pb - pa) * f
+    };
     Ok(queries
         .iter()
         .map(|&q| {
             let j = samples.partition_point(|(t, _)| *t <= q);
-            if j == 0 {
-                samples[0].1
-            } else if j >= n {
-                samples[n - 1].1
-            } else {
-                let (ta, pa) = samples[j - 1];
-                let (tb, pb) = samples[j];
-                let f = q.secs_since(ta) / tb.secs_since(ta);
-                pa + (pb - pa) * f
+            match (ends, j) {
+                (LinearEnds::Extend, _) if n >= 2 => segment(j.clamp(1, n - 1), q),
+                (_, 0) => samples[0].1,
+                (_, j) if j >= n => samples[n - 1].1,
+                (_, j) => segment(j, q),
             }
         })
         .collect())

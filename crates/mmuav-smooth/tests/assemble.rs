@@ -3,7 +3,7 @@
 
 use mmuav_core::{Point, Stamped, Timestamp};
 use mmuav_smooth::assemble::{
-    interpolate_linear, smooth_trajectory, CompletionMethod, SmoothConfig, SmoothError,
+    interpolate_linear, smooth_trajectory, LinearEnds, CompletionMethod, SmoothConfig, SmoothError,
     SmoothedTrajectory, SmoothingFactor,
 };
 use mmuav_smooth::extrapolate::Extrapolation;
@@ -266,11 +266,24 @@ fn linear_interpolation_utility() {
         Stamped::new(ts(1.0), Point::new(1.0, 2.0, 0.0)),
         Stamped::new(ts(3.0), Point::new(3.0, 2.0, 4.0)),
     ];
-    let out = interpolate_linear(&track, &[ts(0.5), ts(2.0), ts(-1.0), ts(9.0), ts(1.0)]).unwrap();
+    let queries = [ts(0.5), ts(2.0), ts(-1.0), ts(9.0), ts(1.0)];
+    let out = interpolate_linear(&track, &queries, LinearEnds::Hold).unwrap();
     assert!((out[0] - Point::new(0.5, 1.0, 0.0)).norm() < 1e-12);
     assert!((out[1] - Point::new(2.0, 2.0, 2.0)).norm() < 1e-12);
     assert_eq!(out[2], track[0].value);
     assert_eq!(out[3], track[2].value);
     assert_eq!(out[4], track[1].value);
-    assert_eq!(interpolate_linear(&[], &[ts(0.0)]), Err(SmoothError::Empty));
+    assert_eq!(
+        interpolate_linear(&[], &[ts(0.0)], LinearEnds::Hold),
+        Err(SmoothError::Empty)
+    );
+    // Extended ends follow the first and last segments; inside, the same answer.
+    let ext = interpolate_linear(&track, &queries, LinearEnds::Extend).unwrap();
+    assert_eq!(ext[0], out[0]);
+    assert_eq!(ext[1], out[1]);
+    assert!((ext[2] - Point::new(-1.0, -2.0, 0.0)).norm() < 1e-12);
+    assert!((ext[3] - Point::new(9.0, 2.0, 16.0)).norm() < 1e-12);
+    // One sample: held either way.
+    let one = interpolate_linear(&track[..1], &[ts(5.0)], LinearEnds::Extend).unwrap();
+    assert_eq!(one[0], track[0].value);
 }

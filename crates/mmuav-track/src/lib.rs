@@ -20,6 +20,9 @@
 //!   only through its lifecycle methods; [`TrajectoryPicker`] ([`Tracker::picker`]),
 //!   [`best_track`] and [`stitch`] pick and assemble the UAV's trajectory.
 //!
+//! [`SeedTracker`] is the public code's tracker loop (Stone Soup's tutorial tracker with a
+//! holding initiator), built from the same predictor, updater and greedy associator.
+//!
 //! [`TrackerConfig::default`] is the cluttered-data configuration,
 //! [`TrackerConfig::original`] the UG2+ 2024 winner's.
 
@@ -35,6 +38,7 @@ pub mod initiator;
 pub mod merger;
 pub mod models;
 pub mod predictor;
+pub mod seed;
 pub mod selection;
 pub mod smoother;
 pub mod track;
@@ -57,6 +61,7 @@ pub use models::{
     SensorNoiseConfig, SensorSet, StateMatrix, StateVector,
 };
 pub use predictor::{KalmanPredictor, Predictor};
+pub use seed::{SeedTrack, SeedTracker, SeedTrackerConfig};
 pub use selection::{best_track, stitch, Stitched, TrajectoryPicker};
 pub use smoother::{RtsSmoother, Smoother};
 pub use track::{
