@@ -1,7 +1,7 @@
 //! The models directory: the full method's models in `DIR/full/`, the original method's in
 //! `DIR/original/` (they were trained on the original clustering's clusters), and the UAV-type
 //! model in `DIR/uav_type.json`, the type stage's (cameras, crop classifier, vote) in
-//! `DIR/vision/`.
+//! `DIR/vision/`, the seed method's LSTM in `DIR/seed/lstm.safetensors`.
 //!
 //! The default models, trained on simulated data (see the README for the command that
 //! reproduces them), live in the repository's `models/default/` and are embedded in the
@@ -95,7 +95,13 @@ pub struct PipelineModels {
     pub uav_type: TypeModel,
     /// The type stage's models ([`crate::vision`]), from `DIR/vision/`.
     pub vision: Option<crate::vision::VisionModels>,
+    /// The seed method's LSTM ([`crate::seed`]), from `DIR/seed/lstm.safetensors` (PyTorch's
+    /// tensor names, so the file also loads in PyTorch).
+    pub seed: Option<mmuav_learn::SeedLstm>,
 }
+
+/// Where a models folder keeps the seed method's LSTM.
+pub const SEED_WEIGHTS: &str = "seed/lstm.safetensors";
 
 /// Where the default models live in the source tree (what [`DEFAULT_FILES`] embeds). Only
 /// meaningful inside the source tree (tests, retraining); a binary uses
@@ -142,11 +148,16 @@ impl PipelineModels {
             inner: source,
             folder: "vision",
         })?;
+        let seed = source
+            .read(SEED_WEIGHTS)?
+            .map(|blob| mmuav_learn::SeedLstm::from_safetensors(&blob.bytes, &blob.path))
+            .transpose()?;
         Ok(Self {
             full,
             original,
             uav_type,
             vision,
+            seed,
         })
     }
 
@@ -158,6 +169,15 @@ impl PipelineModels {
         mmuav_io::atomic::write_bytes(&dir.join(TYPE_MODEL), text.as_bytes())?;
         if let Some(v) = &self.vision {
             crate::vision::save(v, &dir.join("vision"))?;
+        }
+        if let Some(s) = &self.seed {
+            let path = dir.join(SEED_WEIGHTS);
+            if let Some(parent) = path.parent() {
+                std::fs::create_dir_all(parent).map_err(|e| {
+                    PipelineError::Data(format!("{}: cannot create: {e}", parent.display()))
+                })?;
+            }
+            s.save(&path)?;
         }
         Ok(())
     }

@@ -386,6 +386,7 @@ pub fn train(
             original,
             uav_type,
             vision,
+            seed: None,
         },
         report,
     ))
