@@ -163,31 +163,67 @@ impl SeedLstm {
     /// initial state, as PyTorch computes them: `gates = W_ih x + b_ih + W_hh h + b_hh`,
     /// `c = σ(f) c + σ(i) tanh(g)`, `h = σ(o) tanh(c)`, logits `= W_fc h_T + b_fc`.
     pub fn logits(&self, seq: &[[f32; SEED_INPUT]]) -> [f32; SEED_CLASSES] {
+        self.logits_many(&[seq])[0]
+    }
+
+    /// [`SeedLstm::logits`] of many sequences. The weights are transposed once for the lot, so
+    /// that every step is a run of contiguous multiply-adds over the 256 gates (which the
+    /// compiler vectorises); the sums run in another order than PyTorch's, which moves a
+    /// logit by float rounding only.
+    pub fn logits_many(&self, seqs: &[&[[f32; SEED_INPUT]]]) -> Vec<[f32; SEED_CLASSES]> {
+        const G: usize = 4 * SEED_HIDDEN;
         let h_n = SEED_HIDDEN;
-        let mut h = [0f32; SEED_HIDDEN];
-        let mut c = [0f32; SEED_HIDDEN];
-        let mut gates = [0f32; 4 * SEED_HIDDEN];
-        for x in seq {
-            for (r, g) in gates.iter_mut().enumerate() {
-                let wi = &self.w_ih[r * SEED_INPUT..(r + 1) * SEED_INPUT];
-                let wh = &self.w_hh[r * h_n..(r + 1) * h_n];
-                let xi: f32 = wi.iter().zip(x).map(|(w, v)| w * v).sum();
-                let hh: f32 = wh.iter().zip(&h).map(|(w, v)| w * v).sum();
-                *g = xi + self.b_ih[r] + hh + self.b_hh[r];
+        let transpose = |w: &[f32], cols: usize| -> Vec<f32> {
+            let mut t = vec![0f32; w.len()];
+            for (r, row) in w.chunks_exact(cols).enumerate() {
+                for (c, v) in row.iter().enumerate() {
+                    t[c * G + r] = *v;
+                }
             }
-            for u in 0..h_n {
-                let i = sigmoid(gates[u]);
-                let f = sigmoid(gates[h_n + u]);
-                let g = gates[2 * h_n + u].tanh();
-                let o = sigmoid(gates[3 * h_n + u]);
-                c[u] = f * c[u] + i * g;
-                h[u] = o * c[u].tanh();
+            t
+        };
+        let w_ih_t = transpose(&self.w_ih, SEED_INPUT);
+        let w_hh_t = transpose(&self.w_hh, h_n);
+        let bias: Vec<f32> = self
+            .b_ih
+            .iter()
+            .zip(&self.b_hh)
+            .map(|(a, b)| a + b)
+            .collect();
+        let mut out = Vec::with_capacity(seqs.len());
+        let mut gates = vec![0f32; G];
+        for seq in seqs {
+            let mut h = [0f32; SEED_HIDDEN];
+            let mut c = [0f32; SEED_HIDDEN];
+            for x in seq.iter() {
+                gates.copy_from_slice(&bias);
+                for (xv, col) in x.iter().zip(w_ih_t.chunks_exact(G)) {
+                    for (g, w) in gates.iter_mut().zip(col) {
+                        *g += xv * w;
+                    }
+                }
+                for (hv, col) in h.iter().zip(w_hh_t.chunks_exact(G)) {
+                    if *hv != 0.0 {
+                        for (g, w) in gates.iter_mut().zip(col) {
+                            *g += hv * w;
+                        }
+                    }
+                }
+                for u in 0..h_n {
+                    let i = sigmoid(gates[u]);
+                    let f = sigmoid(gates[h_n + u]);
+                    let g = gates[2 * h_n + u].tanh();
+                    let o = sigmoid(gates[3 * h_n + u]);
+                    c[u] = f * c[u] + i * g;
+                    h[u] = o * c[u].tanh();
+                }
             }
-        }
-        let mut out = [0f32; SEED_CLASSES];
-        for (k, o) in out.iter_mut().enumerate() {
-            let w = &self.fc_w[k * h_n..(k + 1) * h_n];
-            *o = w.iter().zip(&h).map(|(w, v)| w * v).sum::<f32>() + self.fc_b[k];
+            let mut l = [0f32; SEED_CLASSES];
+            for (k, o) in l.iter_mut().enumerate() {
+                let w = &self.fc_w[k * h_n..(k + 1) * h_n];
+                *o = w.iter().zip(&h).map(|(w, v)| w * v).sum::<f32>() + self.fc_b[k];
+            }
+            out.push(l);
         }
         out
     }

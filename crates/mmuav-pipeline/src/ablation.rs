@@ -1,5 +1,5 @@
-//! The ablation: on a simulated split with truth, the original method, then one improvement
-//! added at a time up to the full method ([`ladder`]), each scored the way the challenge scores
+//! The ablation: on a simulated split with truth, the public code's method (`seed`), the
+//! report's (`report`), then one improvement added at a time up to the full method ([`ladder`]), each scored the way the challenge scores
 //! (pose MSE, RMSE, type accuracy), with the detections' precision and recall against the truth
 //! ([`crate::metrics`]) and the time per sequence.
 //!
@@ -31,10 +31,12 @@ use crate::{oracle, Finish, PipelineConfig, PipelineError, PipelineModels, Seque
 /// What one step of the ladder switches on, relative to the step before it.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Change {
-    /// The first step: the original method itself ([`Stages::ORIGINAL`]).
-    Original,
+    /// The first step: the public code's method ([`Stages::SEED`]).
+    Seed,
+    /// The report's method ([`Stages::REPORT`]).
+    Report,
     /// The new detection front end (background suppression, per-frame windows), with the
-    /// learned stages off: the original's classifier, centre and bias were trained on its own
+    /// learned stages off: the report's classifier, centre and bias were trained on its own
     /// clusters, so each comes back in a later step, trained on the new candidates.
     Detection,
     /// The attention-LSTM classifier.
@@ -53,7 +55,8 @@ impl Change {
     /// `before` with this change made.
     pub fn apply(self, before: Stages) -> Stages {
         match self {
-            Change::Original => Stages::ORIGINAL,
+            Change::Seed => Stages::SEED,
+            Change::Report => Stages::REPORT,
             Change::Detection => Stages {
                 detection: true,
                 classifier: false,
@@ -91,8 +94,9 @@ pub struct Step {
 }
 
 /// The ladder's names and changes, in order; [`ladder`] adds the stages.
-const STEPS: [(&str, Change); 8] = [
-    ("original", Change::Original),
+const STEPS: [(&str, Change); 9] = [
+    ("seed (the public code)", Change::Seed),
+    ("report (formerly original)", Change::Report),
     (
         "+ background suppression, per-frame windows",
         Change::Detection,
@@ -114,10 +118,10 @@ const STEPS: [(&str, Change); 8] = [
     ),
 ];
 
-/// The ablation's rows: the original, then one improvement added at a time, ending at the full
-/// method ([`Stages::FULL`]).
+/// The ablation's rows: the public code, the report, then one improvement added at a time,
+/// ending at the full method ([`Stages::FULL`]).
 pub fn ladder() -> Vec<Step> {
-    let mut stages = Stages::ORIGINAL;
+    let mut stages = Stages::SEED;
     STEPS
         .iter()
         .map(|&(name, change)| {
@@ -328,10 +332,21 @@ impl Ablation {
             .map_err(run_err)?;
         let secs = clock.elapsed().as_secs_f64();
         progress.step_run(step);
-        let oracle = self.oracle(&answered, &cfg, models).map_err(run_err)?;
+        // The seed method has its own tracker and finish: no oracle of the staged pipeline
+        // stands for it, so its row has none.
+        let oracle = if cfg.stages.seed {
+            None
+        } else {
+            Some(self.oracle(&answered, &cfg, models).map_err(run_err)?)
+        };
         let results: Vec<SequenceResult> = answered.into_iter().map(|(r, _)| r).collect();
         let rep = self.score(step, &results)?;
-        let oracle_rep = self.score(step, &oracle)?;
+        let oracle_rep = match &oracle {
+            Some(o) => Some(self.score(step, o)?),
+            None => None,
+        };
+        let oracle_mse = oracle_rep.as_ref().map(|r| r.mse);
+        let oracle_rep = oracle_rep.unwrap_or_else(|| rep.clone());
         let (c, per_sequence) = self.figures(&results, &cfg, &rep, &oracle_rep);
         let row = Row {
             name: step.name.to_string(),
@@ -341,7 +356,7 @@ impl Ablation {
             precision: c.precision(),
             recall: c.recall(),
             ms_per_seq: 1e3 * secs / results.len().max(1) as f64,
-            oracle_mse: Some(oracle_rep.mse),
+            oracle_mse,
             near_truth_used: mean_of(per_sequence.iter().map(|f| f.near_truth_used)),
             covered: mean_of(per_sequence.iter().map(|f| f.covered)),
             per_sequence,
@@ -483,6 +498,7 @@ mod tests {
     fn differing(a: &Stages, b: &Stages) -> Vec<&'static str> {
         let mut d = Vec::new();
         for (name, differs) in [
+            ("seed", a.seed != b.seed),
             ("detection", a.detection != b.detection),
             ("classifier", a.classifier != b.classifier),
             ("centre", a.centre != b.centre),
@@ -498,13 +514,14 @@ mod tests {
     }
 
     #[test]
-    fn the_ladder_goes_from_the_original_to_the_full_method_one_change_at_a_time() {
+    fn the_ladder_goes_from_the_public_code_to_the_full_method_one_change_at_a_time() {
         let l = ladder();
         let names: Vec<&str> = l.iter().map(|s| s.name).collect();
         assert_eq!(
             names,
             [
-                "original",
+                "seed (the public code)",
+                "report (formerly original)",
                 "+ background suppression, per-frame windows",
                 "+ attention-LSTM classifier (15 features)",
                 "+ PointNet centre regression",
@@ -514,10 +531,12 @@ mod tests {
                 "+ RTS smoother instead of the spline (full)",
             ]
         );
-        assert_eq!(l[0].stages, Stages::ORIGINAL);
+        assert_eq!(l[0].stages, Stages::SEED);
+        assert_eq!(l[1].stages, Stages::REPORT);
         assert_eq!(l[l.len() - 1].stages, Stages::FULL);
         // What each step changes, field by field, written out by hand.
-        let expected: [&[&str]; 7] = [
+        let expected: [&[&str]; 8] = [
+            &["seed"],
             &["detection", "classifier", "centre", "bias"],
             &["classifier"],
             &["centre"],
@@ -531,12 +550,13 @@ mod tests {
         }
         // The new front end starts with every learned stage off; each later step switches on
         // what it names.
-        let s = &l[1].stages;
+        assert!(l[0].stages.seed && l.iter().skip(1).all(|s| !s.stages.seed));
+        let s = &l[2].stages;
         assert!(s.detection && !s.classifier && !s.centre && !s.bias && !s.fusion);
-        assert!(l[2].stages.classifier && l[3].stages.centre && l[4].stages.bias);
-        assert!(l[5].stages.fusion && l[5].stages.finish == Finish::Original);
-        assert_eq!(l[6].stages.finish, Finish::Spline);
-        assert_eq!(l[7].stages.finish, Finish::Rts);
+        assert!(l[3].stages.classifier && l[4].stages.centre && l[5].stages.bias);
+        assert!(l[6].stages.fusion && l[6].stages.finish == Finish::Report);
+        assert_eq!(l[7].stages.finish, Finish::Spline);
+        assert_eq!(l[8].stages.finish, Finish::Rts);
     }
 
     #[test]

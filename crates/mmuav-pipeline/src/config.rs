@@ -1,10 +1,25 @@
 //! The methods and the stages between them, and every value the pipeline was tuned with.
 //!
-//! `original` reproduces the challenge winner's settings: DBSCAN eps 2 m / 10 points over
-//! non-overlapping 20-frame windows of each lidar, the 9 features and a 64-unit LSTM, a CV Kalman
-//! filter with q = 0.15 and R = 0.001 I, a 3 m gate, deletion at covariance trace 30, lidar only,
-//! a smoothing spline with s = 0.5 and linear extrapolation. `full` is this project's method.
-//! The ablation ([`crate::ablation::ladder`]) adds one improvement at a time between the two.
+//! Three methods, each a baseline for the next:
+//!
+//! * `seed` is the public code of the challenge winner, step by step ([`crate::seed`]): Avia
+//!   thinning, Mid-360 windows with a plain LSTM, one fusion DBSCAN, per-frame centroids,
+//!   Stone Soup's tracker, the union of the surviving tracks, linear interpolation.
+//! * `report` (called `original` before the public code was reproduced; the name stays as an
+//!   alias) is the winner's *report* where it says more than the code: both lidars clustered
+//!   by DBSCAN eps 2 m / 10 points over non-overlapping 20-frame windows, one candidate per
+//!   cluster and window, the attention-LSTM, PointNet centre and polynomial bias of the
+//!   report, a CV Kalman filter with q = 0.15 and R = 0.001 I, a 3 m gate, deletion at
+//!   covariance trace 30, lidar only, the best single track, AR(3) completion, a smoothing
+//!   spline with s = 0.5 and linear extrapolation. Its departures from the public code: it
+//!   clusters and classifies the Avia (the code only thins it), feeds the tracker one
+//!   window centroid per cluster instead of per-frame centroids, has no fusion DBSCAN, picks
+//!   one track instead of the union of the surviving ones, and adds the report's attention,
+//!   PointNet centre, bias correction, AR(3) and spline.
+//! * `full` is this project's method.
+//!
+//! The ablation ([`crate::ablation::ladder`]) starts at `seed`, then `report`, then adds one
+//! improvement at a time up to `full`.
 //!
 //! Every threshold of the pipeline is a field of [`PipelineConfig`] (or of the detector's,
 //! tracker's and smoother's configurations it holds); the values [`PipelineConfig::from_stages`]
@@ -21,7 +36,11 @@ use serde::{Deserialize, Serialize};
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Method {
-    Original,
+    /// The public code's method ([`crate::seed`]).
+    Seed,
+    /// The report's method (formerly `original`).
+    #[serde(alias = "original")]
+    Report,
     /// This project's method (RTS-smoothed track, bounded-velocity extrapolation).
     Full,
     /// `full` with the paper's finish instead of the RTS smoother: AR(3) completion and a
@@ -33,8 +52,10 @@ pub enum Method {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Finish {
-    /// AR(3) completion, splrep s = 0.5, linear extrapolation (the original).
-    Original,
+    /// AR(3) completion, splrep s = 0.5, linear extrapolation (the report's; formerly
+    /// `original`).
+    #[serde(alias = "original")]
+    Report,
     /// AR(3) completion, a smoothing spline sized to the noise, bounded-velocity extrapolation.
     Spline,
     /// Fixed-interval RTS smoothing of the track, then bounded-velocity extrapolation.
@@ -130,6 +151,10 @@ pub const CONTINUATION_THRESHOLD: f32 = 0.0;
 /// Which improvements are switched on.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub struct Stages {
+    /// Run the public code's method ([`crate::seed`]) instead of the stages below, which are
+    /// then unused.
+    #[serde(default)]
+    pub seed: bool,
     /// Per-frame windows with background suppression instead of the original's clustering.
     pub detection: bool,
     /// The attention-LSTM on the full features (else, with `detection`, every cluster passes).
@@ -145,18 +170,26 @@ pub struct Stages {
 }
 
 impl Stages {
-    pub const ORIGINAL: Stages = Stages {
+    /// The public code's method.
+    pub const SEED: Stages = Stages {
+        seed: true,
+        ..Stages::REPORT
+    };
+    /// The report's method.
+    pub const REPORT: Stages = Stages {
+        seed: false,
         detection: false,
         classifier: true,
         centre: true,
         bias: true,
         fusion: false,
-        finish: Finish::Original,
+        finish: Finish::Report,
     };
     /// The full method. Its finish is the RTS smoother: on the development splits (seeds 5150
     /// and 6160, 70 test sequences) it halved the spline's error where far radar-only
     /// stretches dominate (its gain is the radar's noise model applied backwards in time).
     pub const FULL: Stages = Stages {
+        seed: false,
         detection: true,
         classifier: true,
         centre: true,
@@ -232,7 +265,8 @@ pub struct PipelineConfig {
 impl PipelineConfig {
     pub fn method(m: Method) -> Self {
         match m {
-            Method::Original => Self::from_stages(Stages::ORIGINAL),
+            Method::Seed => Self::from_stages(Stages::SEED),
+            Method::Report => Self::from_stages(Stages::REPORT),
             Method::Full => Self::from_stages(Stages::FULL),
             Method::FullSpline => Self::from_stages(Stages {
                 finish: Finish::Spline,
@@ -266,7 +300,7 @@ impl PipelineConfig {
             }
         }
         let smooth = match stages.finish {
-            Finish::Original => SmoothConfig::original(),
+            Finish::Report => SmoothConfig::original(),
             Finish::Spline => SmoothConfig {
                 extrapolation: extrapolation(),
                 ..SmoothConfig::default()
@@ -362,7 +396,7 @@ mod tests {
         assert_eq!(spline.smooth.smoothing, SmoothConfig::default().smoothing);
 
         // Without fusion: no radar, no track-score cut, the original tracker and finish.
-        let orig = PipelineConfig::method(Method::Original);
+        let orig = PipelineConfig::method(Method::Report);
         assert_eq!(orig.radar_prior, None);
         assert_eq!(orig.min_track_score, None);
         assert_eq!(orig.detect.radar, None);
@@ -389,7 +423,7 @@ mod tests {
         assert_eq!(cfg.keep_threshold(Sensor::Radar), 0.5);
 
         // The original tracker is left as the original code had it.
-        let orig = PipelineConfig::method(Method::Original);
+        let orig = PipelineConfig::method(Method::Report);
         assert_eq!(orig.tracker_config(), orig.tracker);
     }
 }

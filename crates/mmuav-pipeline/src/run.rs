@@ -5,6 +5,9 @@
 //! [`Finish::Rts`]) → complete, smooth and extrapolate → evaluate at the queries. When no track
 //! is found, the answer falls back to the rig's origin; [`SequenceResult::fallback`] says so.
 //!
+//! With [`crate::config::Stages::seed`] the sequence runs the public code's method instead
+//! ([`crate::seed`], with the models' seed LSTM).
+//!
 //! The run is two halves, [`detect_and_score`] and [`finish_scored`], so that the same scored
 //! detections can be finished again with another keep mask (the ablation's oracle,
 //! [`crate::oracle`]); [`run_loaded`] is the one after the other.
@@ -173,6 +176,18 @@ fn run_loaded_with_ground(
     cfg: &PipelineConfig,
     models: &PipelineModels,
 ) -> Result<(SequenceResult, Option<GroundMap>), PipelineError> {
+    if cfg.stages.seed {
+        let model = models.seed.as_ref().ok_or_else(|| {
+            PipelineError::Data(
+                "the seed method needs its LSTM weights: --weights FILE (the public code's \
+                 lstm_model.pth, or a .safetensors of the same tensors) or a models folder \
+                 with seed/lstm.safetensors (from `mmuav train`)"
+                    .to_string(),
+            )
+        })?;
+        let run = crate::seed::run_seed_loaded(name, data, queries, model)?;
+        return Ok((run.result, None));
+    }
     let s = detect_and_score(data, cfg, models)?;
     let mut r = finish_scored(name, s.scored, s.ground.as_ref(), queries, cfg, models)?;
     r.candidate_cap = s.cap;

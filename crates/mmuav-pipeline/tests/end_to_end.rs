@@ -76,7 +76,7 @@ fn trains_runs_and_beats_the_original_on_unseen_sequences() {
     let seqs = Dataset::open(&dir.path().join("b/test")).unwrap().sequences;
 
     let mut mse = Vec::new();
-    for m in [Method::Full, Method::Original] {
+    for m in [Method::Full, Method::Report] {
         let res = run_dataset(
             &seqs,
             Some(&q),

@@ -15,7 +15,7 @@ pub mod spline;
 
 pub use ar::{Ar3, ArConfig, ArError};
 pub use assemble::{
-    interpolate_linear, smooth_trajectory, LinearEnds, CompletionMethod, SmoothConfig, SmoothError,
+    interpolate_linear, smooth_trajectory, CompletionMethod, LinearEnds, SmoothConfig, SmoothError,
     SmoothedTrajectory, Smoothing, SmoothingFactor,
 };
 pub use extrapolate::{Extrapolation, Extrapolator, Side};

@@ -3,7 +3,7 @@
 
 use mmuav_core::{Point, Stamped, Timestamp};
 use mmuav_smooth::assemble::{
-    interpolate_linear, smooth_trajectory, LinearEnds, CompletionMethod, SmoothConfig, SmoothError,
+    interpolate_linear, smooth_trajectory, CompletionMethod, LinearEnds, SmoothConfig, SmoothError,
     SmoothedTrajectory, SmoothingFactor,
 };
 use mmuav_smooth::extrapolate::Extrapolation;

@@ -242,9 +242,8 @@ impl SeedTracker {
         let v = c.prior_velocity;
         let mean = StateVector::from_column_slice(&[d.x, d.y, d.z, v, v, v]);
         let (pv, vv) = (c.noise_variance, c.prior_velocity_variance);
-        let cov = StateMatrix::from_diagonal(&StateVector::from_column_slice(&[
-            pv, pv, pv, vv, vv, vv,
-        ]));
+        let cov =
+            StateMatrix::from_diagonal(&StateVector::from_column_slice(&[pv, pv, pv, vv, vv, vv]));
         let id = self.next_id;
         self.next_id += 1;
         SeedTrack {

@@ -11,7 +11,7 @@ use mmuav_pipeline::run::{run_loaded, Timings};
 use mmuav_pipeline::sensors::SensorData;
 use mmuav_pipeline::PipelineConfig;
 
-use super::run::{load_models, MethodArg};
+use super::run::{check_models, load_models, with_seed_weights, MethodArg};
 
 #[derive(clap::Args)]
 pub struct Args {
@@ -22,6 +22,9 @@ pub struct Args {
     pub models: Option<PathBuf>,
     #[arg(long, value_enum, default_value = "full")]
     pub method: MethodArg,
+    /// The seed method's LSTM weights (`.pth` or `.safetensors`), as `mmuav run --weights`.
+    #[arg(long, value_name = "FILE")]
+    pub weights: Option<PathBuf>,
     #[arg(long, default_value_t = 15)]
     pub repeat: usize,
     /// Instead of the pipeline: write, read and score a prediction and a truth CSV of N rows
@@ -129,6 +132,10 @@ fn peak_rss_mb() -> Option<f64> {
     Some(kb / 1024.0)
 }
 
+/// The public code's time for the real sample on one core of this machine, seconds (the
+/// project brief's measurement, lowest and highest).
+const PUBLIC_CODE_S: (f64, f64) = (19.0, 25.0);
+
 fn median(mut v: Vec<u64>) -> f64 {
     v.sort_unstable();
     v.get(v.len() / 2).map_or(0.0, |x| *x as f64 / 1e3)
@@ -144,8 +151,9 @@ pub fn run(a: Args) -> Result<()> {
         .clone()
         .unwrap_or_else(|| PathBuf::from("../shared/data/mmaud-val-seq1"));
     let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build()?;
-    let models = load_models(a.models.as_deref())?;
+    let models = with_seed_weights(load_models(a.models.as_deref())?, a.weights.as_deref())?;
     let cfg = PipelineConfig::method(a.method.into());
+    check_models(&cfg, &models)?;
     let seq = Sequence::open(&path).with_context(|| format!("opening {}", path.display()))?;
     let queries: Vec<_> = mmuav_pipeline::query::query_times(&seq, None).0;
     if queries.is_empty() {
@@ -186,23 +194,48 @@ pub fn run(a: Args) -> Result<()> {
     let m = |f: fn(&Timings) -> u64| median(all.iter().map(f).collect());
     let total = median(totals);
     println!(
-        "sequence     {} ({:.1} s of data, {} queries), method {:?}, {} runs, 1 thread",
+        "sequence     {} ({:.1} s of data, {} queries), method {:?} {:?}, {} runs, 1 thread",
         path.display(),
         span_s,
         queries.len(),
+        a.method,
         cfg.stages,
         all.len()
     );
+    let seed = cfg.stages.seed;
     println!("load         {:8.2} ms", m(|t| t.load_us));
-    println!("detect       {:8.2} ms", m(|t| t.detect_us));
     println!(
-        "score        {:8.2} ms  (classifier, centre, bias)",
-        m(|t| t.score_us)
+        "detect       {:8.2} ms{}",
+        m(|t| t.detect_us),
+        if seed {
+            "  (Avia thinning, Mid-360 windows and LSTM, fusion DBSCAN)"
+        } else {
+            ""
+        }
     );
-    println!("track        {:8.2} ms", m(|t| t.track_us));
+    if !seed {
+        println!(
+            "score        {:8.2} ms  (classifier, centre, bias)",
+            m(|t| t.score_us)
+        );
+    }
     println!(
-        "finish       {:8.2} ms  (completion, smoothing, queries, type)",
-        m(|t| t.finish_us)
+        "track        {:8.2} ms{}",
+        m(|t| t.track_us),
+        if seed {
+            "  (per-frame DBSCAN centroids, Stone Soup loop)"
+        } else {
+            ""
+        }
+    );
+    println!(
+        "finish       {:8.2} ms  {}",
+        m(|t| t.finish_us),
+        if seed {
+            "(linear interpolation at the queries)"
+        } else {
+            "(completion, smoothing, queries, type)"
+        }
     );
     if type_us.is_empty() {
         println!("type stage       -     (no camera models: the lidar cue, inside finish)");
@@ -217,6 +250,13 @@ pub fn run(a: Args) -> Result<()> {
     println!("total        {total:8.2} ms  (median)");
     if total > 0.0 {
         println!("real time    {:8.0}x", span_s * 1e3 / total);
+        // The public code's own run of the real sample on one core of this machine (the
+        // project brief): 19-25 s.
+        println!(
+            "vs public    {:8.0}x to {:.0}x  (the public code's Python: 19-25 s for the real sample on one core)",
+            PUBLIC_CODE_S.0 * 1e3 / total,
+            PUBLIC_CODE_S.1 * 1e3 / total
+        );
     }
     if let Some(mb) = peak_rss_mb() {
         println!("peak memory  {mb:8.1} MB  (whole process, VmHWM)");

@@ -81,7 +81,7 @@ pub fn run(a: Args) -> Result<()> {
     let truth = read_results(&data.join("test_truth.csv"))?;
     let mut table = String::new();
     for (m, file) in [
-        (Method::Original, "results_original.csv"),
+        (Method::Report, "results_report.csv"),
         (Method::Full, "results.csv"),
     ] {
         let cfg = PipelineConfig::method(m);

@@ -28,6 +28,10 @@ pub struct Args {
     pub models: Option<PathBuf>,
     #[arg(long, value_enum, default_value = "full")]
     pub method: MethodArg,
+    /// The seed method's LSTM weights: a PyTorch state_dict (`.pth`, legacy or zip, as the
+    /// public code's shipped lstm_model.pth) or a `.safetensors` file of the same tensors.
+    #[arg(long, value_name = "FILE")]
+    pub weights: Option<PathBuf>,
     /// Also write the detections, their use and the tracked trajectory as JSON (for `mmuav report`).
     #[arg(long)]
     pub trace: Option<PathBuf>,
@@ -61,10 +65,18 @@ pub struct Args {
     pub detect_onnx_size: usize,
 }
 
-#[derive(Clone, Copy, clap::ValueEnum)]
+/// The methods of `--method`: each is the baseline of the next.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
 pub enum MethodArg {
-    /// The challenge winner's settings (the baseline).
-    Original,
+    /// The public code of the challenge winner, step by step (Avia thinning, Mid-360 windows
+    /// and a plain LSTM, one fusion DBSCAN, Stone Soup's tracker, linear interpolation). Needs
+    /// its LSTM weights: --weights, or a models folder with seed/lstm.safetensors.
+    Seed,
+    /// The winner's report where it says more than the code: attention-LSTM, PointNet centre,
+    /// polynomial bias, AR(3) and a smoothing spline over both lidars' window clusters.
+    /// `original` is an alias (its name before the public code was reproduced).
+    #[value(alias = "original")]
+    Report,
     /// This project's method.
     Full,
     /// The full method with the paper's AR(3) + smoothing-spline finish instead of the RTS
@@ -75,11 +87,43 @@ pub enum MethodArg {
 impl From<MethodArg> for Method {
     fn from(m: MethodArg) -> Self {
         match m {
-            MethodArg::Original => Method::Original,
+            MethodArg::Seed => Method::Seed,
+            MethodArg::Report => Method::Report,
             MethodArg::Full => Method::Full,
             MethodArg::FullSpline => Method::FullSpline,
         }
     }
+}
+
+/// `models` with the seed method's LSTM read from `weights` (a PyTorch `.pth` state_dict or
+/// a `.safetensors` file of the same tensors), where given.
+pub fn with_seed_weights(
+    mut models: PipelineModels,
+    weights: Option<&Path>,
+) -> Result<PipelineModels> {
+    if let Some(w) = weights {
+        models.seed = Some(
+            mmuav_learn::SeedLstm::load(w)
+                .with_context(|| format!("loading the seed LSTM weights {}", w.display()))?,
+        );
+    }
+    Ok(models)
+}
+
+/// Refuses a method the models cannot run, before any work.
+pub fn check_models(cfg: &PipelineConfig, models: &PipelineModels) -> Result<()> {
+    if cfg.stages.seed {
+        if models.seed.is_none() {
+            bail!(
+                "--method seed needs the public code's LSTM weights: --weights FILE (its lstm_model.pth, \
+                 or a .safetensors of the same tensors), or --models DIR with seed/lstm.safetensors \
+                 (from `mmuav train`)"
+            );
+        }
+    } else if cfg.uses_original_models() && models.original.classifier.is_none() {
+        bail!("these models have no report-method set (trained with --no-original?)");
+    }
+    Ok(())
 }
 
 pub fn load_models(dir: Option<&Path>) -> Result<PipelineModels> {
@@ -206,10 +250,9 @@ pub fn run(a: Args) -> Result<()> {
             (p, config)
         }),
     )?;
+    let models = with_seed_weights(models, a.weights.as_deref())?;
     let cfg = PipelineConfig::method(a.method.into());
-    if cfg.uses_original_models() && models.original.classifier.is_none() {
-        bail!("these models have no original-method set (trained with --no-original?)");
-    }
+    check_models(&cfg, &models)?;
     super::output::sweep_beside(&a.out)?;
     if let Some(t) = &a.trace {
         super::output::sweep_beside(t)?;
