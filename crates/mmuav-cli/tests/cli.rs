@@ -128,16 +128,18 @@ fn report_of_a_simulated_split_renders_with_scores() {
     assert!(ok, "{err}");
     let rows: Vec<serde_json::Value> =
         serde_json::from_str(&std::fs::read_to_string(&ablation).unwrap()).unwrap();
-    // The header, then the original and the seven improvements, in the table and the JSON.
-    assert_eq!(rows.len(), 8, "{table}");
-    assert_eq!(table.lines().count(), 1 + 8, "{table}");
+    // The header, then the public code, the report and the seven improvements, in the table
+    // and the JSON.
+    assert_eq!(rows.len(), 9, "{table}");
+    assert_eq!(table.lines().count(), 1 + 9, "{table}");
     assert!(
         table.starts_with("stage") && table.contains("MSE m²"),
         "{table}"
     );
-    assert_eq!(rows[0]["name"], "original");
+    assert_eq!(rows[0]["name"], "seed (the public code)");
+    assert_eq!(rows[1]["name"], "report (formerly original)");
     assert_eq!(
-        rows[7]["name"],
+        rows[8]["name"],
         "+ RTS smoother instead of the spline (full)"
     );
     for r in &rows {

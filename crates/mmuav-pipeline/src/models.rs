@@ -1,10 +1,14 @@
-//! The models directory: the full method's models in `DIR/full/`, the original method's in
-//! `DIR/original/` (they were trained on the original clustering's clusters), and the UAV-type
+//! The models directory: the full method's models in `DIR/full/`, the report method's in
+//! `DIR/original/` (its name from before the method was renamed; they were trained on the
+//! report's window clusters), and the UAV-type
 //! model in `DIR/uav_type.json`, the type stage's (cameras, crop classifier, vote) in
 //! `DIR/vision/`, the seed method's LSTM in `DIR/seed/lstm.safetensors`.
 //!
 //! The default models, trained on simulated data (see the README for the command that
-//! reproduces them), live in the repository's `models/default/` and are embedded in the
+//! reproduces them), live in the repository's `models/default/`; its seed LSTM is the public
+//! code's shipped `lstm_model.pth` (MIT, `models/seed-weights-LICENSE`), converted to
+//! safetensors under the same tensor names (`mmuav-learn`'s `seed_convert` example; the bytes
+//! equal `../shared/data/seed-reference/lstm_model.safetensors`). They are embedded in the
 //! binary ([`DEFAULT_FILES`], [`PipelineModels::embedded`]): an installed `mmuav` needs no
 //! source tree. A folder on disk and the embedded files load through the same code
 //! ([`PipelineModels::read_from`] over a [`ModelSource`]).
@@ -82,6 +86,7 @@ pub const DEFAULT_FILES: &[(&str, &[u8])] = &[
     embed!("original/centre.safetensors"),
     embed!("original/classifier.json"),
     embed!("original/classifier.safetensors"),
+    embed!("seed/lstm.safetensors"),
     embed!("uav_type.json"),
 ];
 

@@ -1,5 +1,5 @@
-//! `mmuav ablation`: on a simulated split with truth, the pose MSE of the original method and
-//! of each improvement added in turn, with detection precision/recall, the oracle's MSE and the
+//! `mmuav ablation`: on a simulated split with truth, the pose MSE of the public code's method
+//! (`seed`), of the report's, and of each improvement added in turn, with detection precision/recall, the oracle's MSE and the
 //! association figures, and timings. The ladder, its scoring and its constants are
 //! `mmuav_pipeline::ablation`; this prints and writes them.
 
@@ -11,7 +11,7 @@ use indicatif::ProgressBar;
 use mmuav_pipeline::ablation::{Ablation, AblationConfig, Progress, Row, Step};
 
 use super::progress::bar;
-use super::run::load_models;
+use super::run::{load_models, with_seed_weights};
 
 #[derive(clap::Args)]
 pub struct Args {
@@ -22,6 +22,10 @@ pub struct Args {
     pub split: String,
     #[arg(long)]
     pub models: Option<PathBuf>,
+    /// The seed row's LSTM weights (`.pth` or `.safetensors`); default: the models' own (the
+    /// built-in models hold the public code's shipped weights).
+    #[arg(long, value_name = "FILE")]
+    pub weights: Option<PathBuf>,
     /// Also write the rows as JSON.
     #[arg(long)]
     pub json: Option<PathBuf>,
@@ -43,7 +47,7 @@ pub fn report_row(r: Row) -> mmuav_report::AblationRow {
 }
 
 pub fn run(a: Args) -> Result<()> {
-    let rows = ablation(&a.data, &a.split, a.models.as_deref())?;
+    let rows = ablation(&a.data, &a.split, a.models.as_deref(), a.weights.as_deref())?;
     print!("{}", table(&rows));
     if let Some(last) = rows.last() {
         print!("{}", type_table(last));
@@ -99,8 +103,19 @@ pub fn progress() -> impl Progress {
 }
 
 /// Runs the whole ladder on `<root>/<split>` with progress on stderr.
-pub fn ablation(root: &Path, split: &str, models: Option<&Path>) -> Result<Vec<Row>> {
-    let models = load_models(models)?;
+pub fn ablation(
+    root: &Path,
+    split: &str,
+    models: Option<&Path>,
+    weights: Option<&Path>,
+) -> Result<Vec<Row>> {
+    let models = with_seed_weights(load_models(models)?, weights)?;
+    if models.seed.is_none() {
+        anyhow::bail!(
+            "the ablation starts at the seed method, and these models have no seed LSTM: \
+             --weights FILE (the public code's lstm_model.pth), or models from `mmuav train`"
+        );
+    }
     let ab = Ablation::open(root, split, AblationConfig::default())?;
     Ok(ab.run(&models, &progress())?)
 }
