@@ -252,3 +252,71 @@ fn bad_input_gives_a_clear_error_not_a_panic() {
     assert!(!ok);
     assert!(err.contains("bad.csv") && err.contains("line 2"), "{err}");
 }
+
+/// The public code's method on the real sample: the built-in weights (the shipped ones) and
+/// the `.pth` given by `--weights` write the same submission; `original` still names the
+/// report's method; a foreign weights file is refused with its name.
+#[test]
+fn seed_method_runs_with_built_in_or_given_weights() {
+    let d = tempfile::tempdir().unwrap();
+    let reference = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("../../../shared/data/seed-reference/lstm_model.pth");
+    let built_in = d.path().join("built_in.csv");
+    let (ok, _, err) = mmuav(&[
+        "run",
+        "--data",
+        s(&sample()),
+        "--method",
+        "seed",
+        "--out",
+        s(&built_in),
+    ]);
+    assert!(ok, "{err}");
+    let given = d.path().join("given.csv");
+    let (ok, _, err) = mmuav(&[
+        "run",
+        "--data",
+        s(&sample()),
+        "--method",
+        "seed",
+        "--weights",
+        s(&reference),
+        "--out",
+        s(&given),
+    ]);
+    assert!(ok, "{err}");
+    let a = std::fs::read_to_string(&built_in).unwrap();
+    assert_eq!(a, std::fs::read_to_string(&given).unwrap());
+    // 88 Mid-360 stems and the header; no fallback to the origin.
+    assert_eq!(a.lines().count(), 89, "{a}");
+    assert!(!err.contains("fallback"), "{err}");
+    // The alias.
+    let report = d.path().join("report.csv");
+    let (ok, _, err) = mmuav(&[
+        "run",
+        "--data",
+        s(&sample()),
+        "--method",
+        "original",
+        "--out",
+        s(&report),
+    ]);
+    assert!(ok, "{err}");
+    // Weights of another network.
+    let junk = d.path().join("other.pth");
+    std::fs::write(&junk, b"PK\x03\x04 not really").unwrap();
+    let (ok, _, err) = mmuav(&[
+        "run",
+        "--data",
+        s(&sample()),
+        "--method",
+        "seed",
+        "--weights",
+        s(&junk),
+        "--out",
+        s(&d.path().join("x.csv")),
+    ]);
+    assert!(!ok);
+    assert!(err.contains("other.pth"), "{err}");
+    assert!(!err.contains("panicked"), "{err}");
+}

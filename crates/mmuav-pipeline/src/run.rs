@@ -185,8 +185,20 @@ fn run_loaded_with_ground(
                     .to_string(),
             )
         })?;
-        let run = crate::seed::run_seed_loaded(name, data, queries, model)?;
-        return Ok((run.result, None));
+        let mut r = crate::seed::run_seed_loaded(name, data, queries, model)?.result;
+        // The seed method is the public code's pose method; its type comes from the same
+        // type stage as every method's: the lidar cue of the detections on its answer here,
+        // the cameras' where the models have them ([`crate::vision::apply`]).
+        let uav_lidar: Vec<Detection> = r
+            .detections
+            .iter()
+            .zip(&r.used)
+            .filter(|(d, u)| **u && d.sensor.is_lidar())
+            .map(|(d, _)| d.clone())
+            .collect();
+        r.class = models.uav_type.predict(&uav_lidar);
+        r.lidar_type = models.uav_type.probabilities(&uav_lidar);
+        return Ok((r, None));
     }
     let s = detect_and_score(data, cfg, models)?;
     let mut r = finish_scored(name, s.scored, s.ground.as_ref(), queries, cfg, models)?;

@@ -100,14 +100,15 @@ pub struct SeedTracker {
 impl SeedTracker {
     pub fn new(config: SeedTrackerConfig) -> Result<Self, TrackError> {
         let positive = |v: f64| v.is_finite() && v > 0.0;
-        if !(config.q.is_finite() && config.q >= 0.0)
-            || !positive(config.noise_variance)
-            || !positive(config.missed_distance)
-            || !positive(config.max_covariance_trace)
-            || !config.prior_velocity.is_finite()
-            || !positive(config.prior_velocity_variance)
-            || config.min_points == 0
-        {
+        let valid = config.q.is_finite()
+            && config.q >= 0.0
+            && positive(config.noise_variance)
+            && positive(config.missed_distance)
+            && positive(config.max_covariance_trace)
+            && config.prior_velocity.is_finite()
+            && positive(config.prior_velocity_variance)
+            && config.min_points > 0;
+        if !valid {
             return Err(TrackError::InvalidConfig(format!(
                 "seed tracker: every value must be finite, q >= 0, the rest > 0, min_points >= 1 \
                  ({config:?})"

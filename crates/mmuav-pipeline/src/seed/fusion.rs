@@ -83,3 +83,59 @@ pub fn fuse(
     }
     Ok(Fused::Frames(merged))
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use mmuav_core::Timestamp;
+
+    fn frame(us: i64, pts: Vec<Point>) -> Stamped<Vec<Point>> {
+        Stamped::new(Timestamp::from_micros(us), pts)
+    }
+
+    /// `n` points within a few centimetres of `c`.
+    fn blob(c: Point, n: usize) -> Vec<Point> {
+        (0..n)
+            .map(|i| c + mmuav_core::Vec3::new(0.01 * i as f64, 0.0, 0.0))
+            .collect()
+    }
+
+    #[test]
+    fn frames_merge_by_time_and_noise_is_dropped_across_frames() {
+        let uav = Point::new(5.0, 0.0, 10.0);
+        // Six points a frame at the UAV over four frames (24 together: a cluster only across
+        // frames), and one lone far point.
+        let avia = vec![
+            frame(100, blob(uav, 6)),
+            frame(300, vec![Point::new(50.0, 50.0, 50.0)]),
+            frame(500, vec![]),
+        ];
+        let mid = vec![
+            frame(200, blob(uav, 6)),
+            frame(300, blob(uav, 6)),
+            frame(400, blob(uav, 6)),
+        ];
+        let Fused::Frames(f) = fuse(&avia, &mid).unwrap() else {
+            panic!("not processed")
+        };
+        // The empty frame is dropped; the stem both have is one frame with both point sets.
+        let times: Vec<i64> = f.iter().map(|x| x.frame.t.micros()).collect();
+        assert_eq!(times, [100, 200, 300, 400]);
+        assert_eq!(f[2].sensor, Sensor::Lidar360);
+        assert_eq!(f[0].sensor, Sensor::Avia);
+        // Every UAV point survives (24 within 1 m); the lone point is noise.
+        assert!(f.iter().all(|x| x.frame.value.len() == 6));
+        assert!(f[2].frame.value.iter().all(|p| (p - uav).norm() < 1.0));
+    }
+
+    #[test]
+    fn too_many_points_is_not_processed() {
+        let many: Vec<Point> = (0..FUSION_MAX_POINTS)
+            .map(|i| Point::new(i as f64, 0.0, 0.0))
+            .collect();
+        assert_eq!(
+            fuse(&[], &[frame(0, many)]).unwrap(),
+            Fused::TooManyPoints(FUSION_MAX_POINTS)
+        );
+    }
+}

@@ -85,8 +85,9 @@ pub fn tracker_output(tracks: &[SeedTrack]) -> Vec<Stamped<Point>> {
         .collect()
 }
 
-/// The centroids of one frame's clusters under DBSCAN(1 m, 1), in cluster order.
-pub fn frame_detections(dbscan: &mut Dbscan, points: &[Point]) -> Vec<Point> {
+/// The centroids of one frame's clusters under DBSCAN(1 m, 1), in cluster order, with their
+/// point counts.
+pub fn frame_detections(dbscan: &mut Dbscan, points: &[Point]) -> Vec<(Point, usize)> {
     let clustering = dbscan.run(points);
     let mut sums = vec![(Point::origin().coords, 0usize); clustering.n_clusters];
     for (p, l) in points.iter().zip(&clustering.labels) {
@@ -97,7 +98,7 @@ pub fn frame_detections(dbscan: &mut Dbscan, points: &[Point]) -> Vec<Point> {
     }
     sums.into_iter()
         .filter(|(_, n)| *n > 0)
-        .map(|(s, n)| Point::from(s / n as f64))
+        .map(|(s, n)| (Point::from(s / n as f64), n))
         .collect()
 }
 
@@ -179,14 +180,15 @@ pub fn run_seed_loaded(
                     if f.frame.value.is_empty() {
                         continue;
                     }
-                    let centroids = frame_detections(&mut dbscan, &f.frame.value);
+                    let found = frame_detections(&mut dbscan, &f.frame.value);
+                    let centroids: Vec<Point> = found.iter().map(|(p, _)| *p).collect();
                     tracker.step(f.frame.t, &centroids)?;
-                    detections.extend(centroids.iter().map(|&position| Detection {
+                    detections.extend(found.iter().map(|&(position, n_points)| Detection {
                         t: f.frame.t,
                         position,
                         sensor: f.sensor,
                         score: 1.0,
-                        n_points: 0,
+                        n_points,
                     }));
                 }
                 tracks = tracker.into_live_tracks();
@@ -240,4 +242,54 @@ pub fn run_seed_loaded(
         },
         stats,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use mmuav_track::models::{GaussianState, StateMatrix, StateVector};
+
+    fn track(id: u64, updates: usize, states: &[(i64, f64)]) -> SeedTrack {
+        SeedTrack {
+            id,
+            updates,
+            states: states
+                .iter()
+                .map(|&(t, x)| {
+                    let mut m = StateVector::zeros();
+                    m[0] = x;
+                    GaussianState::new(Timestamp::from_micros(t), m, StateMatrix::identity())
+                })
+                .collect(),
+        }
+    }
+
+    #[test]
+    fn at_a_shared_stem_the_track_with_more_updates_wins() {
+        let a = track(0, 2, &[(0, 1.0), (100, 1.0)]);
+        let b = track(1, 5, &[(100, 2.0), (200, 2.0)]);
+        let c = track(2, 5, &[(200, 3.0)]);
+        let out = tracker_output(&[a, b, c]);
+        let xs: Vec<(i64, f64)> = out.iter().map(|s| (s.t.micros(), s.value.x)).collect();
+        // Stem 100: b (5 updates) over a (2); stem 200: b and c tie, the earlier born wins.
+        assert_eq!(xs, [(0, 1.0), (100, 2.0), (200, 2.0)]);
+    }
+
+    #[test]
+    fn frame_detections_are_cluster_centroids() {
+        let mut db = Dbscan::new(DETECTION_EPS_M, DETECTION_MIN_POINTS).unwrap();
+        let pts = [
+            Point::new(0.0, 0.0, 0.0),
+            Point::new(0.8, 0.0, 0.0),
+            Point::new(10.0, 0.0, 0.0),
+        ];
+        let d = frame_detections(&mut db, &pts);
+        assert_eq!(
+            d,
+            vec![
+                (Point::new(0.4, 0.0, 0.0), 2),
+                (Point::new(10.0, 0.0, 0.0), 1)
+            ]
+        );
+    }
 }
