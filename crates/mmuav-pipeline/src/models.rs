@@ -116,7 +116,9 @@ pub fn default_dir() -> PathBuf {
 }
 
 impl PipelineModels {
-    /// The models of a models folder on disk.
+    /// The models of a models folder on disk. A folder without a seed LSTM (trained before
+    /// there was one, or with `--seed-epochs 0`) takes the built-in one, the public code's
+    /// shipped weights, so that `--method seed` and the ablation run with any models folder.
     pub fn load(dir: &Path) -> Result<Self, PipelineError> {
         if !dir.is_dir() {
             return Err(PipelineError::Data(format!(
@@ -124,7 +126,23 @@ impl PipelineModels {
                 dir.display()
             )));
         }
-        Self::read_from(&DirSource(dir))
+        let mut m = Self::read_from(&DirSource(dir))?;
+        if m.seed.is_none() {
+            m.seed = Self::built_in_seed()?;
+        }
+        Ok(m)
+    }
+
+    /// The built-in seed LSTM (the public code's shipped weights).
+    pub fn built_in_seed() -> Result<Option<mmuav_learn::SeedLstm>, PipelineError> {
+        let source = MemorySource {
+            origin: Path::new(EMBEDDED_ORIGIN),
+            files: DEFAULT_FILES,
+        };
+        Ok(source
+            .read(SEED_WEIGHTS)?
+            .map(|blob| mmuav_learn::SeedLstm::from_safetensors(&blob.bytes, &blob.path))
+            .transpose()?)
     }
 
     /// The default models embedded in the binary.

@@ -1,6 +1,6 @@
 //! `mmuav demo`: the main job on built-in data. Simulates a small dataset (with camera images
-//! at `--image-hz`), trains every learned part (the type stage too), runs the original and the
-//! full method on the test split, scores both (pose and type), prints the table and the
+//! at `--image-hz`), trains every learned part (the type stage too), runs the seed (the public
+//! code), report and full methods on the test split, scores them (pose and type), prints the table and the
 //! ablation, and writes the HTML report.
 
 use std::path::PathBuf;
@@ -75,12 +75,13 @@ pub fn run(a: Args) -> Result<()> {
     super::train::train_into(&data.join("train"), &models_dir, &opts)?;
     let models = PipelineModels::load(&models_dir)?;
 
-    eprintln!("[3/5] running both methods on the test split");
+    eprintln!("[3/5] running the three methods on the test split");
     let test = data.join("test");
     let q = queries(Some(&data.join("test_timestamps.csv")))?;
     let truth = read_results(&data.join("test_truth.csv"))?;
     let mut table = String::new();
     for (m, file) in [
+        (Method::Seed, "results_seed.csv"),
         (Method::Report, "results_report.csv"),
         (Method::Full, "results.csv"),
     ] {
