@@ -261,61 +261,33 @@ fn seed_method_runs_with_built_in_or_given_weights() {
     let d = tempfile::tempdir().unwrap();
     let reference = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
         .join("../../../shared/data/seed-reference/lstm_model.pth");
-    let built_in = d.path().join("built_in.csv");
-    let (ok, _, err) = mmuav(&[
-        "run",
-        "--data",
-        s(&sample()),
-        "--method",
-        "seed",
-        "--out",
-        s(&built_in),
-    ]);
+    // `mmuav run` on the real sample with `extra` arguments, into `out`.
+    let run = |out: &str, extra: &[&str]| {
+        let out = d.path().join(out);
+        let data = sample();
+        let mut args = vec!["run", "--data", s(&data), "--out", s(&out)];
+        args.extend_from_slice(extra);
+        let (ok, _, err) = mmuav(&args);
+        (ok, err, std::fs::read_to_string(&out).unwrap_or_default())
+    };
+    let (ok, err, built_in) = run("built_in.csv", &["--method", "seed"]);
     assert!(ok, "{err}");
-    let given = d.path().join("given.csv");
-    let (ok, _, err) = mmuav(&[
-        "run",
-        "--data",
-        s(&sample()),
-        "--method",
-        "seed",
-        "--weights",
-        s(&reference),
-        "--out",
-        s(&given),
-    ]);
+    let (ok, err, given) = run(
+        "given.csv",
+        &["--method", "seed", "--weights", s(&reference)],
+    );
     assert!(ok, "{err}");
-    let a = std::fs::read_to_string(&built_in).unwrap();
-    assert_eq!(a, std::fs::read_to_string(&given).unwrap());
+    assert_eq!(built_in, given);
     // 88 Mid-360 stems and the header; no fallback to the origin.
-    assert_eq!(a.lines().count(), 89, "{a}");
+    assert_eq!(built_in.lines().count(), 89, "{built_in}");
     assert!(!err.contains("fallback"), "{err}");
     // The alias.
-    let report = d.path().join("report.csv");
-    let (ok, _, err) = mmuav(&[
-        "run",
-        "--data",
-        s(&sample()),
-        "--method",
-        "original",
-        "--out",
-        s(&report),
-    ]);
+    let (ok, err, _) = run("report.csv", &["--method", "original"]);
     assert!(ok, "{err}");
     // Weights of another network.
     let junk = d.path().join("other.pth");
     std::fs::write(&junk, b"PK\x03\x04 not really").unwrap();
-    let (ok, _, err) = mmuav(&[
-        "run",
-        "--data",
-        s(&sample()),
-        "--method",
-        "seed",
-        "--weights",
-        s(&junk),
-        "--out",
-        s(&d.path().join("x.csv")),
-    ]);
+    let (ok, err, _) = run("x.csv", &["--method", "seed", "--weights", s(&junk)]);
     assert!(!ok);
     assert!(err.contains("other.pth"), "{err}");
     assert!(!err.contains("panicked"), "{err}");
