@@ -69,8 +69,9 @@ pub struct Args {
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
 pub enum MethodArg {
     /// The public code of the challenge winner, step by step (Avia thinning, Mid-360 windows
-    /// and a plain LSTM, one fusion DBSCAN, Stone Soup's tracker, linear interpolation). Needs
-    /// its LSTM weights: --weights, or a models folder with seed/lstm.safetensors.
+    /// and a plain LSTM, one fusion DBSCAN, Stone Soup's tracker, linear interpolation). Its
+    /// LSTM: --weights, else the models folder's seed/lstm.safetensors, else the built-in one
+    /// (the public code's shipped weights).
     Seed,
     /// The winner's report where it says more than the code: attention-LSTM, PointNet centre,
     /// polynomial bias, AR(3) and a smoothing spline over both lidars' window clusters.
