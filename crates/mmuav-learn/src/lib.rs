@@ -27,6 +27,7 @@ pub mod nn;
 pub mod params;
 pub mod pth;
 pub mod seed;
+pub mod seed_train;
 mod store;
 pub mod train;
 pub mod vision;
@@ -43,6 +44,7 @@ pub use classifier::{
 pub use error::{LearnError, Result};
 pub use model::{Network, Trained, MODEL_FORMAT};
 pub use seed::SeedLstm;
+pub use seed_train::{fit_seed_lstm, SeedSample, SeedTrainConfig, SeedTrainReport};
 pub use store::{Blob, DirSource, MemorySource, ModelSource, SubSource};
 pub use train::{ClassMetrics, EpochReport, Schedule, TrainEvent};
 pub use vision::{CropClassifier, Spotter};
