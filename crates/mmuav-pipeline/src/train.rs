@@ -11,7 +11,8 @@
 //! original clustering's): the classifier on all labelled candidates, the centre regressor on
 //! the UAV's lidar clusters (target: truth − centroid), then the bias model on what the centre
 //! regressor leaves (target: truth − regressed centre, against the regressed centre). The UAV
-//! type model on the UAV's lidar clusters of the full set.
+//! type model on the UAV's lidar clusters of the full set. The seed method's LSTM on its own
+//! samples, with the public recipe ([`crate::seed::train`]).
 
 use mmuav_core::{Detection, Modality, Point, UavType, Vec3};
 use mmuav_detect::{detect_candidates, ClusterSeq, DetectConfig};
@@ -50,6 +51,9 @@ pub struct TrainOptions {
     pub image_epochs: usize,
     /// Epochs of the spotter (at most: it stops early on held-out views); 0 trains none.
     pub spotter_epochs: usize,
+    /// Epochs of the seed method's LSTM ([`crate::seed::train`], the public recipe's 20); 0
+    /// trains none.
+    pub seed_epochs: usize,
 }
 
 impl TrainOptions {
@@ -78,6 +82,7 @@ impl Default for TrainOptions {
             camera: None,
             image_epochs: 40,
             spotter_epochs: 30,
+            seed_epochs: 20,
         }
     }
 }
@@ -130,6 +135,8 @@ pub struct TrainReport {
     pub type_prior: Option<String>,
     /// The type stage's training, where the split has images.
     pub vision: Option<crate::vision::VisionTrainReport>,
+    /// The seed method's LSTM (none with `seed_epochs` 0).
+    pub seed: Option<crate::seed::train::SeedReport>,
 }
 
 /// Labels one sequence's candidates under a detection config.
@@ -374,11 +381,16 @@ pub fn train(
     } else {
         (None, None)
     };
+    let (seed, seed_rep) = match train_seed_lstm(seqs, opts, progress)? {
+        Some((m, r)) => (Some(m), Some(r)),
+        None => (None, None),
+    };
     let report = TrainReport {
         full: full_rep,
         original: original_rep,
         type_prior: uav_type.prior.map(|t| t.name().to_string()),
         vision: vision_rep,
+        seed: seed_rep,
     };
     Ok((
         PipelineModels {
@@ -386,10 +398,23 @@ pub fn train(
             original,
             uav_type,
             vision,
-            seed: None,
+            seed,
         },
         report,
     ))
+}
+
+/// Only the seed method's LSTM (`mmuav train --method seed`), on the sequences with ground
+/// truth: `None` with [`TrainOptions::seed_epochs`] 0.
+pub fn train_seed_lstm(
+    seqs: &[Sequence],
+    opts: &TrainOptions,
+    progress: &(dyn Fn(TrainProgress) + Sync),
+) -> Result<Option<(mmuav_learn::SeedLstm, crate::seed::train::SeedReport)>, PipelineError> {
+    if opts.seed_epochs == 0 {
+        return Ok(None);
+    }
+    crate::seed::train::fit_seed_lstm(seqs, opts, progress).map(Some)
 }
 
 /// The type stage from the labelled sequences with images; the lidar cue of each sequence

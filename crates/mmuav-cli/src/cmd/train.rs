@@ -1,4 +1,5 @@
-//! `mmuav train`: every learned part from a split with ground truth.
+//! `mmuav train`: every learned part from a split with ground truth (`--method seed`: only the
+//! seed method's LSTM).
 
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
@@ -6,16 +7,27 @@ use std::sync::Mutex;
 use anyhow::{Context, Result};
 use indicatif::ProgressBar;
 use mmuav_learn::TrainEvent;
-use mmuav_pipeline::train::{train, TrainOptions, TrainProgress, TrainReport};
+use mmuav_pipeline::seed::train::SeedReport;
+use mmuav_pipeline::train::{train, train_seed_lstm, TrainOptions, TrainProgress, TrainReport};
 
 use super::progress::bar;
+
+/// What `mmuav train` trains.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum TrainMethod {
+    /// Every learned part (the seed method's LSTM included).
+    All,
+    /// Only the seed method's LSTM: the models folder then holds just seed/lstm.safetensors.
+    Seed,
+}
 
 #[derive(clap::Args)]
 pub struct Args {
     /// A split (or dataset root, or sequence) with ground_truth/ and class/.
     #[arg(long)]
     pub data: PathBuf,
-    /// Where the models go: DIR/full/, DIR/original/, DIR/uav_type.json (and DIR/vision/).
+    /// Where the models go: DIR/full/, DIR/original/, DIR/uav_type.json (and DIR/vision/,
+    /// DIR/seed/lstm.safetensors; with `--method seed` only the latter).
     /// The folder is replaced whole when training ends (built beside it in
     /// .DIR.mmuav-tmp-PID-N, then swapped in: a stopped run leaves the previous models as
     /// they were, and no model of an earlier training stays behind); a folder holding
@@ -48,6 +60,13 @@ pub struct Args {
     /// stops early on held-out views); 0 trains none.
     #[arg(long, default_value_t = 30)]
     pub spotter_epochs: usize,
+    /// What to train: everything, or only the seed method's LSTM.
+    #[arg(long, value_enum, default_value_t = TrainMethod::All)]
+    pub method: TrainMethod,
+    /// Epochs of the seed method's LSTM (the public recipe's 20; the best validation epoch is
+    /// kept); 0 trains none.
+    #[arg(long, default_value_t = 20)]
+    pub seed_epochs: usize,
 }
 
 pub fn run(a: Args) -> Result<()> {
@@ -61,9 +80,17 @@ pub fn run(a: Args) -> Result<()> {
         camera: a.camera,
         image_epochs: a.image_epochs,
         spotter_epochs: a.spotter_epochs,
+        seed_epochs: a.seed_epochs,
         ..TrainOptions::default()
     };
-    train_into(&a.data, &a.models, &opts)?;
+    match a.method {
+        TrainMethod::All => {
+            train_into(&a.data, &a.models, &opts)?;
+        }
+        TrainMethod::Seed => {
+            train_seed_into(&a.data, &a.models, &opts)?;
+        }
+    }
     Ok(())
 }
 
@@ -74,89 +101,117 @@ pub const MODELS: super::output::Folder = super::output::Folder {
         "full",
         "original",
         "vision",
+        "seed",
         mmuav_pipeline::models::TYPE_MODEL,
     ],
 };
 
+/// The bars of a training run: one over the sequences labelled, one per model trained.
+struct Bars {
+    collect: ProgressBar,
+    model: Mutex<Option<ProgressBar>>,
+}
+
+impl Bars {
+    fn new(collections: usize) -> Self {
+        Self {
+            collect: bar(collections, "label"),
+            model: Mutex::new(None),
+        }
+    }
+
+    fn on(&self, p: TrainProgress) {
+        match p {
+            TrainProgress::Collected { set, sequence } => {
+                self.collect.set_message(format!("{set} {sequence}"));
+                self.collect.inc(1);
+            }
+            TrainProgress::Model { set, model, event } => {
+                let Ok(mut guard) = self.model.lock() else {
+                    return;
+                };
+                match event {
+                    TrainEvent::Start {
+                        epochs,
+                        n_train,
+                        n_val,
+                        ..
+                    } => {
+                        self.collect.finish_and_clear();
+                        if let Some(b) = guard.take() {
+                            b.finish_and_clear();
+                        }
+                        let b = bar(epochs, model);
+                        b.set_message(format!("{set}: {n_train} train / {n_val} val samples"));
+                        *guard = Some(b);
+                    }
+                    TrainEvent::Epoch(r) => {
+                        if let Some(b) = guard.as_ref() {
+                            let m = r
+                                .val_metrics
+                                .map(|m| format!(" P {:.3} R {:.3}", m.precision, m.recall))
+                                .unwrap_or_default();
+                            let rmse = r
+                                .val_rmse
+                                .map(|v| format!(" rmse {v:.3} m"))
+                                .unwrap_or_default();
+                            b.set_message(format!(
+                                "{set}: loss {:.4} val {:.4}{m}{rmse}",
+                                r.train_loss,
+                                r.val_loss.unwrap_or(f32::NAN)
+                            ));
+                            b.inc(1);
+                        }
+                    }
+                    TrainEvent::EarlyStop { .. } => {
+                        if let Some(b) = guard.take() {
+                            b.finish_and_clear();
+                        }
+                    }
+                    TrainEvent::Batch { .. } => {}
+                }
+            }
+            TrainProgress::Vision(m) => {
+                self.collect.finish_and_clear();
+                let Ok(mut guard) = self.model.lock() else {
+                    return;
+                };
+                if guard.is_none() {
+                    *guard = Some(ProgressBar::new_spinner());
+                }
+                if let Some(b) = guard.as_ref() {
+                    b.set_message(format!("type stage: {m}"));
+                    b.tick();
+                }
+            }
+        }
+    }
+
+    fn finish(&self) {
+        self.collect.finish_and_clear();
+        if let Ok(mut g) = self.model.lock() {
+            if let Some(b) = g.take() {
+                b.finish_and_clear();
+            }
+        }
+    }
+}
+
+/// The training sequences of `data` (its `train` split).
+fn sequences(data: &Path) -> Result<Vec<mmuav_io::Sequence>> {
+    let ds = mmuav_io::Dataset::open(data)?;
+    Ok(ds.split("train").cloned().collect())
+}
+
 /// Trains on `data` and replaces the models folder `models` whole with what it learned.
 pub fn train_into(data: &Path, models: &Path, opts: &TrainOptions) -> Result<TrainReport> {
     super::output::prepare(models, &MODELS)?;
-    let ds = mmuav_io::Dataset::open(data)?;
-    let seqs: Vec<_> = ds.split("train").cloned().collect();
-    let n = seqs.len();
-    let collect_bar = bar(n * if opts.original { 2 } else { 1 }, "label");
-    let model_bar: Mutex<Option<ProgressBar>> = Mutex::new(None);
-    let progress = |p: TrainProgress| match p {
-        TrainProgress::Collected { set, sequence } => {
-            collect_bar.set_message(format!("{set} {sequence}"));
-            collect_bar.inc(1);
-        }
-        TrainProgress::Model { set, model, event } => {
-            let Ok(mut guard) = model_bar.lock() else {
-                return;
-            };
-            match event {
-                TrainEvent::Start {
-                    epochs,
-                    n_train,
-                    n_val,
-                    ..
-                } => {
-                    collect_bar.finish_and_clear();
-                    if let Some(b) = guard.take() {
-                        b.finish_and_clear();
-                    }
-                    let b = bar(epochs, model);
-                    b.set_message(format!("{set}: {n_train} train / {n_val} val samples"));
-                    *guard = Some(b);
-                }
-                TrainEvent::Epoch(r) => {
-                    if let Some(b) = guard.as_ref() {
-                        let m = r
-                            .val_metrics
-                            .map(|m| format!(" P {:.3} R {:.3}", m.precision, m.recall))
-                            .unwrap_or_default();
-                        let rmse = r
-                            .val_rmse
-                            .map(|v| format!(" rmse {v:.3} m"))
-                            .unwrap_or_default();
-                        b.set_message(format!(
-                            "{set}: loss {:.4} val {:.4}{m}{rmse}",
-                            r.train_loss,
-                            r.val_loss.unwrap_or(f32::NAN)
-                        ));
-                        b.inc(1);
-                    }
-                }
-                TrainEvent::EarlyStop { .. } => {
-                    if let Some(b) = guard.take() {
-                        b.finish_and_clear();
-                    }
-                }
-                TrainEvent::Batch { .. } => {}
-            }
-        }
-        TrainProgress::Vision(m) => {
-            collect_bar.finish_and_clear();
-            let Ok(mut guard) = model_bar.lock() else {
-                return;
-            };
-            if guard.is_none() {
-                *guard = Some(ProgressBar::new_spinner());
-            }
-            if let Some(b) = guard.as_ref() {
-                b.set_message(format!("type stage: {m}"));
-                b.tick();
-            }
-        }
-    };
-    let (trained, report) =
-        train(&seqs, opts, &progress).with_context(|| format!("training on {}", data.display()))?;
-    if let Ok(mut g) = model_bar.lock() {
-        if let Some(b) = g.take() {
-            b.finish_and_clear();
-        }
-    }
+    let seqs = sequences(data)?;
+    let passes = 1 + usize::from(opts.original) + usize::from(opts.seed_epochs > 0);
+    let bars = Bars::new(seqs.len() * passes);
+    let (trained, report) = train(&seqs, opts, &|p| bars.on(p))
+        .with_context(|| format!("training on {}", data.display()))?;
+    bars.finish();
     super::output::whole_folder(models, |tmp| {
         trained
             .save(tmp)
@@ -176,8 +231,52 @@ pub fn train_into(data: &Path, models: &Path, opts: &TrainOptions) -> Result<Tra
         Some(v) => print_vision(v),
         None => eprintln!("    type: no Image/ frames (or --no-images): the lidar cue decides"),
     }
+    match &report.seed {
+        Some(s) => print_seed(s),
+        None => eprintln!("    seed: not trained (--seed-epochs 0)"),
+    }
     eprintln!("models written to {}", models.display());
     Ok(report)
+}
+
+/// Trains only the seed method's LSTM on `data` and replaces the models folder `models` whole
+/// with it (just `seed/lstm.safetensors`).
+pub fn train_seed_into(data: &Path, models: &Path, opts: &TrainOptions) -> Result<SeedReport> {
+    if opts.seed_epochs == 0 {
+        anyhow::bail!("--method seed with --seed-epochs 0 trains nothing");
+    }
+    super::output::prepare(models, &MODELS)?;
+    let seqs = sequences(data)?;
+    let bars = Bars::new(seqs.len());
+    let trained = train_seed_lstm(&seqs, opts, &|p| bars.on(p))
+        .with_context(|| format!("training the seed LSTM on {}", data.display()))?;
+    bars.finish();
+    let Some((model, report)) = trained else {
+        anyhow::bail!("the seed LSTM was not trained");
+    };
+    super::output::whole_folder(models, |tmp| {
+        let path = tmp.join(mmuav_pipeline::models::SEED_WEIGHTS);
+        if let Some(parent) = path.parent() {
+            std::fs::create_dir_all(parent)
+                .with_context(|| format!("creating {}", parent.display()))?;
+        }
+        model
+            .save(&path)
+            .with_context(|| format!("saving the seed LSTM into {}", models.display()))
+    })?;
+    print_seed(&report);
+    eprintln!("models written to {}", models.display());
+    Ok(report)
+}
+
+fn print_seed(s: &SeedReport) {
+    let f = &s.fit;
+    let opt = |x: Option<f32>| x.map_or("-".to_string(), |v| format!("{v:.4}"));
+    eprintln!(
+        "    seed: {} windows of {}+{} sequences, {} clusters ({} UAV); best epoch {}, val loss {}, val accuracy {} ({} train / {} val samples)",
+        s.windows, s.train_sequences, s.val_sequences, s.samples, s.positives, f.best_epoch,
+        opt(f.val_loss), opt(f.val_accuracy), f.n_train, f.n_val
+    );
 }
 
 fn print_vision(v: &mmuav_pipeline::vision::VisionTrainReport) {

@@ -20,6 +20,7 @@
 
 pub mod avia;
 pub mod fusion;
+pub mod train;
 pub mod windows;
 
 use std::time::Instant;
