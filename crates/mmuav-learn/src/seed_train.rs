@@ -345,7 +345,8 @@ impl TrainNet {
     /// PyTorch's initialisation, drawn in PyTorch's order and layout, then converted.
     fn fresh(rng: &mut ChaCha8Rng) -> Result<Self> {
         let a = 1.0 / (SEED_HIDDEN as f32).sqrt();
-        let mut draw = |n: usize| -> Vec<f32> { (0..n).map(|_| rng.random_range(-a..=a)).collect() };
+        let mut draw =
+            |n: usize| -> Vec<f32> { (0..n).map(|_| rng.random_range(-a..=a)).collect() };
         let g = 4 * SEED_HIDDEN;
         let torch = SeedLstm {
             w_ih: draw(g * SEED_INPUT),
@@ -470,7 +471,10 @@ mod tests {
             }
         }
         // And back: the network rebuilt from the model holds the same weights.
-        assert_eq!(TrainNet::from_seed(&model).unwrap().to_seed().unwrap(), model);
+        assert_eq!(
+            TrainNet::from_seed(&model).unwrap().to_seed().unwrap(),
+            model
+        );
     }
 
     #[test]

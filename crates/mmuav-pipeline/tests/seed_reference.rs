@@ -38,7 +38,11 @@ fn seed_reproduces_the_public_output_on_the_real_sample() {
     let reference = reference();
     assert_eq!(reference.len(), 76);
     eprintln!("stats {:?}", run.stats);
-    eprintln!("ours {} states, fallback {:?}", run.result.track.len(), run.result.fallback);
+    eprintln!(
+        "ours {} states, fallback {:?}",
+        run.result.track.len(),
+        run.result.fallback
+    );
 
     // Every reference stem has a state of ours within 1 ms.
     let mut errors = Vec::new();

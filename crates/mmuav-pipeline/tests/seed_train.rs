@@ -55,7 +55,10 @@ fn windows_are_labelled_by_the_truth_nearest_their_first_frame() {
                     .map(|m| (m - w.truth.value).norm())
                     .fold(f64::INFINITY, f64::min);
                 if *uav {
-                    assert!(near <= LABEL_RADIUS_M, "a UAV cluster {near} m from the truth");
+                    assert!(
+                        near <= LABEL_RADIUS_M,
+                        "a UAV cluster {near} m from the truth"
+                    );
                     pos += 1;
                 } else {
                     assert!(near > LABEL_RADIUS_M, "background {near} m from the truth");

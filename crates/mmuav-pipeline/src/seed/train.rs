@@ -56,7 +56,7 @@ pub fn nearest_truth(truth: &[Stamped<Point>], t: Timestamp) -> Option<Stamped<P
         .flatten()
         .filter_map(|i| truth.get(i).map(|s| (s.t.abs_diff(t), i)))
         .min()
-        .and_then(|(_, i)| truth.get(i).copied())
+        .and_then(|(_, i)| truth.get(i).cloned())
 }
 
 /// The labelled windows of a sequence's Mid-360 `frames` against its `truth` (both ascending

@@ -111,7 +111,12 @@ pub fn clusters(w: &WindowPoints, clustering: &Clustering) -> Vec<WindowCluster>
         let mut means = Vec::with_capacity(w.present.len());
         for &fr in &w.present {
             buf.clear();
-            buf.extend(members.iter().filter(|&&i| w.frame[i] == fr).map(|&i| w.points[i]));
+            buf.extend(
+                members
+                    .iter()
+                    .filter(|&&i| w.frame[i] == fr)
+                    .map(|&i| w.points[i]),
+            );
             if buf.is_empty() {
                 features.push([0f32; SEED_INPUT]);
                 means.push(None);
