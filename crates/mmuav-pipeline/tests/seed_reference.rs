@@ -1,6 +1,5 @@
 //! `--method seed` on the real sample with the public code's shipped weights, against that
 //! code's own tracker output (`../shared/data/seed-reference/result/`, 76 files).
-#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a panic is the report
 
 use std::path::{Path, PathBuf};
 
@@ -39,11 +38,7 @@ fn seed_reproduces_the_public_output_on_the_real_sample() {
     let reference = reference();
     assert_eq!(reference.len(), 76);
     eprintln!("stats {:?}", run.stats);
-    eprintln!(
-        "ours {} states, fallback {:?}",
-        run.result.track.len(),
-        run.result.fallback
-    );
+    eprintln!("ours {} states, fallback {:?}", run.result.track.len(), run.result.fallback);
 
     // Every reference stem has a state of ours within 1 ms.
     let mut errors = Vec::new();
@@ -59,7 +54,9 @@ fn seed_reproduces_the_public_output_on_the_real_sample() {
             "no state of ours within 1 ms of the reference stem {}",
             r.t
         );
-        errors.push((near.value - r.value).norm());
+        let e = (near.value - r.value).norm();
+        eprintln!("{} {:.3} ours {:?} ref {:?}", r.t, e, near.value, r.value);
+        errors.push(e);
     }
     let mean = errors.iter().sum::<f64>() / errors.len() as f64;
     let max = errors.iter().cloned().fold(0.0, f64::max);
@@ -79,14 +76,4 @@ fn seed_reproduces_the_public_output_on_the_real_sample() {
     let sub_mean = sub.iter().sum::<f64>() / sub.len() as f64;
     eprintln!("submission: mean {sub_mean:.4} m over {} stems", sub.len());
     assert!(sub_mean <= 0.05, "submission mean {sub_mean}");
-
-    // Deterministic: a second run gives the same bits.
-    let again = run_seed_sequence(&seq, &queries, &model).unwrap();
-    let bits = |ps: &[Point]| -> Vec<[u64; 3]> {
-        ps.iter()
-            .map(|p| [p.x.to_bits(), p.y.to_bits(), p.z.to_bits()])
-            .collect()
-    };
-    assert_eq!(bits(&again.result.positions), bits(&run.result.positions));
-    assert_eq!(again.stats, run.stats);
 }

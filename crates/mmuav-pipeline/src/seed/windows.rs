@@ -104,31 +104,21 @@ fn features_of(points: &[Point]) -> ([f32; SEED_INPUT], Point) {
 
 /// The clusters of a window's points under `clustering`, with their feature sequences.
 pub fn clusters(w: &WindowPoints, clustering: &Clustering) -> Vec<WindowCluster> {
-    let n_frames = w.present.last().map_or(0, |l| l + 1);
     let mut out = Vec::with_capacity(clustering.n_clusters);
-    let mut by_frame: Vec<Vec<Point>> = vec![Vec::new(); n_frames];
+    let mut buf: Vec<Point> = Vec::new();
     for members in clustering.members() {
-        for v in &mut by_frame {
-            v.clear();
-        }
-        for &i in &members {
-            if let Some(v) = by_frame.get_mut(w.frame[i]) {
-                v.push(w.points[i]);
-            }
-        }
         let mut features = Vec::with_capacity(w.present.len());
         let mut means = Vec::with_capacity(w.present.len());
         for &fr in &w.present {
-            match by_frame.get(fr).filter(|v| !v.is_empty()) {
-                Some(pts) => {
-                    let (f, m) = features_of(pts);
-                    features.push(f);
-                    means.push(Some(m));
-                }
-                None => {
-                    features.push([0f32; SEED_INPUT]);
-                    means.push(None);
-                }
+            buf.clear();
+            buf.extend(members.iter().filter(|&&i| w.frame[i] == fr).map(|&i| w.points[i]));
+            if buf.is_empty() {
+                features.push([0f32; SEED_INPUT]);
+                means.push(None);
+            } else {
+                let (f, m) = features_of(&buf);
+                features.push(f);
+                means.push(Some(m));
             }
         }
         out.push(WindowCluster {
@@ -172,13 +162,9 @@ pub fn uav_points(
         out.windows += 1;
         dbscan.run_into(&w.points, &mut clustering);
         let mut kept: Vec<Vec<Point>> = vec![Vec::new(); win.len()];
-        let cl = clusters(&w, &clustering);
-        let seqs: Vec<&[[f32; SEED_INPUT]]> = cl.iter().map(|c| &c.features[..]).collect();
-        let logits = model.logits_many(&seqs);
-        for (c, [l0, l1]) in cl.iter().zip(logits) {
+        for c in clusters(&w, &clustering) {
             out.clusters += 1;
-            // Class 1 wins only when strictly larger (`torch.max` takes the first maximum).
-            if l1 > l0 {
+            if model.is_uav(&c.features) {
                 out.uav_clusters += 1;
                 for &i in &c.members {
                     kept[w.frame[i]].push(w.points[i]);
