@@ -137,6 +137,8 @@ pub struct TrainReport {
     pub vision: Option<crate::vision::VisionTrainReport>,
     /// The seed method's LSTM (none with `seed_epochs` 0).
     pub seed: Option<crate::seed::train::SeedReport>,
+    /// Why the seed LSTM was not trained, where the split could not train it (one class only).
+    pub seed_skipped: Option<String>,
 }
 
 /// Labels one sequence's candidates under a detection config.
@@ -381,9 +383,15 @@ pub fn train(
     } else {
         (None, None)
     };
-    let (seed, seed_rep) = match train_seed_lstm(seqs, opts, progress)? {
-        Some((m, r)) => (Some(m), Some(r)),
-        None => (None, None),
+    // The seed LSTM needs both classes among the Mid-360's window clusters; a split without
+    // (a short or UAV-less one) still trains the rest, and its models folder then runs the
+    // seed method with the built-in LSTM ([`PipelineModels::load`]).
+    let (seed, seed_rep, seed_skipped) = match train_seed_lstm(seqs, opts, progress) {
+        Ok(Some((m, r))) => (Some(m), Some(r), None),
+        Ok(None) => (None, None, None),
+        Err(PipelineError::Data(why))
+        | Err(PipelineError::Learn(mmuav_learn::LearnError::Data(why))) => (None, None, Some(why)),
+        Err(e) => return Err(e),
     };
     let report = TrainReport {
         full: full_rep,
@@ -391,6 +399,7 @@ pub fn train(
         type_prior: uav_type.prior.map(|t| t.name().to_string()),
         vision: vision_rep,
         seed: seed_rep,
+        seed_skipped,
     };
     Ok((
         PipelineModels {

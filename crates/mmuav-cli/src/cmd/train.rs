@@ -233,7 +233,12 @@ pub fn train_into(data: &Path, models: &Path, opts: &TrainOptions) -> Result<Tra
     }
     match &report.seed {
         Some(s) => print_seed(s),
-        None => eprintln!("    seed: not trained (--seed-epochs 0)"),
+        None => match &report.seed_skipped {
+            Some(why) => {
+                eprintln!("    seed: not trained ({why}); the seed method uses the built-in LSTM")
+            }
+            None => eprintln!("    seed: not trained (--seed-epochs 0)"),
+        },
     }
     eprintln!("models written to {}", models.display());
     Ok(report)
