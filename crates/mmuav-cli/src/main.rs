@@ -35,7 +35,7 @@ enum Command {
     Train(cmd::train::Args),
     /// Write the submission CSV of a split.
     Run(cmd::run::Args),
-    /// The ablation: MSE of the original, then each improvement added, on a simulated split.
+    /// The ablation: MSE of the public code (seed), the report, then each improvement added, on a simulated split.
     Ablation(cmd::ablation::Args),
     /// The cross-world benchmark: train on one world, test on others (with the oracle).
     Worlds(cmd::worlds::Args),

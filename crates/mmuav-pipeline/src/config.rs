@@ -155,7 +155,7 @@ pub struct Stages {
     /// then unused.
     #[serde(default)]
     pub seed: bool,
-    /// Per-frame windows with background suppression instead of the original's clustering.
+    /// Per-frame windows with background suppression instead of the report's window clustering.
     pub detection: bool,
     /// The attention-LSTM on the full features (else, with `detection`, every cluster passes).
     pub classifier: bool,
@@ -356,8 +356,8 @@ impl PipelineConfig {
         }
     }
 
-    /// The model set this configuration's learned stages use: the original models go with the
-    /// original clustering (they were trained on its clusters).
+    /// The model set this configuration's learned stages use: the report's models (`DIR/original/`)
+    /// go with the report's window clustering (they were trained on its clusters).
     pub fn uses_original_models(&self) -> bool {
         !self.stages.detection
     }

@@ -3,8 +3,9 @@
 //! ([`mmuav_track`]), completion and smoothing ([`mmuav_smooth`]); training of every learned
 //! part and the submission rows.
 //!
-//! - [`config`]: the methods (`original`, `full`), the stages between them, and every tuned value;
-//! - [`ablation`]: the ablation ladder from `original` to `full`, run and scored on a split;
+//! - [`config`]: the methods (`seed`, `report`, `full`), the stages between them, and every tuned value;
+//! - [`ablation`]: the ablation ladder from `seed` through `report` to `full`, run and scored on a split;
+//! - [`seed`]: the public code's pose method, step by step;
 //! - [`sensors`]: one sequence's point clouds, loaded;
 //! - [`stage`]: candidates → scored, centre-corrected [`mmuav_core::Detection`]s;
 //! - [`train`]: training data from ground truth, and training;

@@ -7,8 +7,8 @@
 //! far outnumber the UAV's; they are thinned evenly (every k-th, no randomness) to at most
 //! `max_negatives_per_positive` per UAV sample, so training stays fast and balanced.
 //!
-//! Per model set (the full method's, on its per-frame clusters, and the original's, on the
-//! original clustering's): the classifier on all labelled candidates, the centre regressor on
+//! Per model set (the full method's, on its per-frame clusters, and the report method's, on
+//! its window clusters): the classifier on all labelled candidates, the centre regressor on
 //! the UAV's lidar clusters (target: truth − centroid), then the bias model on what the centre
 //! regressor leaves (target: truth − regressed centre, against the regressed centre). The UAV
 //! type model on the UAV's lidar clusters of the full set. The seed method's LSTM on its own
@@ -41,7 +41,7 @@ pub struct TrainOptions {
     pub classifier_epochs: usize,
     pub centre_epochs: usize,
     pub seed: u64,
-    /// Also train the original method's models (the baseline row of every report).
+    /// Also train the report method's models (in `DIR/original/`).
     pub original: bool,
     /// Train the type stage from the sequences' `Image/` frames ([`crate::vision`]).
     pub images: bool,

@@ -41,7 +41,7 @@ pub struct Args {
     pub label_distance: f64,
     #[arg(long, default_value_t = 25)]
     pub epochs: usize,
-    /// Skip the original method's models (then `--method original` cannot run with these).
+    /// Skip the report method's models (then `--method report` cannot run with these).
     #[arg(long)]
     pub no_original: bool,
     /// Do not train the type stage from Image/ (the type then comes from the lidar cue).

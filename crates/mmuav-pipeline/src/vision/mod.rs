@@ -5,7 +5,7 @@
 //! projected through the rig's calibration, gives a candidate box per frame with the UAV's
 //! span in pixels as its confidence; the `k` best, spread in time, are the keyframes. Only the
 //! keyframes and a few frames for the sequence's look (its fusion descriptor) are decoded. The
-//! crop classifier scores each keyframe's crop. The lidar size cue ([`TypeModel`]) is a second
+//! crop classifier scores each keyframe's crop. The lidar size cue ([`crate::uavtype::TypeModel`]) is a second
 //! voter.
 //!
 //! Over a split ([`decide`]): the sequences are grouped by their descriptors (sequence fusion,

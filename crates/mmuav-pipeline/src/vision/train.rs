@@ -5,7 +5,7 @@
 //!    ([`mmuav_vision::calibrate`]), fit each view robustly (`mmuav_camera::estimate`), from the
 //!    initial rig (the simulator's default, or the user's intrinsics).
 //! 2. **Crops**: the ground truth, projected through that calibration at each frame's time,
-//!    frames the UAV exactly as the track does at run time ([`Framing`]); the frames where it
+//!    frames the UAV exactly as the track does at run time ([`mmuav_vision::keyframes::Framing`]); the frames where it
 //!    spans most pixels, spread in time, give the training crops, labelled with the sequence's
 //!    type. Their frames also give each sequence's fusion descriptor.
 //! 3. **Fusion threshold**: the lowest at which no group of training sequences mixes two types,
