@@ -12,10 +12,13 @@ use clap::{Parser, Subcommand};
 #[command(
     name = "mmuav",
     version,
-    about = "Multi-modal anti-UAV perception: find, track and type small drones from lidar and radar point clouds",
-    long_about = "Multi-modal anti-UAV perception: find, track and type small drones from lidar and radar point \
-                  clouds in the MMAUD layout.\n\nCamera images are not read yet: the UAV type comes from the \
-                  lidar returns' size cue (points × range² of the UAV's detections)."
+    about = "Multi-modal anti-UAV perception: find and track small drones from lidar and radar point clouds, tell their type from the fisheye cameras",
+    long_about = "Multi-modal anti-UAV perception: find and track small drones from lidar and radar point \
+                  clouds in the MMAUD layout, and tell their type from the fisheye camera images.\n\n\
+                  The type comes from the cameras where the models have a camera part (trained by \
+                  `mmuav train` on a split with Image/), with the lidar returns' size cue as a second \
+                  voter; without one, from the size cue alone. Methods: seed (the challenge winner's \
+                  public code), report (its report), full (this project's)."
 )]
 struct Cli {
     #[command(subcommand)]

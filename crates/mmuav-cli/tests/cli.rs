@@ -180,15 +180,15 @@ fn report_of_a_simulated_split_renders_with_scores() {
 }
 
 #[test]
-fn help_does_not_claim_camera_input() {
+fn help_says_where_the_type_comes_from_and_names_the_methods() {
     let (ok, stdout, err) = mmuav(&["--help"]);
     assert!(ok, "{err}");
     assert!(stdout.contains("lidar and radar"), "{stdout}");
-    assert!(
-        stdout.contains("Camera images are not read yet"),
-        "{stdout}"
-    );
-    assert!(!stdout.contains("camera data"), "{stdout}");
+    assert!(stdout.contains("fisheye camera images"), "{stdout}");
+    assert!(!stdout.contains("not read yet"), "{stdout}");
+    for m in ["seed", "report", "full"] {
+        assert!(stdout.contains(m), "{m} in {stdout}");
+    }
 }
 
 #[test]
