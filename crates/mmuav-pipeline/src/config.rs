@@ -105,6 +105,15 @@ pub const FUSED_MIN_EXTENT_M: f64 = 0.0;
 /// the development splits d5150 and d6160: no sequence got worse.
 pub const FUSED_RADAR_STILL_PER_M: f64 = 0.04;
 
+/// Hits a moving radar-only track needs to take the place of a still radar-only one where no
+/// moving lidar track does ([`mmuav_track::SelectionConfig::radar_moving_rival_min_hits`]),
+/// and the time from its start to its last hit, seconds. Tuned on the development worlds of
+/// `mmuav worlds --models builtin --test 20 --seed 20261230` (and the failing sequences of seed
+/// 20261224): 15 hits took a far UAV (130 m, 15-19 radar hits) from a reflector in `urban`,
+/// 30 did not; 2 s keeps out the 1.4 s radar clutter track of `tests/selection.rs`.
+pub const FUSED_RADAR_MOVING_RIVAL_MIN_HITS: u32 = 15;
+pub const FUSED_RADAR_MOVING_RIVAL_MIN_S: f64 = 2.0;
+
 /// The fused tracker scores radar hits against clutter uniform in range and angle, its rate
 /// estimated per sequence from the radar's own detections (`mmuav_track::clutter`): near the
 /// rig, in dense radar clutter, a radar return is worth less and a coasting track takes it less
@@ -292,6 +301,8 @@ impl PipelineConfig {
         if stages.fusion {
             tracker.selection.min_extent_m = FUSED_MIN_EXTENT_M;
             tracker.selection.radar_still_per_m = FUSED_RADAR_STILL_PER_M;
+            tracker.selection.radar_moving_rival_min_hits = FUSED_RADAR_MOVING_RIVAL_MIN_HITS;
+            tracker.selection.radar_moving_rival_min_s = FUSED_RADAR_MOVING_RIVAL_MIN_S;
             if FUSED_RADAR_CLUTTER {
                 tracker.radar_clutter = Some(mmuav_track::clutter::RadarClutterConfig::default());
             }

@@ -44,6 +44,17 @@ pub struct SelectionConfig {
     /// the rule.
     #[serde(default)]
     pub radar_still_per_m: f64,
+    /// Where no moving lidar track stands against a still radar-only track, a radar-only track
+    /// with at least this many hits, from its start to its last hit over at least
+    /// [`SelectionConfig::radar_moving_rival_min_s`], that moved by
+    /// [`SelectionConfig::radar_still_per_m`] of its range takes its place: a UAV that only the
+    /// radar sees and that flies, against a fixed reflector (a burst of radar clutter strung
+    /// into a track is short). 0 disables it.
+    #[serde(default)]
+    pub radar_moving_rival_min_hits: u32,
+    /// The shortest span of such a rival, seconds.
+    #[serde(default)]
+    pub radar_moving_rival_min_s: f64,
 }
 
 impl SelectionConfig {
@@ -83,6 +94,8 @@ impl Default for SelectionConfig {
             min_hits: 3,
             min_extent_m: 2.0,
             radar_still_per_m: 0.0,
+            radar_moving_rival_min_hits: 0,
+            radar_moving_rival_min_s: 0.0,
         }
     }
 }
@@ -230,6 +243,8 @@ impl TrackerConfig {
                 min_hits: 1,
                 min_extent_m: 0.0,
                 radar_still_per_m: 0.0,
+                radar_moving_rival_min_hits: 0,
+                radar_moving_rival_min_s: 0.0,
             },
             stitching: StitchConfig::default(),
             merging: MergeConfig::disabled(),

@@ -6,7 +6,9 @@
 //!   clutter such as a building corner scores as well as a UAV but does not move); a
 //!   radar-only track that stays within a share of its range (a fixed reflector seen through
 //!   the radar's angle noise, [`SelectionConfig::is_still_radar`]) gives way to the best
-//!   track a lidar saw that moved by that share of its own range.
+//!   track a lidar saw that moved by that share of its own range, else to the best radar-only
+//!   track of at least [`SelectionConfig::radar_moving_rival_min_hits`] hits over at least
+//!   [`SelectionConfig::radar_moving_rival_min_s`] that did.
 //! * [`stitch`]: from a seed track, repeatedly joins the confirmed fragment that starts after
 //!   the chain's last hit (or ends before its first step) within `max_gap_s`, whose boundary
 //!   state agrees with the chain's predicted by the motion model within a chi-square gate;
@@ -37,6 +39,7 @@ where
     let mut best_moving: Option<&Track> = None;
     let mut best_any: Option<&Track> = None;
     let mut best_lidar_moving: Option<&Track> = None;
+    let mut best_radar_moving: Option<&Track> = None;
     let better = |cand: &Track, cur: Option<&Track>| match cur {
         None => true,
         Some(c) => cand.score() > c.score() || (cand.score() == c.score() && cand.id() < c.id()),
@@ -59,10 +62,23 @@ where
             {
                 best_lidar_moving = Some(t);
             }
+            if selection.radar_moving_rival_min_hits > 0
+                && !crate::config::has_lidar_hits(t)
+                && t.hits() >= selection.radar_moving_rival_min_hits
+                && t.start_time().is_some_and(|s| {
+                    t.last_hit().secs_since(s) >= selection.radar_moving_rival_min_s
+                })
+                && selection.moves_by_share(t)
+                && better(t, best_radar_moving)
+            {
+                best_radar_moving = Some(t);
+            }
         }
     }
     match best_moving.or(best_any) {
-        Some(t) if selection.is_still_radar(t) => best_lidar_moving.or(Some(t)),
+        Some(t) if selection.is_still_radar(t) => {
+            best_lidar_moving.or(best_radar_moving).or(Some(t))
+        }
         other => other,
     }
 }

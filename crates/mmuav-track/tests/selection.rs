@@ -1,6 +1,7 @@
 //! The picker's fixed-reflector rule: a still radar-only track gives way to a moving track a
-//! lidar saw, and to nothing else (a far UAV hovering in the radar's view looks the same; a
-//! lidar track that never moved is no better a guess).
+//! lidar saw, else to a long moving radar-only track, and to nothing else (a far UAV hovering
+//! in the radar's view looks the same as a reflector; a short radar clutter track or a lidar
+//! track that never moved is no better a guess).
 #![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a panic is the report
 
 use mmuav_core::{Point, Sensor, Timestamp};
@@ -46,6 +47,8 @@ fn rule(on: bool) -> SelectionConfig {
         min_hits: 3,
         min_extent_m: 0.0,
         radar_still_per_m: if on { 0.04 } else { 0.0 },
+        radar_moving_rival_min_hits: if on { 15 } else { 0 },
+        radar_moving_rival_min_s: if on { 2.0 } else { 0.0 },
     }
 }
 
@@ -87,4 +90,28 @@ fn a_still_radar_only_track_keeps_its_place_against_radar_only_tracks() {
     let confirmed = Some(with_lidar[2].t);
     let mixed = Track::from_history(TrackId(4), with_lidar, 10.0, confirmed, None).unwrap();
     assert!(!picker.is_still_radar(&mixed));
+}
+
+#[test]
+fn a_still_radar_only_track_gives_way_to_a_long_moving_radar_only_track() {
+    // A UAV only the radar sees, flying 13 m away from a reflector over 4 s (40 hits); it
+    // scores less than the reflector, which was in view all along.
+    let uav = track(2, Sensor::Radar, 40, 60.0, |k| {
+        Point::new(-14.0 - 0.33 * k as f64, -15.0, 12.0 + 0.1 * k as f64)
+    });
+    let tracks = vec![reflector(300.0), uav.clone()];
+    assert_eq!(best_track(&tracks, &rule(false)).unwrap().id(), TrackId(1));
+    assert_eq!(best_track(&tracks, &rule(true)).unwrap().id(), TrackId(2));
+    // The same flight cut to 19 hits (1.8 s) is too short a rival.
+    let short: Vec<_> = uav.steps()[..19].to_vec();
+    let confirmed = Some(short[2].t);
+    let short = Track::from_history(TrackId(2), short, 60.0, confirmed, None).unwrap();
+    let tracks = vec![reflector(300.0), short];
+    assert_eq!(best_track(&tracks, &rule(true)).unwrap().id(), TrackId(1));
+    // A moving lidar track still comes first.
+    let lidar = track(3, Sensor::Avia, 30, 20.0, |k| {
+        Point::new(-3.0, -10.0, 15.0 + 0.33 * k as f64)
+    });
+    let tracks = vec![reflector(300.0), uav, lidar];
+    assert_eq!(best_track(&tracks, &rule(true)).unwrap().id(), TrackId(3));
 }
