@@ -319,12 +319,8 @@ fn train_set(
     ))
 }
 
-/// Trains every learned part on the sequences (each must have ground truth).
-pub fn train(
-    seqs: &[Sequence],
-    opts: &TrainOptions,
-    progress: &(dyn Fn(TrainProgress) + Sync),
-) -> Result<(PipelineModels, TrainReport), PipelineError> {
+/// The sequences with ground truth; an error where none has.
+pub(crate) fn labelled(seqs: &[Sequence]) -> Result<Vec<&Sequence>, PipelineError> {
     let labelled: Vec<&Sequence> = seqs
         .iter()
         .filter(|s| s.has(Modality::GroundTruth))
@@ -334,6 +330,16 @@ pub fn train(
             "no sequence has ground_truth/: training needs a split with ground truth".into(),
         ));
     }
+    Ok(labelled)
+}
+
+/// Trains every learned part on the sequences (each must have ground truth).
+pub fn train(
+    seqs: &[Sequence],
+    opts: &TrainOptions,
+    progress: &(dyn Fn(TrainProgress) + Sync),
+) -> Result<(PipelineModels, TrainReport), PipelineError> {
+    let labelled = labelled(seqs)?;
     let gather = |set: &'static str, cfg: &DetectConfig| -> Result<Vec<Samples>, PipelineError> {
         labelled
             .par_iter()

@@ -163,15 +163,7 @@ pub fn fit_seed_lstm(
     opts: &TrainOptions,
     progress: &(dyn Fn(TrainProgress) + Sync),
 ) -> Result<(SeedLstm, SeedReport), PipelineError> {
-    let labelled: Vec<&Sequence> = seqs
-        .iter()
-        .filter(|s| s.has(Modality::GroundTruth))
-        .collect();
-    if labelled.is_empty() {
-        return Err(PipelineError::Data(
-            "seed: no sequence has ground_truth/: training needs a split with ground truth".into(),
-        ));
-    }
+    let labelled = crate::train::labelled(seqs)?;
     let per_seq: Vec<Vec<LabelledWindow>> = labelled
         .par_iter()
         .map(|s| {
