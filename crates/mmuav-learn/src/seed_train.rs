@@ -271,8 +271,10 @@ struct Val {
 fn evaluate(model: &SeedLstm, samples: &[&SeedSample]) -> Val {
     let (mut tp, mut fp, mut tn, mut fn_) = (0, 0, 0, 0);
     let mut sum = 0f64;
-    for (seq, uav) in samples {
-        let [l0, l1] = model.logits(seq);
+    // One call for all: the weights are transposed once, not once a sample.
+    let seqs: Vec<&[[f32; SEED_INPUT]]> = samples.iter().map(|(seq, _)| &seq[..]).collect();
+    let logits = model.logits_many(&seqs);
+    for ((_, uav), [l0, l1]) in samples.iter().zip(logits) {
         let (a, b) = (f64::from(l0), f64::from(l1));
         let m = a.max(b);
         let lse = m + ((a - m).exp() + (b - m).exp()).ln();

@@ -189,15 +189,7 @@ fn run_loaded_with_ground(
         // The seed method is the public code's pose method; its type comes from the same
         // type stage as every method's: the lidar cue of the detections on its answer here,
         // the cameras' where the models have them ([`crate::vision::apply`]).
-        let uav_lidar: Vec<Detection> = r
-            .detections
-            .iter()
-            .zip(&r.used)
-            .filter(|(d, u)| **u && d.sensor.is_lidar())
-            .map(|(d, _)| d.clone())
-            .collect();
-        r.class = models.uav_type.predict(&uav_lidar);
-        r.lidar_type = models.uav_type.probabilities(&uav_lidar);
+        (r.class, r.lidar_type) = lidar_cue(&r.detections, &r.used, models);
         return Ok((r, None));
     }
     let s = detect_and_score(data, cfg, models)?;
@@ -281,15 +273,7 @@ pub fn finish_scored(
         .zip(&scored.keep)
         .map(|(d, k)| *k && on_answer(d))
         .collect();
-    let uav_lidar: Vec<Detection> = scored
-        .detections
-        .iter()
-        .zip(&used)
-        .filter(|(d, u)| **u && d.sensor.is_lidar())
-        .map(|(d, _)| d.clone())
-        .collect();
-    let class = models.uav_type.predict(&uav_lidar);
-    let lidar_type = models.uav_type.probabilities(&uav_lidar);
+    let (class, lidar_type) = lidar_cue(&scored.detections, &used, models);
     timings.finish_us = us(clock);
     Ok(SequenceResult {
         name: name.to_string(),
@@ -305,6 +289,25 @@ pub fn finish_scored(
         type_stage: None,
         candidate_cap: None,
     })
+}
+
+/// The lidar size cue's type and probabilities over the lidar detections `used` marks (those
+/// on the answer).
+fn lidar_cue(
+    detections: &[Detection],
+    used: &[bool],
+    models: &PipelineModels,
+) -> (Option<UavType>, Option<[f64; 4]>) {
+    let uav_lidar: Vec<Detection> = detections
+        .iter()
+        .zip(used)
+        .filter(|(d, u)| **u && d.sensor.is_lidar())
+        .map(|(d, _)| d.clone())
+        .collect();
+    (
+        models.uav_type.predict(&uav_lidar),
+        models.uav_type.probabilities(&uav_lidar),
+    )
 }
 
 /// The UAV's stitched trajectory from the kept detections ([`track_stage`]), as points; empty
