@@ -346,8 +346,7 @@ impl Ablation {
             None => None,
         };
         let oracle_mse = oracle_rep.as_ref().map(|r| r.mse);
-        let oracle_rep = oracle_rep.unwrap_or_else(|| rep.clone());
-        let (c, per_sequence) = self.figures(&results, &cfg, &rep, &oracle_rep);
+        let (c, per_sequence) = self.figures(&results, &cfg, &rep, oracle_rep.as_ref());
         let row = Row {
             name: step.name.to_string(),
             mse: rep.mse,
@@ -372,7 +371,7 @@ impl Ablation {
         results: &[SequenceResult],
         cfg: &PipelineConfig,
         rep: &EvalReport,
-        oracle_rep: &EvalReport,
+        oracle_rep: Option<&EvalReport>,
     ) -> (DetectionCounts, Vec<SequenceFigures>) {
         let mut c = DetectionCounts::default();
         let mut per_sequence = Vec::new();

@@ -137,8 +137,9 @@ pub struct SequenceFigures {
     pub name: String,
     /// The step's pose MSE on the sequence, m².
     pub mse: f64,
-    /// The same step's with the true association ([`crate::oracle`]), m².
-    pub oracle_mse: f64,
+    /// The same step's with the true association ([`crate::oracle`]), m²; `None` for a step
+    /// without an oracle (the seed method).
+    pub oracle_mse: Option<f64>,
     /// [`near_truth_used`] of the step's answer.
     pub near_truth_used: Option<f64>,
     /// [`covered`] by the step's chosen track.
@@ -153,12 +154,16 @@ impl SequenceFigures {
         truth: &Truth,
         radius: &LabelRadius,
         step: &EvalReport,
-        oracle: &EvalReport,
+        oracle: Option<&EvalReport>,
     ) -> Option<Self> {
+        let oracle_mse = match oracle {
+            Some(o) => Some(sequence_mse(o, &r.name)?),
+            None => None,
+        };
         Some(Self {
             name: r.name.clone(),
             mse: sequence_mse(step, &r.name)?,
-            oracle_mse: sequence_mse(oracle, &r.name)?,
+            oracle_mse,
             near_truth_used: near_truth_used(&r.detections, &r.used, truth, radius),
             covered: covered(&r.track, truth),
         })
@@ -289,13 +294,22 @@ mod tests {
         let truth_rows = [row(0.0)];
         let step = evaluate(&[row(3.0)], &truth_rows, EvalConfig::default()).unwrap();
         let oracle = evaluate(&[row(1.0)], &truth_rows, EvalConfig::default()).unwrap();
-        let f = SequenceFigures::of(&r, &truth(), &lidar(1.5), &step, &oracle).unwrap();
+        let f = SequenceFigures::of(&r, &truth(), &lidar(1.5), &step, Some(&oracle)).unwrap();
+        // Without an oracle, the same figures less its MSE.
+        let no_oracle = SequenceFigures::of(&r, &truth(), &lidar(1.5), &step, None).unwrap();
+        assert_eq!(
+            no_oracle,
+            SequenceFigures {
+                oracle_mse: None,
+                ..f.clone()
+            }
+        );
         assert_eq!(
             f,
             SequenceFigures {
                 name: "a".to_string(),
                 mse: 9.0,
-                oracle_mse: 1.0,
+                oracle_mse: Some(1.0),
                 near_truth_used: Some(0.5),
                 // The track's one point at 1 s covers the samples from 800 ms.
                 covered: Some(3.0 / 11.0),
@@ -311,7 +325,7 @@ mod tests {
         )
         .unwrap();
         assert_eq!(
-            SequenceFigures::of(&r, &truth(), &lidar(1.5), &other, &oracle),
+            SequenceFigures::of(&r, &truth(), &lidar(1.5), &other, Some(&oracle)),
             None
         );
     }

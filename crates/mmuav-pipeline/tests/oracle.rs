@@ -48,7 +48,10 @@ fn the_full_steps_oracle_is_no_worse_and_its_figures_are_shares() {
     let share = |v: Option<f64>| v.is_some_and(|v| (0.0..=1.0).contains(&v));
     assert!(share(row.near_truth_used) && share(row.covered), "{row:?}");
     for f in &row.per_sequence {
-        assert!(f.mse.is_finite() && f.oracle_mse.is_finite(), "{f:?}");
+        assert!(
+            f.mse.is_finite() && f.oracle_mse.is_some_and(f64::is_finite),
+            "{f:?}"
+        );
         assert!(f.near_truth_used.is_none_or(|v| share(Some(v))), "{f:?}");
         assert!(share(f.covered), "{f:?}");
     }

@@ -177,10 +177,10 @@ pub fn per_sequence_table(row: &Row) -> String {
     );
     for f in &row.per_sequence {
         s += &format!(
-            "{:<24} {:>10.3} {:>10.3} {:>11} {:>9}\n",
+            "{:<24} {:>10.3} {:>10} {:>11} {:>9}\n",
             f.name,
             f.mse,
-            f.oracle_mse,
+            fixed(f.oracle_mse),
             percent(f.near_truth_used),
             percent(f.covered)
         );
@@ -219,14 +219,14 @@ mod tests {
                 SequenceFigures {
                     name: "seq0001".to_string(),
                     mse: 4.0,
-                    oracle_mse: 1.0,
+                    oracle_mse: Some(1.0),
                     near_truth_used: Some(0.125),
                     covered: Some(1.0),
                 },
                 SequenceFigures {
                     name: "seq0002".to_string(),
                     mse: 0.5,
-                    oracle_mse: 0.25,
+                    oracle_mse: Some(0.25),
                     near_truth_used: None,
                     covered: Some(0.0),
                 },
