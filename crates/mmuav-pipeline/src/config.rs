@@ -114,6 +114,22 @@ pub const FUSED_RADAR_STILL_PER_M: f64 = 0.04;
 pub const FUSED_RADAR_MOVING_RIVAL_MIN_HITS: u32 = 15;
 pub const FUSED_RADAR_MOVING_RIVAL_MIN_S: f64 = 2.0;
 
+/// The range-drift test of a radar-only track ([`mmuav_track::SelectionConfig::radar_trend_t`]):
+/// the t-statistic of its range's slope and the least change, metres. On the development
+/// worlds (seed 20261260, failing sequences of default, urban, unseen, random) the fixed
+/// reflectors' tracks had |t| <= 1.8 and changes <= 0.35 m, the far hovering UAVs' |t| 13.7-15.8
+/// and changes 1.7-5.0 m; 6 and 1 m sit between.
+pub const FUSED_RADAR_TREND_T: f64 = 6.0;
+pub const FUSED_RADAR_TREND_MIN_M: f64 = 1.0;
+
+/// Below this height (rig frame, metres) a still radar-only pick gives way to a still
+/// radar-only track higher up ([`mmuav_track::SelectionConfig::airborne_min_z_m`]). The
+/// simulator puts its fixed reflectors at most 12 m above the ground (`mmuav_sim::fixtures::
+/// REFLECTOR_MAX_HEIGHT_M`), so on simulated data this rule recovers a built-in parameter; 15 m
+/// is a mast or a roof. Development (seed 20261260, unseen seq0014): reflectors at 2-3.4 m
+/// against a UAV hovering at 26 m.
+pub const FUSED_AIRBORNE_MIN_Z_M: f64 = 15.0;
+
 /// The fused tracker scores radar hits against clutter uniform in range and angle, its rate
 /// estimated per sequence from the radar's own detections (`mmuav_track::clutter`): near the
 /// rig, in dense radar clutter, a radar return is worth less and a coasting track takes it less
@@ -303,6 +319,9 @@ impl PipelineConfig {
             tracker.selection.radar_still_per_m = FUSED_RADAR_STILL_PER_M;
             tracker.selection.radar_moving_rival_min_hits = FUSED_RADAR_MOVING_RIVAL_MIN_HITS;
             tracker.selection.radar_moving_rival_min_s = FUSED_RADAR_MOVING_RIVAL_MIN_S;
+            tracker.selection.radar_trend_t = FUSED_RADAR_TREND_T;
+            tracker.selection.radar_trend_min_m = FUSED_RADAR_TREND_MIN_M;
+            tracker.selection.airborne_min_z_m = FUSED_AIRBORNE_MIN_Z_M;
             if FUSED_RADAR_CLUTTER {
                 tracker.radar_clutter = Some(mmuav_track::clutter::RadarClutterConfig::default());
             }

@@ -55,6 +55,24 @@ pub struct SelectionConfig {
     /// The shortest span of such a rival, seconds.
     #[serde(default)]
     pub radar_moving_rival_min_s: f64,
+    /// A radar-only track whose measured range drifts ([`crate::Track::range_trend`]) with a
+    /// t-statistic of at least this (in size), by at least
+    /// [`SelectionConfig::radar_trend_min_m`] over its hits, moves even when its positions
+    /// spread less than [`SelectionConfig::radar_still_per_m`] of its range: a far UAV that
+    /// hovers and drifts, whose angle noise hides the drift across the line of sight but not
+    /// along it. 0 disables the test.
+    #[serde(default)]
+    pub radar_trend_t: f64,
+    /// The least range change of such a drift, metres.
+    #[serde(default)]
+    pub radar_trend_min_m: f64,
+    /// Where the pick is a still radar-only track whose hits lie on average lower than this
+    /// (height in the rig's frame, metres) and no moving rival stands against it, a still
+    /// radar-only track higher up, with the rival's hits and span, takes its place: fixed
+    /// reflectors are structures on the ground, a UAV that hovers far out is in the air.
+    /// 0 disables it.
+    #[serde(default)]
+    pub airborne_min_z_m: f64,
 }
 
 impl SelectionConfig {
@@ -64,12 +82,27 @@ impl SelectionConfig {
     }
 
     /// Whether `track` is a still radar-only track by [`SelectionConfig::radar_still_per_m`]
-    /// (never when the rule is off or a lidar hit it).
+    /// and [`SelectionConfig::radar_trend_t`] (never when the rule is off or a lidar hit it).
     pub fn is_still_radar(&self, track: &crate::Track) -> bool {
         self.radar_still_per_m > 0.0
             && !has_lidar_hits(track)
             && track.sensors().contains(mmuav_core::Sensor::Radar)
-            && !self.moves_by_share(track)
+            && !self.radar_moves(track)
+    }
+
+    /// Whether a radar-only `track` moved: by the share of its range, or by a significant
+    /// drift of its measured range ([`SelectionConfig::radar_trend_t`]).
+    pub fn radar_moves(&self, track: &crate::Track) -> bool {
+        self.moves_by_share(track) || self.drifts_in_range(track)
+    }
+
+    /// Whether `track`'s measured range drifts by [`SelectionConfig::radar_trend_t`] and
+    /// [`SelectionConfig::radar_trend_min_m`] (never when the test is off).
+    pub fn drifts_in_range(&self, track: &crate::Track) -> bool {
+        self.radar_trend_t > 0.0
+            && track.range_trend().is_some_and(|r| {
+                r.t_stat.abs() >= self.radar_trend_t && r.change_m >= self.radar_trend_min_m
+            })
     }
 
     /// Whether the RMS spread of `track`'s hit positions is at least
@@ -96,6 +129,9 @@ impl Default for SelectionConfig {
             radar_still_per_m: 0.0,
             radar_moving_rival_min_hits: 0,
             radar_moving_rival_min_s: 0.0,
+            radar_trend_t: 0.0,
+            radar_trend_min_m: 0.0,
+            airborne_min_z_m: 0.0,
         }
     }
 }
@@ -242,9 +278,7 @@ impl TrackerConfig {
             selection: SelectionConfig {
                 min_hits: 1,
                 min_extent_m: 0.0,
-                radar_still_per_m: 0.0,
-                radar_moving_rival_min_hits: 0,
-                radar_moving_rival_min_s: 0.0,
+                ..SelectionConfig::default()
             },
             stitching: StitchConfig::default(),
             merging: MergeConfig::disabled(),

@@ -65,8 +65,8 @@ pub use seed::{SeedTrack, SeedTracker, SeedTrackerConfig};
 pub use selection::{best_track, stitch, Stitched, TrajectoryPicker};
 pub use smoother::{RtsSmoother, Smoother};
 pub use track::{
-    DeleteReason, Deletion, Hit, PointKind, StepKind, Track, TrackId, TrackPoint, TrackStatus,
-    TrackStep,
+    DeleteReason, Deletion, Hit, PointKind, RangeTrend, StepKind, Track, TrackId, TrackPoint,
+    TrackStatus, TrackStep,
 };
 pub use tracker::{track_detections, Tracker, TrackerStats};
 pub use updater::{Innovation, KalmanUpdater, Updater};

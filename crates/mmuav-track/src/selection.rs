@@ -8,7 +8,10 @@
 //!   the radar's angle noise, [`SelectionConfig::is_still_radar`]) gives way to the best
 //!   track a lidar saw that moved by that share of its own range, else to the best radar-only
 //!   track of at least [`SelectionConfig::radar_moving_rival_min_hits`] hits over at least
-//!   [`SelectionConfig::radar_moving_rival_min_s`] that did.
+//!   [`SelectionConfig::radar_moving_rival_min_s`] that did (moving by that share, or by a
+//!   significant drift of its measured range, [`SelectionConfig::radar_trend_t`]), else, when
+//!   it lies low ([`SelectionConfig::airborne_min_z_m`]), to the best such still radar-only
+//!   track higher up.
 //! * [`stitch`]: from a seed track, repeatedly joins the confirmed fragment that starts after
 //!   the chain's last hit (or ends before its first step) within `max_gap_s`, whose boundary
 //!   state agrees with the chain's predicted by the motion model within a chi-square gate;
@@ -40,6 +43,7 @@ where
     let mut best_any: Option<&Track> = None;
     let mut best_lidar_moving: Option<&Track> = None;
     let mut best_radar_moving: Option<&Track> = None;
+    let mut best_airborne_still: Option<&Track> = None;
     let better = |cand: &Track, cur: Option<&Track>| match cur {
         None => true,
         Some(c) => cand.score() > c.score() || (cand.score() == c.score() && cand.id() < c.id()),
@@ -51,6 +55,21 @@ where
         }
         if better(t, best_any) {
             best_any = Some(t);
+        }
+        let sustained = |t: &Track| {
+            t.hits() >= selection.radar_moving_rival_min_hits
+                && t.start_time().is_some_and(|s| {
+                    t.last_hit().secs_since(s) >= selection.radar_moving_rival_min_s
+                })
+        };
+        if selection.airborne_min_z_m > 0.0
+            && selection.is_still_radar(t)
+            && sustained(t)
+            && t.mean_hit_position()
+                .is_some_and(|p| p.z >= selection.airborne_min_z_m)
+            && better(t, best_airborne_still)
+        {
+            best_airborne_still = Some(t);
         }
         if !selection.is_static(t) {
             if better(t, best_moving) {
@@ -64,11 +83,8 @@ where
             }
             if selection.radar_moving_rival_min_hits > 0
                 && !crate::config::has_lidar_hits(t)
-                && t.hits() >= selection.radar_moving_rival_min_hits
-                && t.start_time().is_some_and(|s| {
-                    t.last_hit().secs_since(s) >= selection.radar_moving_rival_min_s
-                })
-                && selection.moves_by_share(t)
+                && sustained(t)
+                && selection.radar_moves(t)
                 && better(t, best_radar_moving)
             {
                 best_radar_moving = Some(t);
@@ -77,7 +93,13 @@ where
     }
     match best_moving.or(best_any) {
         Some(t) if selection.is_still_radar(t) => {
-            best_lidar_moving.or(best_radar_moving).or(Some(t))
+            let low = selection.airborne_min_z_m > 0.0
+                && t.mean_hit_position()
+                    .is_some_and(|p| p.z < selection.airborne_min_z_m);
+            best_lidar_moving
+                .or(best_radar_moving)
+                .or(if low { best_airborne_still } else { None })
+                .or(Some(t))
         }
         other => other,
     }

@@ -388,6 +388,18 @@ impl Track {
         }
     }
 
+    /// The mean of the hits' filtered positions (`None` without hits).
+    pub fn mean_hit_position(&self) -> Option<Point> {
+        let (n, sum) = self
+            .steps
+            .iter()
+            .filter(|s| s.is_hit())
+            .fold((0usize, Vec3::zeros()), |(n, a), s| {
+                (n + 1, a + s.filtered.position().coords)
+            });
+        (n > 0).then(|| Point::from(sum / n as f64))
+    }
+
     /// The hits' filtered positions: their mean distance from the rig and their RMS distance
     /// from their own mean, metres (`None` without hits).
     pub fn range_and_spread(&self) -> Option<(f64, f64)> {
@@ -410,6 +422,25 @@ impl Track {
             / n)
             .sqrt();
         Some((range, spread))
+    }
+
+    /// The trend of the measured range over the hits: a least-squares line through (time,
+    /// distance from the rig) of the hits' measurements. `None` with fewer than four hits or
+    /// hits all at one time. A fixed object's range does not change, while the radar measures
+    /// range far more precisely than angle (0.3 m against 1.5 degrees, several metres across
+    /// at 100 m): a slow drift along the line of sight shows in the range long before the
+    /// spread of the positions grows past the angle noise.
+    pub fn range_trend(&self) -> Option<RangeTrend> {
+        let hits: Vec<(f64, f64)> = self
+            .steps
+            .iter()
+            .filter_map(|s| match &s.kind {
+                StepKind::Hit { measurement, .. } => Some((s.t, measurement.coords.norm())),
+                StepKind::Miss => None,
+            })
+            .map(|(t, r)| (t.secs_since(self.steps[0].t), r))
+            .collect();
+        RangeTrend::fit(&hits)
     }
 
     /// Diagonal of the bounding box of the filtered positions at hits, metres: a static
@@ -442,6 +473,59 @@ impl Track {
             .iter()
             .map(TrackPoint::from_step)
             .collect()
+    }
+}
+
+/// A least-squares line through (seconds, metres) samples: see [`Track::range_trend`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RangeTrend {
+    /// Slope, metres per second.
+    pub slope_mps: f64,
+    /// The slope over its standard error (from the residuals about the line, so it does not
+    /// need the sensor's noise); infinite when the samples lie exactly on a sloped line.
+    pub t_stat: f64,
+    /// How far the line moves over the samples' time span, metres.
+    pub change_m: f64,
+}
+
+impl RangeTrend {
+    /// The line through `samples` (time, value); `None` with fewer than four samples, a zero
+    /// time spread or a non-finite value.
+    pub fn fit(samples: &[(f64, f64)]) -> Option<Self> {
+        if samples.len() < 4 {
+            return None;
+        }
+        let n = samples.len() as f64;
+        let mt = samples.iter().map(|s| s.0).sum::<f64>() / n;
+        let mr = samples.iter().map(|s| s.1).sum::<f64>() / n;
+        let sxx: f64 = samples.iter().map(|s| (s.0 - mt).powi(2)).sum();
+        let sxy: f64 = samples.iter().map(|s| (s.0 - mt) * (s.1 - mr)).sum();
+        if sxx.is_nan() || sxx <= 0.0 || !sxy.is_finite() {
+            return None;
+        }
+        let slope = sxy / sxx;
+        let rss: f64 = samples
+            .iter()
+            .map(|s| (s.1 - mr - slope * (s.0 - mt)).powi(2))
+            .sum();
+        let se = (rss / (n - 2.0) / sxx).sqrt();
+        let t_stat = if se > 0.0 {
+            slope / se
+        } else if slope == 0.0 {
+            0.0
+        } else {
+            slope.signum() * f64::INFINITY
+        };
+        let (lo, hi) = samples
+            .iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), s| {
+                (a.min(s.0), b.max(s.0))
+            });
+        Some(Self {
+            slope_mps: slope,
+            t_stat,
+            change_m: (slope * (hi - lo)).abs(),
+        })
     }
 }
 
@@ -484,5 +568,42 @@ impl TrackPoint {
 
     pub fn from_step(step: &TrackStep) -> Self {
         Self::from_state(&step.filtered, PointKind::of(&step.kind))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn range_trend_fits_a_line_and_its_significance() {
+        // An exact line: slope 0.5 m/s over 3 s, infinitely significant.
+        let exact: Vec<(f64, f64)> = (0..7)
+            .map(|k| (0.5 * f64::from(k), 10.0 + 0.25 * f64::from(k)))
+            .collect();
+        let t = RangeTrend::fit(&exact).unwrap();
+        assert!((t.slope_mps - 0.5).abs() < 1e-12);
+        assert!((t.change_m - 1.5).abs() < 1e-12);
+        assert_eq!(t.t_stat, f64::INFINITY);
+        // A constant: no slope, no significance.
+        let flat: Vec<(f64, f64)> = (0..7).map(|k| (f64::from(k), 4.0)).collect();
+        let t = RangeTrend::fit(&flat).unwrap();
+        assert_eq!((t.slope_mps, t.t_stat, t.change_m), (0.0, 0.0, 0.0));
+        // Noise of +-1 alternating on a slope of 0.1 over 4 samples: slope and SE by hand.
+        let noisy = [(0.0, 1.0), (1.0, -0.9), (2.0, 1.2), (3.0, -0.7)];
+        let t = RangeTrend::fit(&noisy).unwrap();
+        // sxx = 5, sxy = -1.5 -> slope -0.3; residuals give rss = 3.96 + ... computed below.
+        let slope = -0.3;
+        let mr = 0.15;
+        let rss: f64 = noisy
+            .iter()
+            .map(|&(x, y)| (y - mr - slope * (x - 1.5)).powi(2))
+            .sum();
+        assert!((t.slope_mps - slope).abs() < 1e-12);
+        assert!((t.t_stat - slope / (rss / 2.0 / 5.0).sqrt()).abs() < 1e-9);
+        // Too few samples, or all at one time.
+        assert!(RangeTrend::fit(&noisy[..3]).is_none());
+        assert!(RangeTrend::fit(&[(1.0, 1.0), (1.0, 2.0), (1.0, 3.0), (1.0, 4.0)]).is_none());
+        assert!(RangeTrend::fit(&[(0.0, 1.0), (1.0, f64::NAN), (2.0, 3.0), (3.0, 4.0)]).is_none());
     }
 }

@@ -49,7 +49,28 @@ fn rule(on: bool) -> SelectionConfig {
         radar_still_per_m: if on { 0.04 } else { 0.0 },
         radar_moving_rival_min_hits: if on { 15 } else { 0 },
         radar_moving_rival_min_s: if on { 2.0 } else { 0.0 },
+        ..SelectionConfig::default()
     }
+}
+
+/// [`rule`] with the range-drift test (t 6, 1 m) and the height rule (15 m).
+fn full_rule() -> SelectionConfig {
+    SelectionConfig {
+        radar_trend_t: 6.0,
+        radar_trend_min_m: 1.0,
+        airborne_min_z_m: 15.0,
+        ..rule(true)
+    }
+}
+
+/// A point `range` m from the rig towards azimuth `az` (radians), at height `z`, with the
+/// radar's angle noise of about 1.5 degrees as a deterministic wobble across the line of
+/// sight (and 0.3 m along it) at step `k`.
+fn radar_at(range: f64, az: f64, z: f64, k: usize) -> Point {
+    let kf = k as f64;
+    let r = range + 0.3 * (kf * 2.3).sin();
+    let a = az + 0.026 * (kf * 1.7).sin();
+    Point::new(r * a.cos(), r * a.sin(), z + 0.026 * r * (kf * 0.9).cos())
 }
 
 #[test]
@@ -114,4 +135,77 @@ fn a_still_radar_only_track_gives_way_to_a_long_moving_radar_only_track() {
     });
     let tracks = vec![reflector(300.0), uav, lidar];
     assert_eq!(best_track(&tracks, &rule(true)).unwrap().id(), TrackId(3));
+}
+
+#[test]
+fn a_far_uav_drifting_along_the_line_of_sight_is_not_still() {
+    // A UAV hovering 130 m out drifts 2.5 m closer over 8 s (80 hits): its positions spread
+    // less than 4 % of the range (the angle noise), but the range falls far beyond its 0.3 m
+    // noise. A bird crosses the Avia's cone overhead meanwhile, scoring a little less.
+    let uav = track(1, Sensor::Radar, 80, 200.0, |k| {
+        radar_at(130.0 - 0.031 * k as f64, 2.8, 11.0, k)
+    });
+    let bird = track(2, Sensor::Avia, 40, 170.0, |k| {
+        Point::new(-5.0 + 0.3 * k as f64, 0.1, 41.0 + 0.1 * k as f64)
+    });
+    let tracks = vec![uav, bird];
+    // By the spread alone the UAV is a still reflector and the bird takes its place.
+    assert!(rule(true).is_still_radar(&tracks[0]));
+    assert_eq!(best_track(&tracks, &rule(true)).unwrap().id(), TrackId(2));
+    let trend = tracks[0].range_trend().unwrap();
+    assert!(
+        trend.slope_mps < -0.25 && trend.slope_mps > -0.4,
+        "{trend:?}"
+    );
+    assert!(!full_rule().is_still_radar(&tracks[0]));
+    assert_eq!(best_track(&tracks, &full_rule()).unwrap().id(), TrackId(1));
+}
+
+#[test]
+fn a_fixed_reflector_stays_still_under_the_range_drift_test() {
+    for az in [0.3, 1.9, 3.0, -2.2] {
+        let refl = track(1, Sensor::Radar, 80, 300.0, |k| radar_at(60.0, az, 4.0, k));
+        let t = refl.range_trend().unwrap();
+        assert!(
+            t.t_stat.abs() < 6.0 && t.change_m < 1.0,
+            "azimuth {az}: {t:?}"
+        );
+        assert!(full_rule().is_still_radar(&refl));
+    }
+    // A real drift that is too small (0.5 m) is no drift either.
+    let slow = track(1, Sensor::Radar, 80, 300.0, |k| {
+        radar_at(60.0 - 0.00625 * k as f64, 1.0, 4.0, k)
+    });
+    assert!(full_rule().is_still_radar(&slow));
+}
+
+#[test]
+fn a_low_still_radar_pick_gives_way_to_a_still_radar_track_in_the_air() {
+    // A reflector 3 m up, in view all along, against a UAV hovering 26 m up, 53 m out, seen
+    // for 4 s (41 hits) without a drift.
+    let low = track(1, Sensor::Radar, 80, 380.0, |k| radar_at(60.0, 0.1, 3.0, k));
+    let hover = track(2, Sensor::Radar, 41, 140.0, |k| {
+        radar_at(53.0, 2.5, 26.0, k)
+    });
+    let tracks = vec![low.clone(), hover.clone()];
+    assert!(full_rule().is_still_radar(&tracks[1]));
+    assert_eq!(best_track(&tracks, &rule(true)).unwrap().id(), TrackId(1));
+    assert_eq!(best_track(&tracks, &full_rule()).unwrap().id(), TrackId(2));
+    // A still pick in the air keeps its place against one lower down.
+    let high = track(1, Sensor::Radar, 80, 380.0, |k| {
+        radar_at(60.0, 0.1, 20.0, k)
+    });
+    let low_rival = track(2, Sensor::Radar, 41, 140.0, |k| radar_at(53.0, 2.5, 3.0, k));
+    assert_eq!(
+        best_track(&[high, low_rival], &full_rule()).unwrap().id(),
+        TrackId(1)
+    );
+    // The rival needs the sustained rival's hits and span: 14 hits (1.3 s) are not enough.
+    let short: Vec<_> = hover.steps()[..14].to_vec();
+    let confirmed = Some(short[2].t);
+    let short = Track::from_history(TrackId(2), short, 140.0, confirmed, None).unwrap();
+    assert_eq!(
+        best_track(&[low, short], &full_rule()).unwrap().id(),
+        TrackId(1)
+    );
 }
