@@ -285,7 +285,35 @@ pub struct PipelineConfig {
     /// and the report mark it, and the used lidar detections are what the UAV-type model
     /// judges. Metres; default [`USED_RADIUS_M`].
     pub used_radius_m: f64,
+    /// Where the tracker confirms no track at all, a second pass over every candidate the
+    /// classifier scored at least [`LastResort::threshold`], keeping only tracks in the air.
+    /// `None`: no second pass (the answer falls back to the rig). Default
+    /// [`LAST_RESORT`] with fusion.
+    #[serde(default)]
+    pub last_resort: Option<LastResort>,
 }
+
+/// The last-resort pass ([`PipelineConfig::last_resort`]): before answering the rig's origin
+/// for a whole sequence, track what the classifier doubted. A UAV whose returns look unlike the
+/// classifier's training world is still an object that flies smoothly for seconds, high above
+/// the ground, where walkers and cars are not.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct LastResort {
+    /// The classifier probability a candidate needs in this pass (to start a track too).
+    pub threshold: f32,
+    /// The least mean height of a track's hits above the ground under them (the Mid-360's
+    /// ground map; the rig's frame without one), metres.
+    pub min_height_m: f64,
+}
+
+/// The fused methods' last-resort pass. The threshold is not tuned: every candidate. The
+/// height is a person's or a car's roof with room to spare (5 m). Development (seed 20261231,
+/// `agile` seq0002 and seq0019, no track in the first pass): the UAV's Avia returns scored
+/// 0.00-0.08; the second pass without the height picked a walker, with it the UAV.
+pub const LAST_RESORT: LastResort = LastResort {
+    threshold: 0.0,
+    min_height_m: 5.0,
+};
 
 impl PipelineConfig {
     pub fn method(m: Method) -> Self {
@@ -360,6 +388,7 @@ impl PipelineConfig {
             smooth,
             ground_clearance_m: GROUND_CLEARANCE_M,
             used_radius_m: USED_RADIUS_M,
+            last_resort: stages.fusion.then_some(LAST_RESORT),
         }
     }
 

@@ -258,12 +258,39 @@ pub fn finish_scored(
         .filter(|(_, k)| **k)
         .map(|(d, _)| d.clone())
         .collect();
-    let track = chosen_track(&kept, cfg)?;
+    let mut track = chosen_track(&kept, cfg, |_| true)?;
     drop(kept);
+    // Nothing confirmed: the last resort, over what the classifier doubted (see
+    // `LastResort`), before the rig's origin.
+    let mut relaxed = false;
+    if let (true, Some(lr)) = (track.is_empty(), cfg.last_resort) {
+        let all: Vec<Detection> = scored
+            .detections
+            .iter()
+            .filter(|d| d.score >= f64::from(lr.threshold))
+            .cloned()
+            .collect();
+        let relaxed_cfg = PipelineConfig {
+            threshold: lr.threshold,
+            continuation_threshold: None,
+            ..cfg.clone()
+        };
+        let airborne = |t: &Track| {
+            t.mean_hit_position().is_some_and(|p| {
+                let floor = ground.map_or(0.0, |g| g.height_at(p.x, p.y));
+                p.z - floor >= lr.min_height_m
+            })
+        };
+        track = chosen_track(&all, &relaxed_cfg, airborne)?;
+        relaxed = !track.is_empty();
+    }
     timings.track_us = us(clock);
 
     let clock = Instant::now();
-    let (fitted, hold, fallback) = fit(&track, ground, cfg);
+    let (fitted, hold, mut fallback) = fit(&track, ground, cfg);
+    if relaxed && fallback.is_none() {
+        fallback = Some("no confirmed track: the last-resort pass's track in the air".to_string());
+    }
     let answer = |t: Timestamp| fitted.as_ref().map_or(hold, |f| f.position(t));
     let positions: Vec<Point> = queries.iter().map(|&q| answer(q)).collect();
     let on_answer = |d: &Detection| (answer(d.t) - d.position).norm() < cfg.used_radius_m;
@@ -271,7 +298,7 @@ pub fn finish_scored(
         .detections
         .iter()
         .zip(&scored.keep)
-        .map(|(d, k)| *k && on_answer(d))
+        .map(|(d, k)| (*k || relaxed) && on_answer(d))
         .collect();
     let (class, lidar_type) = lidar_cue(&scored.detections, &used, models);
     timings.finish_us = us(clock);
@@ -310,13 +337,14 @@ fn lidar_cue(
     )
 }
 
-/// The UAV's stitched trajectory from the kept detections ([`track_stage`]), as points; empty
-/// without one.
+/// The UAV's stitched trajectory from the kept detections ([`track_stage_among`]) among the
+/// tracks `eligible` admits, as points; empty without one.
 fn chosen_track(
     kept: &[Detection],
     cfg: &PipelineConfig,
+    eligible: impl Fn(&Track) -> bool,
 ) -> Result<Vec<Stamped<Point>>, PipelineError> {
-    let (_, stitched) = track_stage(kept, cfg)?;
+    let (_, stitched) = track_stage_among(kept, cfg, eligible)?;
     Ok(stitched
         .map(|s| {
             s.points
@@ -381,15 +409,22 @@ pub fn track_stage(
     kept: &[Detection],
     cfg: &PipelineConfig,
 ) -> Result<(Vec<Track>, Option<Stitched>), PipelineError> {
+    track_stage_among(kept, cfg, |_| true)
+}
+
+/// [`track_stage`] with only the tracks `eligible` admits kept for the selection.
+pub fn track_stage_among(
+    kept: &[Detection],
+    cfg: &PipelineConfig,
+    eligible: impl Fn(&Track) -> bool,
+) -> Result<(Vec<Track>, Option<Stitched>), PipelineError> {
     let mut tracker = Tracker::new(cfg.tracker_config())?;
     tracker.process(kept)?;
     let picker = tracker.picker();
     let mut tracks = tracker.into_tracks();
-    if let Some(min) = cfg.min_track_score {
-        // A track whose score (a log-likelihood ratio) is not above it is likelier clutter than
-        // a target: radar clutter can string a few returns into a confirmed track.
-        tracks.retain(|t| t.score() > min);
-    }
+    // A track whose score (a log-likelihood ratio) is not above `min_track_score` is likelier
+    // clutter than a target: radar clutter can string a few returns into a confirmed track.
+    tracks.retain(|t| cfg.min_track_score.is_none_or(|min| t.score() > min) && eligible(t));
     let stitched = picker.trajectory(&tracks, cfg.stages.finish == Finish::Rts)?;
     Ok((tracks, stitched))
 }

@@ -1,0 +1,91 @@
+//! The last-resort pass: where the classifier doubted everything and no track was confirmed,
+//! the fused method tracks every candidate and answers with a track in the air; walkers on the
+//! ground do not qualify, and without the pass the answer is the rig's origin.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a panic is the report
+
+use mmuav_core::{Detection, Point, Sensor, Timestamp};
+use mmuav_pipeline::run::finish_scored;
+use mmuav_pipeline::stage::Scored;
+use mmuav_pipeline::{Method, PipelineConfig, PipelineModels};
+
+/// Ten seconds at 10 Hz of one object by `sensor` at `at(seconds)`, scored `score`.
+fn object(sensor: Sensor, score: f64, at: impl Fn(f64) -> Point) -> Vec<Detection> {
+    (0..100)
+        .map(|k| {
+            let s = f64::from(k) * 0.1;
+            Detection {
+                t: Timestamp::from_micros(1_000_000_000 + i64::from(k) * 100_000),
+                position: at(s),
+                sensor,
+                score,
+                n_points: 3,
+            }
+        })
+        .collect()
+}
+
+/// A UAV 30 m up, crossing the Avia's view at 2 m/s, that the classifier scores 0.01, and a
+/// walker 12 m out on the ground at 0.003 (the threshold keeps neither).
+fn doubted(with_uav: bool) -> Scored {
+    let mut detections = object(Sensor::Lidar360, 0.003, |s| {
+        Point::new(-12.0 + 1.2 * s, 4.0, 0.0)
+    });
+    if with_uav {
+        detections.extend(object(Sensor::Avia, 0.01, |s| {
+            Point::new(-20.0 + 2.0 * s, -9.0, 30.0)
+        }));
+    }
+    detections.sort_by_key(|d| d.t);
+    let keep = vec![false; detections.len()];
+    Scored { detections, keep }
+}
+
+fn queries() -> Vec<Timestamp> {
+    (0..10)
+        .map(|k| Timestamp::from_micros(1_000_000_000 + k * 1_000_000 + 50_000))
+        .collect()
+}
+
+#[test]
+fn with_no_confirmed_track_the_last_resort_answers_with_the_track_in_the_air() {
+    let models = PipelineModels::default();
+    let full = PipelineConfig::method(Method::Full);
+    assert!(full.last_resort.is_some());
+    let q = queries();
+    let r = finish_scored("s", doubted(true), None, &q, &full, &models).unwrap();
+    assert!(
+        r.fallback
+            .as_deref()
+            .is_some_and(|f| f.contains("last-resort")),
+        "{:?}",
+        r.fallback
+    );
+    for (t, p) in q.iter().zip(&r.positions) {
+        let s = t.secs_since(Timestamp::from_micros(1_000_000_000));
+        let truth = Point::new(-20.0 + 2.0 * s, -9.0, 30.0);
+        assert!((p - truth).norm() < 1.0, "at {s} s: {p} vs {truth}");
+    }
+    // Its detections count as used.
+    assert!(r.used.iter().filter(|u| **u).count() >= 90);
+
+    // Without the pass: the rig's origin.
+    let off = PipelineConfig {
+        last_resort: None,
+        ..full.clone()
+    };
+    let r = finish_scored("s", doubted(true), None, &q, &off, &models).unwrap();
+    assert!(
+        r.positions.iter().all(|p| p.coords.norm() == 0.0),
+        "{:?}",
+        r.positions
+    );
+
+    // Only the walker: it is on the ground, so the pass finds nothing either.
+    let r = finish_scored("s", doubted(false), None, &q, &full, &models).unwrap();
+    assert!(
+        r.positions.iter().all(|p| p.coords.norm() == 0.0),
+        "{:?}",
+        r.positions
+    );
+    assert!(r.fallback.as_deref().is_some_and(|f| f.contains("origin")));
+}
