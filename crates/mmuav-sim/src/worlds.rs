@@ -205,10 +205,16 @@ pub enum Preset {
     /// spurious Avia returns; take-off next to the rig and mid-flight starts. Added for the
     /// acceptance of issue 9 and never used in development or training.
     Coast,
+    /// An airfield: flat open ground, hangars and fences as strong radar reflectors, service
+    /// vehicles, flocks of birds over the grass, a radar with coarse range and strong
+    /// multipath off the tarmac, agile flights that often start mid-flight. Added for the
+    /// acceptance of issue 9 in stop 19, after its development; never used in development or
+    /// training.
+    Airfield,
 }
 
 impl Preset {
-    pub const ALL: [Preset; 7] = [
+    pub const ALL: [Preset; 8] = [
         Preset::Default,
         Preset::DenseRadar,
         Preset::Urban,
@@ -216,6 +222,7 @@ impl Preset {
         Preset::Agile,
         Preset::Unseen,
         Preset::Coast,
+        Preset::Airfield,
     ];
 
     /// Its name on the command line and in `world.json`.
@@ -228,6 +235,7 @@ impl Preset {
             Preset::Agile => "agile",
             Preset::Unseen => "unseen",
             Preset::Coast => "coast",
+            Preset::Airfield => "airfield",
         }
     }
 
@@ -285,6 +293,25 @@ impl Preset {
                 ("takeoff_near_rig_prob", 0.6),
                 ("mid_flight_prob", 0.55),
                 ("dropout_prob", 0.3),
+            ],
+            Preset::Airfield => &[
+                ("scene_density", 0.5),
+                ("walkers", 1.0),
+                ("cars", 3.0),
+                ("birds", 4.5),
+                ("radar_reflectors", 4.0),
+                ("radar_clutter_per_frame", 2.0),
+                ("radar_clutter_max_m", 300.0),
+                ("radar_multipath_prob", 0.4),
+                ("radar_range_sigma_m", 0.7),
+                ("radar_angle_sigma_deg", 2.0),
+                ("radar_pd_scale", 0.9),
+                ("lidar_uav_reflect", 0.6),
+                ("avia_statics", 0.5),
+                ("agile_prob", 0.5),
+                ("mid_flight_prob", 0.5),
+                ("takeoff_near_rig_prob", 0.2),
+                ("dropout_prob", 0.1),
             ],
             Preset::Coast => &[
                 ("scene_density", 0.4),
@@ -505,7 +532,11 @@ mod tests {
         let r = WorldRanges::training();
         r.validate().unwrap();
         assert!(r.outside(&SimConfig::default()).is_empty());
-        for (p, least) in [(Preset::Unseen, 8), (Preset::Coast, 8)] {
+        for (p, least) in [
+            (Preset::Unseen, 8),
+            (Preset::Coast, 8),
+            (Preset::Airfield, 8),
+        ] {
             let cfg = p.apply(&SimConfig::default());
             let out = r.outside(&cfg);
             assert!(out.len() >= least, "{}: {out:?}", p.name());
