@@ -304,15 +304,26 @@ pub struct LastResort {
     /// The least mean height of a track's hits above the ground under them (the Mid-360's
     /// ground map; the rig's frame without one), metres.
     pub min_height_m: f64,
+    /// The least hits per second from a track's start to its last hit, and the least such
+    /// span, seconds: a solid return the sensor gave in most of its frames, not a bird it
+    /// glimpsed now and then.
+    pub min_hit_rate_hz: f64,
+    pub min_span_s: f64,
 }
 
 /// The fused methods' last-resort pass. The threshold is not tuned: every candidate. The
 /// height is a person's or a car's roof with room to spare (5 m). Development (seed 20261231,
 /// `agile` seq0002 and seq0019, no track in the first pass): the UAV's Avia returns scored
-/// 0.00-0.08; the second pass without the height picked a walker, with it the UAV.
+/// 0.00-0.08; the second pass without the height picked a walker, with it the UAV (71 hits
+/// over 7.2 s, 47 over 6.1 s). On seed 20261295 (`random` seq0014, the UAV landed and unseen)
+/// it picked a bird 57 m up (14 hits over 6.9 s: 4380 against the origin's 270 m²); half the
+/// lidars' 10 Hz keeps such a glimpsed bird out. The 2 s is the radar rival's
+/// ([`FUSED_RADAR_MOVING_RIVAL_MIN_S`]).
 pub const LAST_RESORT: LastResort = LastResort {
     threshold: 0.0,
     min_height_m: 5.0,
+    min_hit_rate_hz: 5.0,
+    min_span_s: FUSED_RADAR_MOVING_RIVAL_MIN_S,
 };
 
 impl PipelineConfig {

@@ -276,10 +276,13 @@ pub fn finish_scored(
             ..cfg.clone()
         };
         let airborne = |t: &Track| {
-            t.mean_hit_position().is_some_and(|p| {
-                let floor = ground.map_or(0.0, |g| g.height_at(p.x, p.y));
-                p.z - floor >= lr.min_height_m
-            })
+            let span = t.start_time().map_or(0.0, |s| t.last_hit().secs_since(s));
+            span >= lr.min_span_s
+                && f64::from(t.hits()) >= lr.min_hit_rate_hz * span
+                && t.mean_hit_position().is_some_and(|p| {
+                    let floor = ground.map_or(0.0, |g| g.height_at(p.x, p.y));
+                    p.z - floor >= lr.min_height_m
+                })
         };
         track = chosen_track(&all, &relaxed_cfg, airborne)?;
         relaxed = !track.is_empty();

@@ -80,6 +80,24 @@ fn with_no_confirmed_track_the_last_resort_answers_with_the_track_in_the_air() {
         r.positions
     );
 
+    // A bird 57 m up that the Avia glimpses at 2 Hz is no solid return: the origin.
+    let mut glimpsed = doubted(false);
+    glimpsed.detections.extend(
+        object(Sensor::Avia, 0.01, |s| {
+            Point::new(-4.0 + 5.0 * s, 1.8, 57.0)
+        })
+        .into_iter()
+        .step_by(5),
+    );
+    glimpsed.detections.sort_by_key(|d| d.t);
+    glimpsed.keep = vec![false; glimpsed.detections.len()];
+    let r = finish_scored("s", glimpsed, None, &q, &full, &models).unwrap();
+    assert!(
+        r.positions.iter().all(|p| p.coords.norm() == 0.0),
+        "{:?}",
+        r.positions
+    );
+
     // Only the walker: it is on the ground, so the pass finds nothing either.
     let r = finish_scored("s", doubted(false), None, &q, &full, &models).unwrap();
     assert!(
