@@ -91,6 +91,18 @@ fn with_no_confirmed_track_the_last_resort_answers_with_the_track_in_the_air() {
     );
     glimpsed.detections.sort_by_key(|d| d.t);
     glimpsed.keep = vec![false; glimpsed.detections.len()];
+    // (It is tracked: without the rate it would be the answer.)
+    let any_rate = PipelineConfig {
+        last_resort: full
+            .last_resort
+            .map(|lr| mmuav_pipeline::config::LastResort {
+                min_hit_rate_hz: 0.0,
+                ..lr
+            }),
+        ..full.clone()
+    };
+    let r = finish_scored("s", glimpsed.clone(), None, &q, &any_rate, &models).unwrap();
+    assert!(r.positions.iter().all(|p| p.z > 50.0), "{:?}", r.positions);
     let r = finish_scored("s", glimpsed, None, &q, &full, &models).unwrap();
     assert!(
         r.positions.iter().all(|p| p.coords.norm() == 0.0),
