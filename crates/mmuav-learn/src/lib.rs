@@ -10,7 +10,8 @@
 //!
 //! Every model saves into a models directory (`classifier.safetensors` + `classifier.json`,
 //! `centre.safetensors` + `centre.json`, `bias.json`, `crop-classifier.safetensors` +
-//! `crop-classifier.json`, `spotter.safetensors` + `spotter.json`) with atomic writes, and loads from a
+//! `crop-classifier.json`, `spotter.safetensors` + `spotter.json`, the track judge's
+//! `judge.json`) with atomic writes, and loads from a
 //! folder or from bytes in memory ([`ModelSource`]); loading errors name the file. Training is
 //! deterministic: every random draw comes from a `ChaCha8Rng` seeded by the training schedule,
 //! and training reports progress through a callback (the library never prints).
@@ -22,6 +23,7 @@ pub mod bias;
 pub mod centre;
 pub mod classifier;
 pub mod error;
+pub mod judge;
 pub mod model;
 pub mod nn;
 pub mod params;
@@ -42,6 +44,7 @@ pub use classifier::{
     FeatureSet, CLASSIFIER_CONFIG, CLASSIFIER_WEIGHTS,
 };
 pub use error::{LearnError, Result};
+pub use judge::{TrackJudge, JUDGE_CONFIG};
 pub use model::{Network, Trained, MODEL_FORMAT};
 pub use seed::SeedLstm;
 pub use seed_train::{fit_seed_lstm, SeedSample, SeedTrainConfig, SeedTrainReport};
@@ -61,6 +64,8 @@ pub struct Models {
     pub crop_classifier: Option<CropClassifier>,
     /// The UAV spotter of fisheye views ([`vision::spotter`]).
     pub spotter: Option<Spotter>,
+    /// The track judge ([`judge`]): which whole track is the UAV.
+    pub judge: Option<TrackJudge>,
 }
 
 impl Models {
@@ -78,6 +83,7 @@ impl Models {
             bias: BiasModel::read_from(source)?,
             crop_classifier: CropClassifier::read_from(source)?,
             spotter: Spotter::read_from(source)?,
+            judge: TrackJudge::read_from(source)?,
         })
     }
 
@@ -101,6 +107,9 @@ impl Models {
         }
         if let Some(s) = &self.spotter {
             s.save(dir)?;
+        }
+        if let Some(j) = &self.judge {
+            j.save(dir)?;
         }
         Ok(())
     }

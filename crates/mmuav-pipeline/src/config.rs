@@ -291,7 +291,32 @@ pub struct PipelineConfig {
     /// [`LAST_RESORT`] with fusion.
     #[serde(default)]
     pub last_resort: Option<LastResort>,
+    /// When the models' track judge (`mmuav_learn::judge`), where they have one, overrules
+    /// the picker's rules. `None`: never. Default [`JUDGE_VETO`] with fusion.
+    #[serde(default)]
+    pub track_judge: Option<JudgeVeto>,
 }
+
+/// The track judge's veto over the picker's rules ([`PipelineConfig::track_judge`]): its
+/// likeliest track takes the place of the rules' pick where the judge gives it at least `sure`
+/// and the rules' pick less than `doubt`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct JudgeVeto {
+    pub sure: f64,
+    pub doubt: f64,
+}
+
+/// The fused methods' veto. The judge (trained on 187 tracks of the default models' split, 99
+/// of them the UAV's) is often sure where it is wrong: picking by it alone, the development
+/// worlds (seeds 20261230, 20261260, 20261280; 440 sequences) gained two sequences (a bird
+/// over a far radar UAV, urban and coast) and lost eight. As a veto it changed one: `urban`
+/// seed 20261263 seq0002 (10318 m², a bird the Avia saw at 0.25 against the radar UAV at
+/// 0.97). The rules' pick it must not overrule scored 0.64 (`default` seed 20261261 seq0020),
+/// so the doubt sits at even odds; the 0.9 is a sure verdict (0.8 gave the same).
+pub const JUDGE_VETO: JudgeVeto = JudgeVeto {
+    sure: 0.9,
+    doubt: 0.5,
+};
 
 /// The last-resort pass ([`PipelineConfig::last_resort`]): before answering the rig's origin
 /// for a whole sequence, track what the classifier doubted. A UAV whose returns look unlike the
@@ -400,6 +425,7 @@ impl PipelineConfig {
             ground_clearance_m: GROUND_CLEARANCE_M,
             used_radius_m: USED_RADIUS_M,
             last_resort: stages.fusion.then_some(LAST_RESORT),
+            track_judge: stages.fusion.then_some(JUDGE_VETO),
         }
     }
 

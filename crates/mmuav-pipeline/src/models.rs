@@ -81,6 +81,7 @@ pub const DEFAULT_FILES: &[(&str, &[u8])] = &[
     embed!("full/centre.safetensors"),
     embed!("full/classifier.json"),
     embed!("full/classifier.safetensors"),
+    embed!("full/judge.json"),
     embed!("original/bias.json"),
     embed!("original/centre.json"),
     embed!("original/centre.safetensors"),

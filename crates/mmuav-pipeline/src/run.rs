@@ -12,6 +12,7 @@
 //! detections can be finished again with another keep mask (the ablation's oracle,
 //! [`crate::oracle`]); [`run_loaded`] is the one after the other.
 
+use std::cmp::Reverse;
 use std::time::Instant;
 
 use mmuav_core::{Detection, Point, Stamped, Timestamp, UavType};
@@ -258,7 +259,13 @@ pub fn finish_scored(
         .filter(|(_, k)| **k)
         .map(|(d, _)| d.clone())
         .collect();
-    let mut track = chosen_track(&kept, cfg, |_| true)?;
+    let judging = match (cfg.track_judge, &models.for_config(cfg).judge) {
+        (Some(veto), Some(judge)) => {
+            detection_span(&scored.detections).map(|span| Judging { judge, span, veto })
+        }
+        _ => None,
+    };
+    let mut track = chosen_track(&kept, cfg, |_| true, judging)?;
     drop(kept);
     // Nothing confirmed: the last resort, over what the classifier doubted (see
     // `LastResort`), before the rig's origin.
@@ -284,7 +291,7 @@ pub fn finish_scored(
                     p.z - floor >= lr.min_height_m
                 })
         };
-        track = chosen_track(&all, &relaxed_cfg, airborne)?;
+        track = chosen_track(&all, &relaxed_cfg, airborne, judging)?;
         relaxed = !track.is_empty();
     }
     timings.track_us = us(clock);
@@ -346,8 +353,9 @@ fn chosen_track(
     kept: &[Detection],
     cfg: &PipelineConfig,
     eligible: impl Fn(&Track) -> bool,
+    judging: Option<Judging<'_>>,
 ) -> Result<Vec<Stamped<Point>>, PipelineError> {
-    let (_, stitched) = track_stage_among(kept, cfg, eligible)?;
+    let (_, stitched) = track_stage_judged(kept, cfg, eligible, judging)?;
     Ok(stitched
         .map(|s| {
             s.points
@@ -421,6 +429,38 @@ pub fn track_stage_among(
     cfg: &PipelineConfig,
     eligible: impl Fn(&Track) -> bool,
 ) -> Result<(Vec<Track>, Option<Stitched>), PipelineError> {
+    track_stage_judged(kept, cfg, eligible, None)
+}
+
+/// A track judge at work on one sequence: the judge, the sequence's span (its first and last
+/// detection time), which the evidence rows measure coverage against, and when it overrules
+/// the picker's rules.
+#[derive(Debug, Clone, Copy)]
+pub struct Judging<'a> {
+    pub judge: &'a mmuav_learn::TrackJudge,
+    pub span: (Timestamp, Timestamp),
+    pub veto: crate::config::JudgeVeto,
+}
+
+impl Judging<'_> {
+    /// The judge's probability that `track` is the UAV.
+    pub fn probability(&self, track: &Track) -> f64 {
+        self.judge
+            .probability(&mmuav_track::evidence::track_features(track, self.span))
+    }
+}
+
+/// [`track_stage_among`], with `judging`'s veto where given: the picker's rules choose the best
+/// track, and the eligible track the judge finds likeliest the UAV (ties go to the higher
+/// score, then the lower id) takes its place where the judge gives it at least
+/// [`crate::config::JudgeVeto::sure`] and the rules' pick less than
+/// [`crate::config::JudgeVeto::doubt`].
+pub fn track_stage_judged(
+    kept: &[Detection],
+    cfg: &PipelineConfig,
+    eligible: impl Fn(&Track) -> bool,
+    judging: Option<Judging<'_>>,
+) -> Result<(Vec<Track>, Option<Stitched>), PipelineError> {
     let mut tracker = Tracker::new(cfg.tracker_config())?;
     tracker.process(kept)?;
     let picker = tracker.picker();
@@ -428,8 +468,39 @@ pub fn track_stage_among(
     // A track whose score (a log-likelihood ratio) is not above `min_track_score` is likelier
     // clutter than a target: radar clutter can string a few returns into a confirmed track.
     tracks.retain(|t| cfg.min_track_score.is_none_or(|min| t.score() > min) && eligible(t));
-    let stitched = picker.trajectory(&tracks, cfg.stages.finish == Finish::Rts)?;
+    let smooth = cfg.stages.finish == Finish::Rts;
+    let Some(rules) = picker.best_track(&tracks) else {
+        return Ok((tracks, None));
+    };
+    // The judge's veto: its likeliest track takes the rules' place where it is sure of that
+    // one and doubts the rules' pick.
+    let mut pick = rules;
+    if let Some(j) = judging {
+        let mut best: Option<(f64, &Track)> = None;
+        for t in tracks.iter().filter(|t| picker.eligible(t)) {
+            let p = j.probability(t);
+            let better = best.is_none_or(|(bp, b)| {
+                p > bp || (p == bp && (t.score(), Reverse(t.id())) > (b.score(), Reverse(b.id())))
+            });
+            if better {
+                best = Some((p, t));
+            }
+        }
+        if let Some((p, t)) = best {
+            if p >= j.veto.sure && j.probability(rules) < j.veto.doubt {
+                pick = t;
+            }
+        }
+    }
+    let stitched = Some(picker.trajectory_from(&tracks, pick.id(), smooth)?);
     Ok((tracks, stitched))
+}
+
+/// The first and last time of `detections` (`None` without any).
+pub fn detection_span(detections: &[Detection]) -> Option<(Timestamp, Timestamp)> {
+    let lo = detections.iter().map(|d| d.t).min()?;
+    let hi = detections.iter().map(|d| d.t).max()?;
+    Some((lo, hi))
 }
 
 /// Per-axis median.

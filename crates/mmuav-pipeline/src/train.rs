@@ -54,6 +54,10 @@ pub struct TrainOptions {
     /// Epochs of the seed method's LSTM ([`crate::seed::train`], the public recipe's 20); 0
     /// trains none.
     pub seed_epochs: usize,
+    /// Train the track judge ([`train_judge`]): two more classifier fits, on halves of the
+    /// split, so that the judge learns from tracks the way a classifier that never saw them
+    /// makes them.
+    pub judge: bool,
 }
 
 impl TrainOptions {
@@ -83,6 +87,7 @@ impl Default for TrainOptions {
             image_epochs: 40,
             spotter_epochs: 30,
             seed_epochs: 20,
+            judge: true,
         }
     }
 }
@@ -139,6 +144,24 @@ pub struct TrainReport {
     pub seed: Option<crate::seed::train::SeedReport>,
     /// Why the seed LSTM was not trained, where the split could not train it (one class only).
     pub seed_skipped: Option<String>,
+    /// The track judge's training figures, where it was trained.
+    pub judge: Option<JudgeReport>,
+    /// Why the track judge was not trained, where the split could not train it.
+    pub judge_skipped: Option<String>,
+}
+
+/// What the track judge was trained on.
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct JudgeReport {
+    /// Eligible tracks over the split's sequences, and of them the UAV's.
+    pub tracks: usize,
+    pub uav_tracks: usize,
+    /// Sequences in which some track is the UAV's, and in which the judge's pick is one.
+    pub sequences_with_uav: usize,
+    pub sequences_picked_right: usize,
+    /// The same for the picker's rules, on the same tracks.
+    pub sequences_rules_right: usize,
+    pub train_accuracy: f64,
 }
 
 /// Labels one sequence's candidates under a detection config.
@@ -361,13 +384,36 @@ pub fn train(
         .collect();
     let type_data: Vec<(UavType, Vec<Detection>)> = per_seq.iter().flatten().cloned().collect();
     let uav_type = TypeModel::fit(&type_data);
-    let (full, full_rep) = train_set(
+    // The judge's folds need the samples before the full set's training takes them.
+    let folds: Option<[Vec<Samples>; 2]> = opts.judge.then(|| {
+        [0, 1].map(|k| {
+            full_samples
+                .iter()
+                .enumerate()
+                .filter(|(i, _)| i % 2 != k)
+                .map(|(_, s)| s.clone())
+                .collect()
+        })
+    });
+    let (mut full, full_rep) = train_set(
         "full",
         full_samples,
         &ClassifierConfig::default(),
         opts,
         progress,
     )?;
+    let (judge_rep, judge_skipped) = match folds {
+        Some(folds) => match train_judge(&labelled, folds, opts, progress) {
+            Ok((judge, rep)) => {
+                full.judge = Some(judge);
+                (Some(rep), None)
+            }
+            Err(PipelineError::Data(why))
+            | Err(PipelineError::Learn(mmuav_learn::LearnError::Data(why))) => (None, Some(why)),
+            Err(e) => return Err(e),
+        },
+        None => (None, None),
+    };
     let (original, original_rep) = if opts.original {
         let samples = gather("original", &DetectConfig::original())?;
         let (m, r) = train_set(
@@ -406,6 +452,8 @@ pub fn train(
         vision: vision_rep,
         seed: seed_rep,
         seed_skipped,
+        judge: judge_rep,
+        judge_skipped,
     };
     Ok((
         PipelineModels {
@@ -417,6 +465,156 @@ pub fn train(
         },
         report,
     ))
+}
+
+/// The track judge's ridge strength (on standardised columns, per sample). Not tuned: small,
+/// to keep the Newton steps finite where a column separates the classes outright.
+pub const JUDGE_RIDGE: f64 = 1e-3;
+
+/// Trains the track judge by cross-fitting: the full set's classifier, centre and bias models
+/// are fitted again on each half of the labelled sequences (`folds[k]` holds the samples of the
+/// sequences whose index is not k modulo 2), and the full method's tracker runs on the other
+/// half with them. Each eligible track's evidence row is labelled the UAV's when at least half
+/// of its hits lie within the label radius of the truth at their time. Fitting on tracks of a
+/// classifier that had seen their sequences would teach the judge a classifier surer than it
+/// is on new data.
+fn train_judge(
+    labelled: &[&Sequence],
+    folds: [Vec<Samples>; 2],
+    opts: &TrainOptions,
+    progress: &(dyn Fn(TrainProgress) + Sync),
+) -> Result<(mmuav_learn::TrackJudge, JudgeReport), PipelineError> {
+    let cfg = crate::PipelineConfig {
+        track_judge: None,
+        ..crate::PipelineConfig::method(crate::Method::Full)
+    };
+    let picker_cfg = cfg.tracker_config();
+    let mut all: Vec<SequenceRows> = Vec::new();
+    for (k, samples) in folds.into_iter().enumerate() {
+        let set = if k == 0 {
+            "judge fold 1"
+        } else {
+            "judge fold 2"
+        };
+        let (fold_models, _) =
+            train_set(set, samples, &ClassifierConfig::default(), opts, progress)?;
+        let models = PipelineModels {
+            full: fold_models,
+            ..PipelineModels::default()
+        };
+        let per_seq: Vec<SequenceRows> = labelled
+            .par_iter()
+            .enumerate()
+            .filter(|(i, _)| i % 2 == k)
+            .map(|(_, s)| {
+                let r = judge_rows(s, &cfg, &picker_cfg.selection, &models, opts)
+                    .map_err(|e| e.in_sequence(&s.name));
+                progress(TrainProgress::Collected {
+                    set,
+                    sequence: s.name.clone(),
+                });
+                r
+            })
+            .collect::<Result<_, _>>()?;
+        all.extend(per_seq);
+    }
+    let rows: Vec<Vec<f64>> = all.iter().flat_map(|s| s.rows.iter().cloned()).collect();
+    let labels: Vec<bool> = all.iter().flat_map(|s| s.labels.iter().copied()).collect();
+    let judge = mmuav_learn::TrackJudge::fit(
+        &mmuav_track::evidence::TRACK_FEATURES,
+        &rows,
+        &labels,
+        JUDGE_RIDGE,
+    )?;
+    let mut rep = JudgeReport {
+        tracks: rows.len(),
+        uav_tracks: labels.iter().filter(|l| **l).count(),
+        train_accuracy: judge.train_accuracy,
+        ..JudgeReport::default()
+    };
+    for s in all.iter().filter(|s| s.labels.iter().any(|l| *l)) {
+        rep.sequences_with_uav += 1;
+        rep.sequences_rules_right += usize::from(s.rules_right);
+        // The judge's pick: the likeliest row (the first of equals).
+        let pick = s
+            .rows
+            .iter()
+            .map(|r| judge.probability(r))
+            .enumerate()
+            .fold(None::<(usize, f64)>, |b, (i, p)| match b {
+                Some((_, bp)) if bp >= p => b,
+                _ => Some((i, p)),
+            });
+        rep.sequences_picked_right += usize::from(pick.is_some_and(|(i, _)| s.labels[i]));
+    }
+    Ok((judge, rep))
+}
+
+/// One sequence's evidence rows and labels, and whether the picker's rules chose a UAV track.
+struct SequenceRows {
+    rows: Vec<Vec<f64>>,
+    labels: Vec<bool>,
+    rules_right: bool,
+}
+
+fn judge_rows(
+    seq: &Sequence,
+    cfg: &crate::PipelineConfig,
+    selection: &mmuav_track::SelectionConfig,
+    models: &PipelineModels,
+    opts: &TrainOptions,
+) -> Result<SequenceRows, PipelineError> {
+    let truth = Truth::new(seq.ground_truth()?, opts.truth_max_gap_us);
+    let data = SensorData::load(seq)?;
+    let s = crate::run::detect_and_score(&data, cfg, models)?;
+    let kept: Vec<Detection> = s
+        .scored
+        .detections
+        .iter()
+        .zip(&s.scored.keep)
+        .filter(|(_, k)| **k)
+        .map(|(d, _)| d.clone())
+        .collect();
+    let Some(span) = crate::run::detection_span(&s.scored.detections) else {
+        return Ok(SequenceRows {
+            rows: Vec::new(),
+            labels: Vec::new(),
+            rules_right: false,
+        });
+    };
+    let (tracks, _) = crate::run::track_stage(&kept, cfg)?;
+    let radius = opts.label_radius();
+    let is_uav = |t: &mmuav_track::Track| {
+        let (mut n, mut near) = (0usize, 0usize);
+        for st in t.steps() {
+            if let mmuav_track::StepKind::Hit {
+                sensor,
+                measurement,
+                ..
+            } = &st.kind
+            {
+                if let Some(tp) = truth.at(st.t) {
+                    n += 1;
+                    near += usize::from(radius.contains(*sensor, &tp, measurement));
+                }
+            }
+        }
+        n > 0 && 2 * near >= n
+    };
+    let eligible = |t: &mmuav_track::Track| {
+        t.is_confirmed() && t.hits() >= selection.min_hits && !t.score().is_nan() && !t.is_merged()
+    };
+    let mut out = SequenceRows {
+        rows: Vec::new(),
+        labels: Vec::new(),
+        rules_right: mmuav_track::best_track(&tracks, selection).is_some_and(is_uav),
+    };
+    for t in tracks.iter().filter(|t| eligible(t)) {
+        out.rows
+            .push(mmuav_track::evidence::track_features(t, span).to_vec());
+        out.labels.push(is_uav(t));
+    }
+    Ok(out)
 }
 
 /// Only the seed method's LSTM (`mmuav train --method seed`), on the sequences with ground

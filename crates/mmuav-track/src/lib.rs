@@ -31,6 +31,7 @@ pub mod clutter;
 pub mod config;
 pub mod deleter;
 pub mod error;
+pub mod evidence;
 pub mod fov;
 pub mod hungarian;
 pub mod hypothesiser;

@@ -372,18 +372,37 @@ impl TrajectoryPicker {
         tracks: &[Track],
         smooth: bool,
     ) -> Result<Option<Stitched>, TrackError> {
-        let Some(best) = self.best_track(tracks) else {
-            return Ok(None);
-        };
+        match self.best_track(tracks) {
+            Some(best) => self.trajectory_from(tracks, best.id(), smooth).map(Some),
+            None => Ok(None),
+        }
+    }
+
+    /// The trajectory stitched around `seed` (picked by some other rule, e.g. a learned judge),
+    /// RTS-smoothed when `smooth`.
+    pub fn trajectory_from(
+        &self,
+        tracks: &[Track],
+        seed: TrackId,
+        smooth: bool,
+    ) -> Result<Stitched, TrackError> {
         let rts = RtsSmoother::new(Arc::clone(&self.predictor));
         let smoother: Option<&dyn Smoother> = if smooth { Some(&rts) } else { None };
         stitch(
             tracks,
-            best.id(),
+            seed,
             self.predictor.as_ref(),
             &self.stitching,
             smoother,
         )
-        .map(Some)
+    }
+
+    /// Whether `track` may be picked at all: confirmed, with the least hits, a score, and not
+    /// merged into another (the first filter of [`best_track`]).
+    pub fn eligible(&self, track: &Track) -> bool {
+        track.is_confirmed()
+            && track.hits() >= self.selection.min_hits
+            && !track.score().is_nan()
+            && !track.is_merged()
     }
 }

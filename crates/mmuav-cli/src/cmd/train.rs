@@ -67,6 +67,10 @@ pub struct Args {
     /// kept); 0 trains none.
     #[arg(long, default_value_t = 20)]
     pub seed_epochs: usize,
+    /// Train no track judge (the picker's rules then choose the UAV's track); the judge costs
+    /// two more classifier fits, on halves of the split.
+    #[arg(long)]
+    pub no_judge: bool,
 }
 
 pub fn run(a: Args) -> Result<()> {
@@ -81,6 +85,7 @@ pub fn run(a: Args) -> Result<()> {
         image_epochs: a.image_epochs,
         spotter_epochs: a.spotter_epochs,
         seed_epochs: a.seed_epochs,
+        judge: !a.no_judge,
         ..TrainOptions::default()
     };
     match a.method {
@@ -207,7 +212,10 @@ fn sequences(data: &Path) -> Result<Vec<mmuav_io::Sequence>> {
 pub fn train_into(data: &Path, models: &Path, opts: &TrainOptions) -> Result<TrainReport> {
     super::output::prepare(models, &MODELS)?;
     let seqs = sequences(data)?;
-    let passes = 1 + usize::from(opts.original) + usize::from(opts.seed_epochs > 0);
+    let passes = 1
+        + usize::from(opts.original)
+        + usize::from(opts.seed_epochs > 0)
+        + usize::from(opts.judge);
     let bars = Bars::new(seqs.len() * passes);
     let (trained, report) = train(&seqs, opts, &|p| bars.on(p))
         .with_context(|| format!("training on {}", data.display()))?;
@@ -230,6 +238,14 @@ pub fn train_into(data: &Path, models: &Path, opts: &TrainOptions) -> Result<Tra
     match &report.vision {
         Some(v) => print_vision(v),
         None => eprintln!("    type: no Image/ frames (or --no-images): the lidar cue decides"),
+    }
+    match (&report.judge, &report.judge_skipped) {
+        (Some(j), _) => eprintln!(
+            "   judge: {} tracks ({} the UAV's) from classifiers fitted on the other half; in {} sequences with a UAV track it picks one in {} (the rules: {}); training accuracy {:.3}",
+            j.tracks, j.uav_tracks, j.sequences_with_uav, j.sequences_picked_right, j.sequences_rules_right, j.train_accuracy
+        ),
+        (None, Some(why)) => eprintln!("   judge: not trained ({why}); the picker's rules choose the track"),
+        (None, None) => eprintln!("   judge: not trained (--no-judge); the picker's rules choose the track"),
     }
     match &report.seed {
         Some(s) => print_seed(s),

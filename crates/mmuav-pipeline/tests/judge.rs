@@ -1,0 +1,106 @@
+//! The track judge's veto: a judge that values coverage puts a long, steady radar-only track
+//! in the place of a short lidar track that the picker's rules prefer by score, where it is
+//! sure of the one and doubts the other; a judge that is not sure leaves the rules' pick.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a panic is the report
+
+use mmuav_core::{Detection, Point, Sensor, Timestamp};
+use mmuav_learn::TrackJudge;
+use mmuav_pipeline::run::{detection_span, track_stage_judged, Judging};
+use mmuav_pipeline::{Method, PipelineConfig};
+use mmuav_track::evidence::{N_TRACK_FEATURES, TRACK_FEATURES};
+
+fn at(k: i64) -> Timestamp {
+    Timestamp::from_micros(1_000_000_000 + k * 100_000)
+}
+
+/// A UAV 60 m out flying 3 m/s, seen by the radar every third scan for 10 s, and a bird the
+/// Avia sees in every frame for 3 s overhead (its precise returns score far more per hit).
+fn detections() -> Vec<Detection> {
+    let mut d = Vec::new();
+    for k in (0..100).step_by(3) {
+        let s = k as f64 * 0.1;
+        d.push(Detection {
+            t: at(k),
+            position: Point::new(-60.0 + 3.0 * s, 10.0, 20.0),
+            sensor: Sensor::Radar,
+            score: 0.5,
+            n_points: 1,
+        });
+    }
+    for k in 30..60 {
+        let s = k as f64 * 0.1;
+        d.push(Detection {
+            t: Timestamp::from_micros(at(k).micros() + 30_000),
+            position: Point::new(-3.0 + 1.5 * s, 2.0, 40.0),
+            sensor: Sensor::Avia,
+            score: 0.95,
+            n_points: 5,
+        });
+    }
+    d.sort_by_key(|x| x.t);
+    d
+}
+
+/// A judge that only weighs coverage (column 0), by hand, by `w` per unit.
+fn coverage_judge(w: f64) -> TrackJudge {
+    let mut weights = vec![0.0; N_TRACK_FEATURES + 1];
+    weights[0] = w;
+    TrackJudge {
+        format: 1,
+        features: TRACK_FEATURES.iter().map(|s| s.to_string()).collect(),
+        mean: vec![0.5; N_TRACK_FEATURES],
+        std: vec![1.0; N_TRACK_FEATURES],
+        weights,
+        samples: 0,
+        positives: 0,
+        train_accuracy: 0.0,
+    }
+}
+
+#[test]
+fn the_judge_picks_the_track_it_finds_likeliest_the_uav() {
+    let cfg = PipelineConfig::method(Method::Full);
+    let dets = detections();
+    let radar_only = |ids: &[mmuav_track::TrackId], tracks: &[mmuav_track::Track]| {
+        ids.iter().all(|id| {
+            tracks
+                .iter()
+                .find(|t| t.id() == *id)
+                .is_some_and(|t| !mmuav_track::config::has_lidar_hits(t))
+        })
+    };
+    // The rules: the bird, by its score.
+    let (tracks, by_rules) = track_stage_judged(&dets, &cfg, |_| true, None).unwrap();
+    let by_rules = by_rules.unwrap();
+    assert!(
+        !radar_only(&by_rules.track_ids, &tracks),
+        "{:?}",
+        by_rules.track_ids
+    );
+    // The judge: the UAV, which covers the sequence.
+    let veto = mmuav_pipeline::config::JUDGE_VETO;
+    let judge = coverage_judge(10.0);
+    let judging = Judging {
+        judge: &judge,
+        span: detection_span(&dets).unwrap(),
+        veto,
+    };
+    let (tracks, by_judge) = track_stage_judged(&dets, &cfg, |_| true, Some(judging)).unwrap();
+    let by_judge = by_judge.unwrap();
+    assert!(
+        radar_only(&by_judge.track_ids, &tracks),
+        "{:?}",
+        by_judge.track_ids
+    );
+    let p: Vec<f64> = tracks.iter().map(|t| judging.probability(t)).collect();
+    assert!(p.iter().all(|v| (0.0..=1.0).contains(v)), "{p:?}");
+    // A judge of the same leaning that is not sure (at most 0.81) leaves the rules' pick.
+    let unsure = coverage_judge(3.0);
+    let judging = Judging {
+        judge: &unsure,
+        ..judging
+    };
+    let (tracks, kept) = track_stage_judged(&dets, &cfg, |_| true, Some(judging)).unwrap();
+    assert!(tracks.iter().all(|t| judging.probability(t) < veto.sure));
+    assert_eq!(kept.unwrap().track_ids, by_rules.track_ids);
+}
