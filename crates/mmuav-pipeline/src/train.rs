@@ -601,15 +601,12 @@ fn judge_rows(
         }
         n > 0 && 2 * near >= n
     };
-    let eligible = |t: &mmuav_track::Track| {
-        t.is_confirmed() && t.hits() >= selection.min_hits && !t.score().is_nan() && !t.is_merged()
-    };
     let mut out = SequenceRows {
         rows: Vec::new(),
         labels: Vec::new(),
         rules_right: mmuav_track::best_track(&tracks, selection).is_some_and(is_uav),
     };
-    for t in tracks.iter().filter(|t| eligible(t)) {
+    for t in tracks.iter().filter(|t| selection.eligible(t)) {
         out.rows
             .push(mmuav_track::evidence::track_features(t, span).to_vec());
         out.labels.push(is_uav(t));

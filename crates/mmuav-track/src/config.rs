@@ -76,6 +76,15 @@ pub struct SelectionConfig {
 }
 
 impl SelectionConfig {
+    /// Whether `track` may be picked at all: confirmed, with [`SelectionConfig::min_hits`], a
+    /// score, and not merged into another (its survivor stands for it).
+    pub fn eligible(&self, track: &crate::Track) -> bool {
+        track.is_confirmed()
+            && track.hits() >= self.min_hits
+            && !track.score().is_nan()
+            && !track.is_merged()
+    }
+
     /// Whether `track` spans less than [`SelectionConfig::min_extent_m`].
     pub fn is_static(&self, track: &crate::Track) -> bool {
         track.extent() < self.min_extent_m

@@ -28,6 +28,16 @@ pub trait Deleter: Send + Sync {
         covariance: &StateMatrix,
         now: Timestamp,
     ) -> Option<DeleteReason>;
+
+    /// Whether `track` has gone without a hit for longer than the deleter allows at `now`,
+    /// whatever the sensors of the scan. Deletion waits for a scan that counts for the track,
+    /// and a sensor that went silent (no detection left in its frames) makes none: such a
+    /// stale track lives on to pick its object up again, but must not claim other sensors'
+    /// detections for its gate (see [`crate::MOfNInitiator::suppress_in_gates`]). `false` by
+    /// default.
+    fn stale(&self, _track: &Track, _now: Timestamp) -> bool {
+        false
+    }
 }
 
 /// The three deletion rules; `None` disables a rule.
@@ -93,11 +103,12 @@ impl Deleter for CompositeDeleter {
                 return Some(DeleteReason::ConsecutiveMisses);
             }
         }
-        if let Some(coast) = self.max_coast_s {
-            if now.secs_since(track.last_hit()) > coast {
-                return Some(DeleteReason::CoastTime);
-            }
-        }
-        None
+        self.stale(track, now).then_some(DeleteReason::CoastTime)
+    }
+
+    /// Past the coast time.
+    fn stale(&self, track: &Track, now: Timestamp) -> bool {
+        self.max_coast_s
+            .is_some_and(|coast| now.secs_since(track.last_hit()) > coast)
     }
 }

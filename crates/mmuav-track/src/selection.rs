@@ -49,8 +49,7 @@ where
         Some(c) => cand.score() > c.score() || (cand.score() == c.score() && cand.id() < c.id()),
     };
     for t in tracks {
-        if !t.is_confirmed() || t.hits() < selection.min_hits || t.score().is_nan() || t.is_merged()
-        {
+        if !selection.eligible(t) {
             continue;
         }
         if better(t, best_any) {
@@ -397,12 +396,8 @@ impl TrajectoryPicker {
         )
     }
 
-    /// Whether `track` may be picked at all: confirmed, with the least hits, a score, and not
-    /// merged into another (the first filter of [`best_track`]).
+    /// Whether `track` may be picked at all ([`SelectionConfig::eligible`]).
     pub fn eligible(&self, track: &Track) -> bool {
-        track.is_confirmed()
-            && track.hits() >= self.selection.min_hits
-            && !track.score().is_nan()
-            && !track.is_merged()
+        self.selection.eligible(track)
     }
 }

@@ -144,17 +144,22 @@ struct Scratch {
     merges: Vec<Merge>,
     used: Vec<bool>,
     gated: Vec<bool>,
+    /// Per live track: past its coast time without a hit ([`crate::Deleter::stale`]).
+    stale: Vec<bool>,
 }
 
 impl Scratch {
-    /// Which detections an assignment took, and which lay in some track's gate.
+    /// Which detections an assignment took, and which lay in the gate of some track that is
+    /// not [`Scratch::stale`].
     fn mark_detections(&mut self, n_detections: usize) {
         self.used.clear();
         self.used.resize(n_detections, false);
         self.gated.clear();
         self.gated.resize(n_detections, false);
         for h in &self.hyps {
-            self.gated[h.detection] = true;
+            if !self.stale.get(h.track).copied().unwrap_or(false) {
+                self.gated[h.detection] = true;
+            }
         }
         for a in self.assignment.iter().flatten() {
             if let Some(h) = self.hyps.get(*a) {
@@ -421,6 +426,11 @@ impl Tracker {
         let s = &mut self.s;
         self.associator
             .associate(n_t, n_d, &s.hyps, miss_cost, &mut s.assignment)?;
+        // A stale track (its sensors silent past the coast time) gates no birth.
+        s.stale.clear();
+        for t in &self.live {
+            s.stale.push(self.deleter.stale(t, now));
+        }
         s.mark_detections(n_d);
         self.stats.association_fallbacks = self.associator.fallbacks();
         for ti in 0..n_t {
