@@ -337,10 +337,10 @@ pub struct LastResort {
 }
 
 /// The fused methods' last-resort pass. The threshold is not tuned: every candidate. The
-/// height is a person's or a car's roof with room to spare (5 m). Development (seed 20261231,
+/// height is a person's or a car's roof with room to spare (5 m). Development (seed 20261235,
 /// `agile` seq0002 and seq0019, no track in the first pass): the UAV's Avia returns scored
 /// 0.00-0.08; the second pass without the height picked a walker, with it the UAV (71 hits
-/// over 7.2 s, 47 over 6.1 s). On seed 20261295 (`random` seq0014, the UAV landed and unseen)
+/// over 7.2 s, 47 over 6.1 s). On seed 20261288 (`random` seq0014, the UAV landed and unseen)
 /// it picked a bird 57 m up (14 hits over 6.9 s: 4380 against the origin's 270 m²); half the
 /// lidars' 10 Hz keeps such a glimpsed bird out. The 2 s is the radar rival's
 /// ([`FUSED_RADAR_MOVING_RIVAL_MIN_S`]).
