@@ -21,14 +21,14 @@ use crate::store::{parse_json, save_json, Blob, ModelSource};
 
 /// File name of the track judge in a models directory.
 pub const JUDGE_CONFIG: &str = "judge.json";
-const FORMAT: u32 = 1;
+const FORMAT: u64 = 1;
 /// Newton steps at most.
 const MAX_STEPS: usize = 50;
 
 /// A fitted track judge.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct TrackJudge {
-    pub format: u32,
+    pub format: u64,
     /// The evidence columns, by name, in order.
     pub features: Vec<String>,
     pub mean: Vec<f64>,
@@ -186,12 +186,12 @@ impl TrackJudge {
     /// A judge from the bytes of its file; errors name the file.
     pub fn from_blob(blob: &Blob) -> Result<Self> {
         let m: Self = parse_json(blob)?;
-        mmuav_core::version::check("track judge", m.format.into(), FORMAT.into()).map_err(
-            |mismatch| LearnError::Format {
+        mmuav_core::version::check("track judge", m.format, FORMAT).map_err(|mismatch| {
+            LearnError::Format {
                 path: blob.path.clone(),
                 mismatch,
-            },
-        )?;
+            }
+        })?;
         let d = m.features.len();
         let ok = m.mean.len() == d
             && m.std.len() == d

@@ -164,6 +164,23 @@ impl PipelineModels {
         };
         let full = set("full")?;
         let original = set("original")?;
+        // A judge fitted on other evidence columns than this build's is refused, naming it.
+        for (folder, m) in [("full", &full), ("original", &original)] {
+            if let Some(j) = &m.judge {
+                j.check_features(&mmuav_track::evidence::TRACK_FEATURES)
+                    .map_err(|e| {
+                        let path = source
+                            .read(&format!("{folder}/{}", mmuav_learn::JUDGE_CONFIG))
+                            .ok()
+                            .flatten()
+                            .map_or_else(
+                                || format!("{folder}/{}", mmuav_learn::JUDGE_CONFIG),
+                                |b| b.path.display().to_string(),
+                            );
+                        PipelineError::Data(format!("{path}: {e}"))
+                    })?;
+            }
+        }
         let uav_type = match source.read(TYPE_MODEL)? {
             Some(blob) => parse_versioned(&blob, "UAV-type model", TYPE_MODEL_FORMAT)?,
             None => TypeModel::default(),

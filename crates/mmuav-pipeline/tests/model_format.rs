@@ -42,6 +42,7 @@ fn versioned_files() -> Vec<(PathBuf, u64)> {
         ),
         ("full/centre.json".into(), mmuav_learn::MODEL_FORMAT.into()),
         ("full/bias.json".into(), 1),
+        ("full/judge.json".into(), 1),
         (
             "original/classifier.json".into(),
             mmuav_learn::MODEL_FORMAT.into(),
@@ -116,4 +117,23 @@ fn a_type_model_without_a_version_is_read_as_the_current_one() {
         "{text}"
     );
     assert_eq!(PipelineModels::load(out.path()).unwrap().uav_type, with);
+}
+
+#[test]
+fn a_judge_of_other_evidence_columns_is_refused_naming_the_file_and_column() {
+    let dir = tempfile::tempdir().unwrap();
+    copy_dir(&default_dir(), dir.path());
+    let path = dir.path().join("full/judge.json");
+    let mut v: serde_json::Value = serde_json::from_slice(&fs::read(&path).unwrap()).unwrap();
+    v["features"][3] = "ln1p_points".into();
+    fs::write(&path, serde_json::to_vec_pretty(&v).unwrap()).unwrap();
+    let e = PipelineModels::load(dir.path()).unwrap_err().to_string();
+    assert!(
+        e.contains("judge.json") && e.contains("column 3") && e.contains("ln1p_points"),
+        "{e}"
+    );
+    // The shipped one loads, with this build's columns.
+    let m = PipelineModels::load(&default_dir()).unwrap();
+    let j = m.full.judge.unwrap();
+    assert_eq!(j.features, mmuav_track::evidence::TRACK_FEATURES);
 }
