@@ -252,13 +252,7 @@ pub fn finish_scored(
 ) -> Result<SequenceResult, PipelineError> {
     let mut timings = Timings::default();
     let clock = Instant::now();
-    let kept: Vec<Detection> = scored
-        .detections
-        .iter()
-        .zip(&scored.keep)
-        .filter(|(_, k)| **k)
-        .map(|(d, _)| d.clone())
-        .collect();
+    let kept = scored.kept();
     let judging = match (cfg.track_judge, &models.for_config(cfg).judge) {
         (Some(veto), Some(judge)) => {
             detection_span(&scored.detections).map(|span| Judging { judge, span, veto })
@@ -283,7 +277,7 @@ pub fn finish_scored(
             ..cfg.clone()
         };
         let airborne = |t: &Track| {
-            let span = t.start_time().map_or(0.0, |s| t.last_hit().secs_since(s));
+            let span = t.hit_span_s();
             span >= lr.min_span_s
                 && f64::from(t.hits()) >= lr.min_hit_rate_hz * span
                 && t.mean_hit_position().is_some_and(|p| {
@@ -477,8 +471,13 @@ pub fn track_stage_judged(
     let mut pick = rules;
     if let Some(j) = judging {
         let mut best: Option<(f64, &Track)> = None;
+        // The rules pick an eligible track, so the loop meets it.
+        let mut p_rules = None;
         for t in tracks.iter().filter(|t| picker.eligible(t)) {
             let p = j.probability(t);
+            if t.id() == rules.id() {
+                p_rules = Some(p);
+            }
             let better = best.is_none_or(|(bp, b)| {
                 p > bp || (p == bp && (t.score(), Reverse(t.id())) > (b.score(), Reverse(b.id())))
             });
@@ -487,7 +486,8 @@ pub fn track_stage_judged(
             }
         }
         if let Some((p, t)) = best {
-            if p >= j.veto.sure && j.probability(rules) < j.veto.doubt {
+            let p_rules = p_rules.unwrap_or_else(|| j.probability(rules));
+            if p >= j.veto.sure && p_rules < j.veto.doubt {
                 pick = t;
             }
         }

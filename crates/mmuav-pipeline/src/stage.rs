@@ -19,6 +19,18 @@ pub struct Scored {
     pub keep: Vec<bool>,
 }
 
+impl Scored {
+    /// The detections `keep` marks, in order: what the tracker gets.
+    pub fn kept(&self) -> Vec<Detection> {
+        self.detections
+            .iter()
+            .zip(&self.keep)
+            .filter(|(_, k)| **k)
+            .map(|(d, _)| d.clone())
+            .collect()
+    }
+}
+
 pub fn score(
     cands: &[Candidate],
     cfg: &PipelineConfig,

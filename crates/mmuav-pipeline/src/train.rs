@@ -567,14 +567,7 @@ fn judge_rows(
     let truth = Truth::new(seq.ground_truth()?, opts.truth_max_gap_us);
     let data = SensorData::load(seq)?;
     let s = crate::run::detect_and_score(&data, cfg, models)?;
-    let kept: Vec<Detection> = s
-        .scored
-        .detections
-        .iter()
-        .zip(&s.scored.keep)
-        .filter(|(_, k)| **k)
-        .map(|(d, _)| d.clone())
-        .collect();
+    let kept = s.scored.kept();
     let Some(span) = crate::run::detection_span(&s.scored.detections) else {
         return Ok(SequenceRows {
             rows: Vec::new(),

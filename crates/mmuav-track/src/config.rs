@@ -85,6 +85,14 @@ impl SelectionConfig {
             && !track.is_merged()
     }
 
+    /// Whether `track` is a sustained rival: at least
+    /// [`SelectionConfig::radar_moving_rival_min_hits`] hits from its start to its last hit over
+    /// at least [`SelectionConfig::radar_moving_rival_min_s`].
+    pub fn sustained(&self, track: &crate::Track) -> bool {
+        track.hits() >= self.radar_moving_rival_min_hits
+            && track.hit_span_s() >= self.radar_moving_rival_min_s
+    }
+
     /// Whether `track` spans less than [`SelectionConfig::min_extent_m`].
     pub fn is_static(&self, track: &crate::Track) -> bool {
         track.extent() < self.min_extent_m

@@ -44,7 +44,7 @@ pub fn track_features(track: &Track, span: (Timestamp, Timestamp)) -> [f64; N_TR
     let total = span.1.secs_since(span.0).max(1e-3);
     let start = track.start_time().unwrap_or(span.0);
     let last = track.last_hit();
-    let own = last.secs_since(start).max(0.0);
+    let own = track.hit_span_s();
     let hits = f64::from(track.hits());
     let misses = f64::from(track.misses());
     let (mut mid, mut avia, mut radar) = (0.0, 0.0, 0.0);

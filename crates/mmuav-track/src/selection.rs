@@ -55,15 +55,9 @@ where
         if better(t, best_any) {
             best_any = Some(t);
         }
-        let sustained = |t: &Track| {
-            t.hits() >= selection.radar_moving_rival_min_hits
-                && t.start_time().is_some_and(|s| {
-                    t.last_hit().secs_since(s) >= selection.radar_moving_rival_min_s
-                })
-        };
         if selection.airborne_min_z_m > 0.0
             && selection.is_still_radar(t)
-            && sustained(t)
+            && selection.sustained(t)
             && t.mean_hit_position()
                 .is_some_and(|p| p.z >= selection.airborne_min_z_m)
             && better(t, best_airborne_still)
@@ -82,7 +76,7 @@ where
             }
             if selection.radar_moving_rival_min_hits > 0
                 && !crate::config::has_lidar_hits(t)
-                && sustained(t)
+                && selection.sustained(t)
                 && selection.radar_moves(t)
                 && better(t, best_radar_moving)
             {

@@ -375,6 +375,12 @@ impl Track {
         self.steps.last().map(|s| s.t)
     }
 
+    /// Seconds from the track's first step to its last hit (0 without steps).
+    pub fn hit_span_s(&self) -> f64 {
+        self.start_time()
+            .map_or(0.0, |s| self.last_hit().secs_since(s).max(0.0))
+    }
+
     /// Index of the last hit step.
     pub fn last_hit_index(&self) -> Option<usize> {
         self.steps.iter().rposition(TrackStep::is_hit)
