@@ -130,6 +130,17 @@ pub const FUSED_RADAR_TREND_MIN_M: f64 = 1.0;
 /// against a UAV hovering at 26 m.
 pub const FUSED_AIRBORNE_MIN_Z_M: f64 = 15.0;
 
+/// The fused methods take no pick where the only candidate is a still radar-only track lower
+/// than [`FUSED_AIRBORNE_MIN_Z_M`] with no rival
+/// ([`mmuav_track::SelectionConfig::low_still_radar_is_no_pick`]); the last-resort pass and then
+/// the rig's origin answer instead. On the development splits (33 splits of 20 sequences:
+/// seeds 20261230+k, 20261260+k, 20261280+k over 8 worlds, 20261901 and 20262001+k over 9) the
+/// rules ended on a still radar-only pick in 9 of 660 sequences and all 9 were wrong. The 7 low
+/// ones the judge had not overruled went from 521-6004 m² to 0.1-696: two UAVs the classifier
+/// doubted found by the last-resort pass (4828 -> 0.1, 6004 -> 2.1), five answered nearer by the
+/// origin; the rest of the 660 kept their answers.
+pub const FUSED_LOW_STILL_RADAR_IS_NO_PICK: bool = true;
+
 /// The fused tracker scores radar hits against clutter uniform in range and angle, its rate
 /// estimated per sequence from the radar's own detections (`mmuav_track::clutter`): near the
 /// rig, in dense radar clutter, a radar return is worth less and a coasting track takes it less
@@ -285,7 +296,8 @@ pub struct PipelineConfig {
     /// and the report mark it, and the used lidar detections are what the UAV-type model
     /// judges. Metres; default [`USED_RADIUS_M`].
     pub used_radius_m: f64,
-    /// Where the tracker confirms no track at all, a second pass over every candidate the
+    /// Where the picker finds no track (none confirmed, or only a low still radar-only one:
+    /// [`FUSED_LOW_STILL_RADAR_IS_NO_PICK`]), a second pass over every candidate the
     /// classifier scored at least [`LastResort::threshold`], keeping only tracks in the air.
     /// `None`: no second pass (the answer falls back to the rig). Default
     /// [`LAST_RESORT`] with fusion.
@@ -386,6 +398,7 @@ impl PipelineConfig {
             tracker.selection.radar_trend_t = FUSED_RADAR_TREND_T;
             tracker.selection.radar_trend_min_m = FUSED_RADAR_TREND_MIN_M;
             tracker.selection.airborne_min_z_m = FUSED_AIRBORNE_MIN_Z_M;
+            tracker.selection.low_still_radar_is_no_pick = FUSED_LOW_STILL_RADAR_IS_NO_PICK;
             if FUSED_RADAR_CLUTTER {
                 tracker.radar_clutter = Some(mmuav_track::clutter::RadarClutterConfig::default());
             }

@@ -261,8 +261,8 @@ pub fn finish_scored(
     };
     let mut track = chosen_track(&kept, cfg, |_| true, judging)?;
     drop(kept);
-    // Nothing confirmed: the last resort, over what the classifier doubted (see
-    // `LastResort`), before the rig's origin.
+    // No pick (nothing confirmed, or only a fixed reflector): the last resort, over what the
+    // classifier doubted (see `LastResort`), before the rig's origin.
     let mut relaxed = false;
     if let (true, Some(lr)) = (track.is_empty(), cfg.last_resort) {
         let all: Vec<Detection> = scored
@@ -293,7 +293,7 @@ pub fn finish_scored(
     let clock = Instant::now();
     let (fitted, hold, mut fallback) = fit(&track, ground, cfg);
     if relaxed && fallback.is_none() {
-        fallback = Some("no confirmed track: the last-resort pass's track in the air".to_string());
+        fallback = Some("no track picked: the last-resort pass's track in the air".to_string());
     }
     let answer = |t: Timestamp| fitted.as_ref().map_or(hold, |f| f.position(t));
     let positions: Vec<Point> = queries.iter().map(|&q| answer(q)).collect();
@@ -463,19 +463,17 @@ pub fn track_stage_judged(
     // clutter than a target: radar clutter can string a few returns into a confirmed track.
     tracks.retain(|t| cfg.min_track_score.is_none_or(|min| t.score() > min) && eligible(t));
     let smooth = cfg.stages.finish == Finish::Rts;
-    let Some(rules) = picker.best_track(&tracks) else {
-        return Ok((tracks, None));
-    };
+    let rules = picker.best_track(&tracks);
     // The judge's veto: its likeliest track takes the rules' place where it is sure of that
-    // one and doubts the rules' pick.
+    // one and doubts the rules' pick; where the rules pick nothing, they doubt every track.
     let mut pick = rules;
     if let Some(j) = judging {
         let mut best: Option<(f64, &Track)> = None;
         // The rules pick an eligible track, so the loop meets it.
-        let mut p_rules = None;
+        let mut p_rules = rules.is_none().then_some(0.0);
         for t in tracks.iter().filter(|t| picker.eligible(t)) {
             let p = j.probability(t);
-            if t.id() == rules.id() {
+            if rules.is_some_and(|r| r.id() == t.id()) {
                 p_rules = Some(p);
             }
             let better = best.is_none_or(|(bp, b)| {
@@ -486,12 +484,17 @@ pub fn track_stage_judged(
             }
         }
         if let Some((p, t)) = best {
-            let p_rules = p_rules.unwrap_or_else(|| j.probability(rules));
+            let p_rules = p_rules
+                .or_else(|| rules.map(|r| j.probability(r)))
+                .unwrap_or(0.0);
             if p >= j.veto.sure && p_rules < j.veto.doubt {
-                pick = t;
+                pick = Some(t);
             }
         }
     }
+    let Some(pick) = pick else {
+        return Ok((tracks, None));
+    };
     let stitched = Some(picker.trajectory_from(&tracks, pick.id(), smooth)?);
     Ok((tracks, stitched))
 }

@@ -104,3 +104,82 @@ fn the_judge_picks_the_track_it_finds_likeliest_the_uav() {
     assert!(tracks.iter().all(|t| judging.probability(t) < veto.sure));
     assert_eq!(kept.unwrap().track_ids, by_rules.track_ids);
 }
+
+/// A fixed reflector 60 m out and 3 m up that the radar sees every scan for 10 s (through a
+/// deterministic wobble of its angle noise), and a UAV 12 m up, 46 m out, that it sees in 18
+/// scans in a row (1.7 s): too short to stand against the reflector by the rules.
+fn reflector_and_glimpse() -> Vec<Detection> {
+    let mut d = Vec::new();
+    for k in 0..100 {
+        let kf = k as f64;
+        let (r, a) = (
+            60.0 + 0.3 * (kf * 2.3).sin(),
+            std::f64::consts::PI + 0.1 + 0.026 * (kf * 1.7).sin(),
+        );
+        d.push(Detection {
+            t: at(k),
+            position: Point::new(r * a.cos(), r * a.sin(), 3.0 + 1.5 * (kf * 0.9).cos()),
+            sensor: Sensor::Radar,
+            score: 0.5,
+            n_points: 1,
+        });
+    }
+    for k in 40..58 {
+        let s = (k - 40) as f64 * 0.1;
+        d.push(Detection {
+            t: Timestamp::from_micros(at(k).micros() + 20_000),
+            position: Point::new(-45.0 + 4.0 * s, 20.0, 12.0),
+            sensor: Sensor::Radar,
+            score: 0.5,
+            n_points: 1,
+        });
+    }
+    d.sort_by_key(|x| x.t);
+    d
+}
+
+/// A judge that only weighs the mean height (column 8), by `w` per metre above 9 m.
+fn height_judge(w: f64) -> TrackJudge {
+    let mut judge = coverage_judge(0.0);
+    judge.weights[8] = w;
+    judge.mean[8] = 9.0;
+    judge
+}
+
+#[test]
+fn where_the_rules_pick_nothing_only_a_sure_judge_picks() {
+    let cfg = PipelineConfig::method(Method::Full);
+    let dets = reflector_and_glimpse();
+    // The rules: the reflector is the only candidate, and it is no pick.
+    let (tracks, by_rules) = track_stage_judged(&dets, &cfg, |_| true, None).unwrap();
+    assert!(by_rules.is_none(), "{:?}", by_rules.map(|s| s.track_ids));
+    let high = |id: &mmuav_track::TrackId| {
+        tracks
+            .iter()
+            .find(|t| t.id() == *id)
+            .and_then(|t| t.mean_hit_position())
+            .is_some_and(|p| p.z > 8.0)
+    };
+    // A judge sure of the glimpse, in the air, picks it.
+    let judge = height_judge(1.0);
+    let judging = Judging {
+        judge: &judge,
+        span: detection_span(&dets).unwrap(),
+        veto: mmuav_pipeline::config::JUDGE_VETO,
+    };
+    let (_, by_judge) = track_stage_judged(&dets, &cfg, |_| true, Some(judging)).unwrap();
+    let by_judge = by_judge.expect("a sure judge picks");
+    assert!(
+        by_judge.track_ids.iter().all(high),
+        "{:?}",
+        by_judge.track_ids
+    );
+    // One that is not sure (0.57 at 12 m) leaves no pick.
+    let unsure = height_judge(0.1);
+    let judging = Judging {
+        judge: &unsure,
+        ..judging
+    };
+    let (_, none) = track_stage_judged(&dets, &cfg, |_| true, Some(judging)).unwrap();
+    assert!(none.is_none());
+}

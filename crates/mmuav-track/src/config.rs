@@ -73,6 +73,13 @@ pub struct SelectionConfig {
     /// 0 disables it.
     #[serde(default)]
     pub airborne_min_z_m: f64,
+    /// Where the pick would be a still radar-only track lower than
+    /// [`SelectionConfig::airborne_min_z_m`] with no rival of the rules above against it, there
+    /// is no pick: such a track is a fixed reflector, and answering its place costs its whole
+    /// distance from the UAV, where the caller's fallback (the last-resort pass, the rig's
+    /// origin) costs less. Off by default.
+    #[serde(default)]
+    pub low_still_radar_is_no_pick: bool,
 }
 
 impl SelectionConfig {
@@ -149,6 +156,7 @@ impl Default for SelectionConfig {
             radar_trend_t: 0.0,
             radar_trend_min_m: 0.0,
             airborne_min_z_m: 0.0,
+            low_still_radar_is_no_pick: false,
         }
     }
 }

@@ -11,7 +11,8 @@
 //!   [`SelectionConfig::radar_moving_rival_min_s`] that did (moving by that share, or by a
 //!   significant drift of its measured range, [`SelectionConfig::radar_trend_t`]), else, when
 //!   it lies low ([`SelectionConfig::airborne_min_z_m`]), to the best such still radar-only
-//!   track higher up.
+//!   track higher up; a low one that none of these stands against is no pick at all where
+//!   [`SelectionConfig::low_still_radar_is_no_pick`] says so.
 //! * [`stitch`]: from a seed track, repeatedly joins the confirmed fragment that starts after
 //!   the chain's last hit (or ends before its first step) within `max_gap_s`, whose boundary
 //!   state agrees with the chain's predicted by the motion model within a chi-square gate;
@@ -34,7 +35,8 @@ use crate::track::{StepKind, Track, TrackId, TrackPoint, TrackStep};
 
 /// The best track by the rule above; ties go to the lower id. Tracks deleted as duplicates
 /// ([`crate::DeleteReason::Merged`]) are never picked: their survivor stands for them. `None` when
-/// no confirmed track has enough hits.
+/// no confirmed track has enough hits, or when the only candidate is a low still radar-only
+/// track and [`SelectionConfig::low_still_radar_is_no_pick`] is set.
 pub fn best_track<'a, I>(tracks: I, selection: &SelectionConfig) -> Option<&'a Track>
 where
     I: IntoIterator<Item = &'a Track>,
@@ -89,10 +91,16 @@ where
             let low = selection.airborne_min_z_m > 0.0
                 && t.mean_hit_position()
                     .is_some_and(|p| p.z < selection.airborne_min_z_m);
-            best_lidar_moving
-                .or(best_radar_moving)
-                .or(if low { best_airborne_still } else { None })
-                .or(Some(t))
+            let rival = best_lidar_moving.or(best_radar_moving).or(if low {
+                best_airborne_still
+            } else {
+                None
+            });
+            if low && selection.low_still_radar_is_no_pick {
+                rival
+            } else {
+                rival.or(Some(t))
+            }
         }
         other => other,
     }

@@ -209,3 +209,37 @@ fn a_low_still_radar_pick_gives_way_to_a_still_radar_track_in_the_air() {
         TrackId(1)
     );
 }
+
+#[test]
+fn a_low_still_radar_track_without_a_rival_is_no_pick_when_asked() {
+    // A reflector 3 m up, in view all along, and a radar clutter track that wandered 24 m in
+    // 1.4 s: no rival stands against the reflector.
+    let low = track(1, Sensor::Radar, 80, 380.0, |k| radar_at(60.0, 0.1, 3.0, k));
+    let clutter = track(2, Sensor::Radar, 14, 90.0, |k| {
+        Point::new(-40.0, 17.8 - 1.8 * k as f64, 10.0)
+    });
+    let tracks = vec![low.clone(), clutter];
+    let no_pick = SelectionConfig {
+        low_still_radar_is_no_pick: true,
+        ..full_rule()
+    };
+    assert_eq!(best_track(&tracks, &full_rule()).unwrap().id(), TrackId(1));
+    assert!(best_track(&tracks, &no_pick).is_none());
+    // A rival still wins where there is one: a moving lidar track ...
+    let lidar = track(3, Sensor::Avia, 30, 20.0, |k| {
+        Point::new(-3.0, -10.0, 15.0 + 0.33 * k as f64)
+    });
+    let with_lidar = vec![low.clone(), lidar];
+    assert_eq!(best_track(&with_lidar, &no_pick).unwrap().id(), TrackId(3));
+    // ... and the reflector's height decides: the same still track 20 m up stays the pick.
+    let high = track(1, Sensor::Radar, 80, 380.0, |k| {
+        radar_at(60.0, 0.1, 20.0, k)
+    });
+    assert_eq!(best_track(&[high], &no_pick).unwrap().id(), TrackId(1));
+    // The rule needs the height rule's threshold: with it off, nothing is low.
+    let no_height = SelectionConfig {
+        airborne_min_z_m: 0.0,
+        ..no_pick
+    };
+    assert_eq!(best_track(&[low], &no_height).unwrap().id(), TrackId(1));
+}
