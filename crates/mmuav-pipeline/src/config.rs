@@ -184,6 +184,14 @@ pub const USED_RADIUS_M: f64 = 2.0;
 /// [`PipelineConfig::from_stages`]).
 pub const CONTINUATION_THRESHOLD: f32 = 0.0;
 
+/// The least height above the Mid-360's ground of a doubted lidar detection that goes to the
+/// tracker ([`PipelineConfig::continuation_min_height_m`]), metres: the last-resort pass's
+/// "in the air" ([`LAST_RESORT`]), not tuned apart. Development (33 splits of 20 sequences,
+/// seeds as at [`FUSED_LOW_STILL_RADAR_IS_NO_PICK`]): without it the hysteresis carried a
+/// walker the classifier once accepted over a landed UAV (urban seed 20261237 seq0010, 299 ->
+/// 1123 m²).
+pub const CONTINUATION_MIN_HEIGHT_M: f64 = 5.0;
+
 /// Which improvements are switched on.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub struct Stages {
@@ -276,6 +284,12 @@ pub struct PipelineConfig {
     /// `None` (on: [`CONTINUATION_THRESHOLD`]).
     #[serde(default)]
     pub continuation_threshold: Option<f32>,
+    /// With the hysteresis on, a doubted lidar detection (under `threshold`) reaches the
+    /// tracker only this high above the Mid-360's ground under it, metres: walkers and cars
+    /// that the classifier once accepted are not carried on by its doubted verdicts on them.
+    /// Default [`CONTINUATION_MIN_HEIGHT_M`].
+    #[serde(default)]
+    pub continuation_min_height_m: f64,
     /// The score given to every radar candidate instead of the classifier's (`None`: classify
     /// them like the lidar's). A radar candidate with lidar candidates near it
     /// ([`PipelineConfig::radar_match`]) takes their best score instead. Probability; default
@@ -303,6 +317,10 @@ pub struct PipelineConfig {
     /// [`LAST_RESORT`] with fusion.
     #[serde(default)]
     pub last_resort: Option<LastResort>,
+    /// The backward pass ([`mmuav_track::backward`]): the picked trajectory extended into the
+    /// past by the tracker run in reversed time. `None`: off.
+    #[serde(default)]
+    pub backward: Option<mmuav_track::BackwardConfig>,
     /// When the models' track judge (`mmuav_learn::judge`), where they have one, overrules
     /// the picker's rules. `None`: never. Default [`JUDGE_VETO`] with fusion.
     #[serde(default)]
@@ -328,6 +346,14 @@ pub struct JudgeVeto {
 pub const JUDGE_VETO: JudgeVeto = JudgeVeto {
     sure: 0.9,
     doubt: 0.5,
+};
+
+/// The fused methods' backward pass ([`PipelineConfig::backward`]): 1 s into the trajectory,
+/// at least 3 shared hits.
+pub const BACKWARD: mmuav_track::BackwardConfig = mmuav_track::BackwardConfig {
+    overlap_s: 1.0,
+    min_shared_hits: 3,
+    max_gap_s: 1.0,
 };
 
 /// The last-resort pass ([`PipelineConfig::last_resort`]): before answering the rig's origin
@@ -425,11 +451,12 @@ impl PipelineConfig {
             stages,
             detect,
             threshold: THRESHOLD,
-            // Hysteresis is off by default (`Some(CONTINUATION_THRESHOLD)` turns it on): on 100
-            // development sequences (seeds 5150, 6160, 31415) it saved a sparse overhead UAV
-            // the classifier turns against (98.7 -> 0.3 m²) but let a bird the classifier once
-            // accepted outscore a sparse UAV (4.5 -> 1146 m²).
-            continuation_threshold: None,
+            // Hysteresis with fusion (see `CONTINUATION_THRESHOLD`): it was off from commit
+            // 81d8bc1 (a bird the classifier once accepted outscored a sparse UAV) until the
+            // moving lidar rival was judged on vouched hits alone and the doubted detections
+            // kept only in the air (`CONTINUATION_MIN_HEIGHT_M`).
+            continuation_threshold: stages.fusion.then_some(CONTINUATION_THRESHOLD),
+            continuation_min_height_m: CONTINUATION_MIN_HEIGHT_M,
             radar_prior: stages.fusion.then_some(RADAR_PRIOR),
             radar_match: RadarMatch::default(),
             tracker,
@@ -438,6 +465,7 @@ impl PipelineConfig {
             ground_clearance_m: GROUND_CLEARANCE_M,
             used_radius_m: USED_RADIUS_M,
             last_resort: stages.fusion.then_some(LAST_RESORT),
+            backward: stages.fusion.then_some(BACKWARD),
             track_judge: stages.fusion.then_some(JUDGE_VETO),
         }
     }
@@ -450,6 +478,9 @@ impl PipelineConfig {
         if self.stages.fusion {
             t.initiation.min_detection_score = f64::from(self.threshold);
             t.continuation_min_score = self.continuation_threshold.map(f64::from);
+            if self.continuation_threshold.is_some() {
+                t.selection.lidar_rival_min_score = f64::from(self.threshold);
+            }
         }
         t
     }
@@ -482,7 +513,9 @@ mod tests {
         let full = PipelineConfig::method(Method::Full);
         assert_eq!(full.threshold, 0.5);
         assert_eq!(full.radar_prior, Some(0.5));
-        assert_eq!(full.continuation_threshold, None);
+        assert_eq!(full.continuation_threshold, Some(0.0));
+        assert_eq!(full.continuation_min_height_m, 5.0);
+        assert_eq!(full.backward.map(|b| b.overlap_s), Some(1.0));
         assert_eq!(full.min_track_score, Some(0.0));
         assert_eq!(full.ground_clearance_m, 0.2);
         assert_eq!(full.used_radius_m, 2.0);
@@ -518,15 +551,19 @@ mod tests {
     #[test]
     fn hysteresis_follows_the_pipeline_thresholds() {
         let mut cfg = PipelineConfig::method(Method::Full);
+        cfg.continuation_threshold = None;
         let t = cfg.tracker_config();
         assert_eq!(t.continuation_min_score, None);
         assert_eq!(t.initiation.min_detection_score, 0.5);
+        assert_eq!(t.selection.lidar_rival_min_score, 0.0);
         assert_eq!(cfg.keep_threshold(Sensor::Avia), 0.5);
 
         cfg.continuation_threshold = Some(CONTINUATION_THRESHOLD);
         let t = cfg.tracker_config();
         assert_eq!(t.continuation_min_score, Some(0.0));
         assert_eq!(t.initiation.min_detection_score, 0.5);
+        // The moving lidar rival is judged on the hits that could start a track.
+        assert_eq!(t.selection.lidar_rival_min_score, 0.5);
         assert_eq!(cfg.keep_threshold(Sensor::Avia), 0.0);
         assert_eq!(cfg.keep_threshold(Sensor::Lidar360), 0.0);
         assert_eq!(cfg.keep_threshold(Sensor::Radar), 0.5);

@@ -239,6 +239,29 @@ pub fn detect_and_score(
     })
 }
 
+/// What the tracker gets of `scored`: the detections `scored.keep` marks, where a doubted lidar
+/// detection (kept for the hysteresis, under `cfg.threshold`) lies at least
+/// [`PipelineConfig::continuation_min_height_m`] above `ground` (the rig's frame without one).
+pub fn tracker_input(
+    scored: &stage::Scored,
+    ground: Option<&GroundMap>,
+    cfg: &PipelineConfig,
+) -> Vec<Detection> {
+    let mut kept = scored.kept();
+    if cfg.continuation_threshold.is_some() {
+        let threshold = f64::from(cfg.threshold);
+        kept.retain(|d| {
+            let p = d.position;
+            let floor = ground.map_or(0.0, |g| g.height_at(p.x, p.y));
+            // NaN scores are doubted too (they pass the hysteresis as doubted hits).
+            !d.sensor.is_lidar()
+                || d.score >= threshold
+                || p.z - floor >= cfg.continuation_min_height_m
+        });
+    }
+    kept
+}
+
 /// The second half of a run: track the detections `scored.keep` marks → complete, smooth and
 /// extrapolate → evaluate at `queries` → the type. `ground` bounds the extrapolation (see
 /// [`detect_and_score`]). The result's timings have `track_us` and `finish_us` filled.
@@ -252,7 +275,7 @@ pub fn finish_scored(
 ) -> Result<SequenceResult, PipelineError> {
     let mut timings = Timings::default();
     let clock = Instant::now();
-    let kept = scored.kept();
+    let kept = tracker_input(&scored, ground, cfg);
     let judging = match (cfg.track_judge, &models.for_config(cfg).judge) {
         (Some(veto), Some(judge)) => {
             detection_span(&scored.detections).map(|span| Judging { judge, span, veto })
@@ -495,8 +518,26 @@ pub fn track_stage_judged(
     let Some(pick) = pick else {
         return Ok((tracks, None));
     };
-    let stitched = Some(picker.trajectory_from(&tracks, pick.id(), smooth)?);
-    Ok((tracks, stitched))
+    let mut stitched = picker.trajectory_from(&tracks, pick.id(), smooth)?;
+    if let Some(backward) = &cfg.backward {
+        let first = stitched
+            .track_ids
+            .first()
+            .and_then(|id| tracks.iter().find(|t| t.id() == *id));
+        if let Some(first) = first {
+            let mut head = mmuav_track::extend_back(
+                kept,
+                &stitched,
+                first,
+                &cfg.tracker_config(),
+                backward,
+                smooth,
+            )?;
+            head.append(&mut stitched.points);
+            stitched.points = head;
+        }
+    }
+    Ok((tracks, Some(stitched)))
 }
 
 /// The first and last time of `detections` (`None` without any).

@@ -567,7 +567,7 @@ fn judge_rows(
     let truth = Truth::new(seq.ground_truth()?, opts.truth_max_gap_us);
     let data = SensorData::load(seq)?;
     let s = crate::run::detect_and_score(&data, cfg, models)?;
-    let kept = s.scored.kept();
+    let kept = crate::run::tracker_input(&s.scored, s.ground.as_ref(), cfg);
     let Some(span) = crate::run::detection_span(&s.scored.detections) else {
         return Ok(SequenceRows {
             rows: Vec::new(),

@@ -80,6 +80,14 @@ pub struct SelectionConfig {
     /// origin) costs less. Off by default.
     #[serde(default)]
     pub low_still_radar_is_no_pick: bool,
+    /// The moving lidar track that a still radar-only pick gives way to is judged on its lidar
+    /// hits whose detection scored at least this (at least three of them, moving by
+    /// [`SelectionConfig::radar_still_per_m`] of their range): with the score hysteresis on,
+    /// a bird or a walker that the classifier accepted once and doubted since is carried on
+    /// by doubted hits, and those are no lidar's word that it flies. 0: every hit, as
+    /// without the hysteresis.
+    #[serde(default)]
+    pub lidar_rival_min_score: f64,
 }
 
 impl SelectionConfig {
@@ -129,6 +137,27 @@ impl SelectionConfig {
             })
     }
 
+    /// Whether `track` is a moving lidar track: a lidar hit it and it moved by
+    /// [`SelectionConfig::moves_by_share`]; with [`SelectionConfig::lidar_rival_min_score`]
+    /// above 0, by its lidar hits that scored at least that alone (at least three of them).
+    pub fn lidar_moves(&self, track: &crate::Track) -> bool {
+        if self.lidar_rival_min_score <= 0.0 {
+            return has_lidar_hits(track) && self.moves_by_share(track);
+        }
+        let vouched = |s: &crate::TrackStep| match &s.kind {
+            crate::StepKind::Hit {
+                sensor,
+                detection_score,
+                ..
+            } => sensor.is_lidar() && *detection_score >= self.lidar_rival_min_score,
+            crate::StepKind::Miss => false,
+        };
+        track.steps().iter().filter(|s| vouched(s)).count() >= 3
+            && track
+                .range_and_spread_of(vouched)
+                .is_some_and(|(range, spread)| spread >= self.radar_still_per_m * range)
+    }
+
     /// Whether the RMS spread of `track`'s hit positions is at least
     /// [`SelectionConfig::radar_still_per_m`] of their mean range.
     pub fn moves_by_share(&self, track: &crate::Track) -> bool {
@@ -157,6 +186,7 @@ impl Default for SelectionConfig {
             radar_trend_min_m: 0.0,
             airborne_min_z_m: 0.0,
             low_still_radar_is_no_pick: false,
+            lidar_rival_min_score: 0.0,
         }
     }
 }

@@ -27,6 +27,7 @@
 //! [`TrackerConfig::original`] the UG2+ 2024 winner's.
 
 pub mod associator;
+pub mod backward;
 pub mod clutter;
 pub mod config;
 pub mod deleter;
@@ -47,6 +48,7 @@ pub mod tracker;
 pub mod updater;
 
 pub use associator::{DataAssociator, GnnAssociator, GreedyAssociator};
+pub use backward::{extend_back, BackwardConfig};
 pub use config::{ScanPolicy, SelectionConfig, StitchConfig, TrackerConfig};
 pub use deleter::{CompositeDeleter, Deleter, TracePart};
 pub use error::TrackError;

@@ -363,6 +363,11 @@ impl SensorSet {
         self.0 == 0
     }
 
+    /// The sensors in both sets.
+    pub fn intersection(self, other: SensorSet) -> SensorSet {
+        SensorSet(self.0 & other.0)
+    }
+
     /// The set of `sensors`.
     pub fn of(sensors: &[Sensor]) -> Self {
         let mut s = Self::EMPTY;

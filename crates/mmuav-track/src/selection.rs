@@ -70,10 +70,7 @@ where
             if better(t, best_moving) {
                 best_moving = Some(t);
             }
-            if crate::config::has_lidar_hits(t)
-                && selection.moves_by_share(t)
-                && better(t, best_lidar_moving)
-            {
+            if selection.lidar_moves(t) && better(t, best_lidar_moving) {
                 best_lidar_moving = Some(t);
             }
             if selection.radar_moving_rival_min_hits > 0
@@ -396,6 +393,16 @@ impl TrajectoryPicker {
             &self.stitching,
             smoother,
         )
+    }
+
+    /// `track`'s points up to its last hit, RTS-smoothed when `smooth` (empty without a hit).
+    pub fn points(&self, track: &Track, smooth: bool) -> Result<Vec<TrackPoint>, TrackError> {
+        let steps = track.steps_until_last_hit();
+        if smooth {
+            RtsSmoother::new(Arc::clone(&self.predictor)).smooth_points(steps)
+        } else {
+            Ok(steps.iter().map(TrackPoint::from_step).collect())
+        }
     }
 
     /// Whether `track` may be picked at all ([`SelectionConfig::eligible`]).

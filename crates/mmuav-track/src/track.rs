@@ -409,10 +409,16 @@ impl Track {
     /// The hits' filtered positions: their mean distance from the rig and their RMS distance
     /// from their own mean, metres (`None` without hits).
     pub fn range_and_spread(&self) -> Option<(f64, f64)> {
+        self.range_and_spread_of(|_| true)
+    }
+
+    /// [`Track::range_and_spread`] over the hits whose step passes `keep` (`None` without
+    /// any).
+    pub fn range_and_spread_of(&self, keep: impl Fn(&TrackStep) -> bool) -> Option<(f64, f64)> {
         let hits: Vec<Point> = self
             .steps
             .iter()
-            .filter(|s| s.is_hit())
+            .filter(|s| s.is_hit() && keep(s))
             .map(|s| s.filtered.position())
             .collect();
         if hits.is_empty() {

@@ -243,3 +243,35 @@ fn a_low_still_radar_track_without_a_rival_is_no_pick_when_asked() {
     };
     assert_eq!(best_track(&[low], &no_height).unwrap().id(), TrackId(1));
 }
+
+#[test]
+fn a_lidar_rival_carried_by_doubted_hits_is_no_rival_when_asked() {
+    // A bird the classifier vouched for in its first three Avia frames, standing still, then
+    // doubted while it flew 9 m (carried on by the hysteresis), against a reflector.
+    let bird = track(2, Sensor::Avia, 30, 50.0, |k| {
+        let s = k.saturating_sub(3) as f64;
+        Point::new(-3.0 + 0.33 * s, -10.0, 20.0)
+    });
+    let mut steps = bird.steps().to_vec();
+    for s in steps.iter_mut().skip(3) {
+        if let StepKind::Hit {
+            detection_score, ..
+        } = &mut s.kind
+        {
+            *detection_score = 0.01;
+        }
+    }
+    let confirmed = Some(steps[2].t);
+    let bird = Track::from_history(TrackId(2), steps, 50.0, confirmed, None).unwrap();
+    let tracks = vec![reflector(300.0), bird];
+    // Every hit counts: the bird moved, and takes the reflector's place.
+    assert!(rule(true).lidar_moves(&tracks[1]));
+    assert_eq!(best_track(&tracks, &rule(true)).unwrap().id(), TrackId(2));
+    // Only the hits that scored 0.5 count: three, at one place; the reflector stays.
+    let vouched = SelectionConfig {
+        lidar_rival_min_score: 0.5,
+        ..rule(true)
+    };
+    assert!(!vouched.lidar_moves(&tracks[1]));
+    assert_eq!(best_track(&tracks, &vouched).unwrap().id(), TrackId(1));
+}
