@@ -179,16 +179,21 @@ pub const USED_RADIUS_M: f64 = 2.0;
 /// on ([`PipelineConfig::continuation_threshold`]). Near zero: whatever
 /// the classifier thinks of one window, a detection that the kinematics put on a confirmed
 /// UAV track is most likely that UAV (the classifier's verdicts on one object over time are
-/// not independent: a sparse UAV far overhead stays "bird-like" for seconds). Not tuned beyond
-/// on/off: the 100 development sequences of commit 81d8bc1 decided to leave it off (see
-/// [`PipelineConfig::from_stages`]).
+/// not independent: a sparse UAV far overhead stays "bird-like" for seconds, and one that flies
+/// fast often "bird-like" until it hovers). Not tuned beyond on/off: off from commit 81d8bc1 (100
+/// development sequences: a bird the classifier once accepted outscored a sparse UAV), on with
+/// the fused methods since the moving lidar rival is judged on vouched hits
+/// ([`mmuav_track::SelectionConfig::lidar_rival_min_score`]) and doubted detections reach the
+/// tracker only in the air ([`CONTINUATION_MIN_HEIGHT_M`]). On the 33 development splits of
+/// [`FUSED_LOW_STILL_RADAR_IS_NO_PICK`] it took `default` seed 20261260 from 11.1 to 0.105 m² (a
+/// UAV scored 0.998 while it hovered and 0.000 once it flew, seq0020: 221 -> 0.64).
 pub const CONTINUATION_THRESHOLD: f32 = 0.0;
 
 /// The least height above the Mid-360's ground of a doubted lidar detection that goes to the
 /// tracker ([`PipelineConfig::continuation_min_height_m`]), metres: the last-resort pass's
 /// "in the air" ([`LAST_RESORT`]), not tuned apart. Development (33 splits of 20 sequences,
 /// seeds as at [`FUSED_LOW_STILL_RADAR_IS_NO_PICK`]): without it the hysteresis carried a
-/// walker the classifier once accepted over a landed UAV (urban seed 20261237 seq0010, 299 ->
+/// walker the classifier once accepted over a landed UAV (urban seed 20261232 seq0010, 299 ->
 /// 1123 m²).
 pub const CONTINUATION_MIN_HEIGHT_M: f64 = 5.0;
 
@@ -348,8 +353,14 @@ pub const JUDGE_VETO: JudgeVeto = JudgeVeto {
     doubt: 0.5,
 };
 
-/// The fused methods' backward pass ([`PipelineConfig::backward`]): 1 s into the trajectory,
-/// at least 3 shared hits.
+/// The fused methods' backward pass ([`PipelineConfig::backward`]): 1 s into the trajectory
+/// (the M-of-N confirmation's 5 scans twice over), at least 3 shared hits (the confirmation's
+/// M), a silence over 1 s ends the head. Not tuned beyond the gap rule: on the development
+/// splits it took `agile` seed 20261284 from 11.0 to 1.32 m² (a UAV the classifier accepted
+/// only once it hovered, from 7.3 s; seq0003 195 -> 2.9) and `airfield` 20261901 seq0017 from 108
+/// to 1.1; without the gap rule a head crossed a landed UAV's 4 s silence onto clutter
+/// (`dense-radar` 20261281 seq0012, 0.02 -> 10.9 m²), and carried by radar returns it wandered
+/// in their clutter (`dense-radar` 20261231, 0.04 -> 2.5 m² for the split).
 pub const BACKWARD: mmuav_track::BackwardConfig = mmuav_track::BackwardConfig {
     overlap_s: 1.0,
     min_shared_hits: 3,

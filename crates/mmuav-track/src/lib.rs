@@ -18,7 +18,8 @@
 //!   predictor;
 //! * [`Tracker`]: cuts detections into scans and runs the parts on each; a [`Track`] changes
 //!   only through its lifecycle methods; [`TrajectoryPicker`] ([`Tracker::picker`]),
-//!   [`best_track`] and [`stitch`] pick and assemble the UAV's trajectory.
+//!   [`best_track`] and [`stitch`] pick and assemble the UAV's trajectory, and
+//!   [`extend_back`] extends it into the past with the tracker run in reversed time.
 //!
 //! [`SeedTracker`] is the public code's tracker loop (Stone Soup's tutorial tracker with a
 //! holding initiator), built from the same predictor, updater and greedy associator.
