@@ -211,10 +211,16 @@ pub enum Preset {
     /// acceptance of issue 9 in stop 19, after its development; never used in development or
     /// training.
     Airfield,
+    /// A harbour: stacked containers and sheds, cranes as radar reflectors and as static
+    /// returns above the rig, ship radar clutter far out over water with multipath, gulls,
+    /// trucks, a UAV with a dark finish, more empty radar frames and sensor dropouts, flights
+    /// that often start mid-flight. Added for the acceptance of issue 9 in stop 20, defined
+    /// before anything ran on it; never used in development or training.
+    Harbour,
 }
 
 impl Preset {
-    pub const ALL: [Preset; 8] = [
+    pub const ALL: [Preset; 9] = [
         Preset::Default,
         Preset::DenseRadar,
         Preset::Urban,
@@ -223,6 +229,7 @@ impl Preset {
         Preset::Unseen,
         Preset::Coast,
         Preset::Airfield,
+        Preset::Harbour,
     ];
 
     /// Its name on the command line and in `world.json`.
@@ -236,6 +243,7 @@ impl Preset {
             Preset::Unseen => "unseen",
             Preset::Coast => "coast",
             Preset::Airfield => "airfield",
+            Preset::Harbour => "harbour",
         }
     }
 
@@ -312,6 +320,23 @@ impl Preset {
                 ("mid_flight_prob", 0.5),
                 ("takeoff_near_rig_prob", 0.2),
                 ("dropout_prob", 0.1),
+            ],
+            Preset::Harbour => &[
+                ("scene_density", 1.8),
+                ("walkers", 2.0),
+                ("cars", 2.5),
+                ("birds", 5.0),
+                ("radar_reflectors", 5.0),
+                ("radar_clutter_per_frame", 2.5),
+                ("radar_clutter_max_m", 400.0),
+                ("radar_multipath_prob", 0.45),
+                ("radar_empty_prob", 0.25),
+                ("lidar_uav_reflect", 0.28),
+                ("avia_statics", 2.5),
+                ("mid_flight_prob", 0.45),
+                ("takeoff_near_rig_prob", 0.1),
+                ("agile_prob", 0.3),
+                ("dropout_prob", 0.22),
             ],
             Preset::Coast => &[
                 ("scene_density", 0.4),
@@ -536,6 +561,7 @@ mod tests {
             (Preset::Unseen, 8),
             (Preset::Coast, 8),
             (Preset::Airfield, 8),
+            (Preset::Harbour, 10),
         ] {
             let cfg = p.apply(&SimConfig::default());
             let out = r.outside(&cfg);
