@@ -471,7 +471,9 @@ impl Judging<'_> {
 /// track, and the eligible track the judge finds likeliest the UAV (ties go to the higher
 /// score, then the lower id) takes its place where the judge gives it at least
 /// [`crate::config::JudgeVeto::sure`] and the rules' pick less than
-/// [`crate::config::JudgeVeto::doubt`].
+/// [`crate::config::JudgeVeto::doubt`] (where the rules pick nothing, a sure judge still
+/// picks). With [`PipelineConfig::backward`] the trajectory's points start with the backward
+/// pass's head ([`mmuav_track::extend_back`]), which no track id names.
 pub fn track_stage_judged(
     kept: &[Detection],
     cfg: &PipelineConfig,
