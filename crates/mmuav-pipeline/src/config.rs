@@ -326,6 +326,11 @@ pub struct PipelineConfig {
     /// past by the tracker run in reversed time. `None`: off.
     #[serde(default)]
     pub backward: Option<mmuav_track::BackwardConfig>,
+    /// Where neither the picker nor the last-resort pass finds a track, the radar's returns of
+    /// the whole sequence that lie on one moving line in the air
+    /// ([`mmuav_track::radar_line`]) answer before the rig's origin. `None`: off.
+    #[serde(default)]
+    pub radar_line: Option<mmuav_track::RadarLineConfig>,
     /// When the models' track judge (`mmuav_learn::judge`), where they have one, overrules
     /// the picker's rules. `None`: never. Default [`JUDGE_VETO`] with fusion.
     #[serde(default)]
@@ -365,6 +370,34 @@ pub const BACKWARD: mmuav_track::BackwardConfig = mmuav_track::BackwardConfig {
     overlap_s: 1.0,
     min_shared_hits: 3,
     max_gap_s: 1.0,
+};
+
+/// The fused methods' search for a sparse radar target on a line
+/// ([`PipelineConfig::radar_line`]). The gate is 6 % of the range (about 2σ of the radar's
+/// 1.5-2° angle noise across the line of sight), at least 2 m; 10 000 pairs 1-4 s apart;
+/// 0.5-20 m/s (a reflector's line has no speed, no UAV here flies faster); at least 8 returns
+/// over at least 4 s, at most 1e-7 likely by chance, on average at the height rule's 15 m or
+/// higher ([`FUSED_AIRBORNE_MIN_Z_M`], which recovers the simulator's reflector height: a low
+/// line is a reflector's). Development: of the 8 sequences of the development splits (those of
+/// [`FUSED_LOW_STILL_RADAR_IS_NO_PICK`] and seeds 20262201+k) that answered the rig's origin,
+/// it found the UAV in 2 (`airfield` 20262201 seq0020, 100 m out: 11312 -> 19.9 m²; `random`
+/// 20262209 seq0004, 110 m out: 11736 -> 18.7) and no line in the other 6 (landed or undetected
+/// UAVs, one 2.5 m up); every other sequence is untouched (it runs only where nothing was
+/// picked). In a prototype without the height rule it found reflectors in all 8; with 6
+/// returns and no chance test, a false line in one.
+pub const RADAR_LINE: mmuav_track::RadarLineConfig = mmuav_track::RadarLineConfig {
+    samples: 10000,
+    pair_min_s: 1.0,
+    pair_max_s: 4.0,
+    min_speed_mps: 0.5,
+    max_speed_mps: 20.0,
+    gate_m: 2.0,
+    gate_per_m: 0.06,
+    min_z_m: FUSED_AIRBORNE_MIN_Z_M,
+    min_inliers: 8,
+    max_chance_log10: -7.0,
+    min_span_s: 4.0,
+    seed: 2026,
 };
 
 /// The last-resort pass ([`PipelineConfig::last_resort`]): before answering the rig's origin
@@ -477,6 +510,7 @@ impl PipelineConfig {
             used_radius_m: USED_RADIUS_M,
             last_resort: stages.fusion.then_some(LAST_RESORT),
             backward: stages.fusion.then_some(BACKWARD),
+            radar_line: stages.fusion.then_some(RADAR_LINE),
             track_judge: stages.fusion.then_some(JUDGE_VETO),
         }
     }

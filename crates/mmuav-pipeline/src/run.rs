@@ -311,12 +311,31 @@ pub fn finish_scored(
         track = chosen_track(&all, &relaxed_cfg, airborne, judging)?;
         relaxed = !track.is_empty();
     }
+    // Still nothing: a sparse radar target on a line over the whole sequence (see
+    // `mmuav_track::radar_line`), before the rig's origin.
+    let mut on_line = None;
+    if let (true, Some(lc)) = (track.is_empty(), &cfg.radar_line) {
+        if let Some(line) = mmuav_track::find_radar_line(&scored.detections, lc) {
+            track = line
+                .inliers
+                .iter()
+                .filter_map(|&i| scored.detections.get(i))
+                .map(|d| Stamped::new(d.t, line.position(d.t)))
+                .collect();
+            on_line = Some(line.inliers.len());
+        }
+    }
     timings.track_us = us(clock);
 
     let clock = Instant::now();
     let (fitted, hold, mut fallback) = fit(&track, ground, cfg);
     if relaxed && fallback.is_none() {
         fallback = Some("no track picked: the last-resort pass's track in the air".to_string());
+    }
+    if let (Some(n), None) = (on_line, &fallback) {
+        fallback = Some(format!(
+            "no track picked: {n} radar returns on one constant-velocity line"
+        ));
     }
     let answer = |t: Timestamp| fitted.as_ref().map_or(hold, |f| f.position(t));
     let positions: Vec<Point> = queries.iter().map(|&q| answer(q)).collect();

@@ -119,3 +119,70 @@ fn with_no_confirmed_track_the_last_resort_answers_with_the_track_in_the_air() {
     );
     assert!(r.fallback.as_deref().is_some_and(|f| f.contains("origin")));
 }
+
+/// A UAV 100 m out and 40 m up, crossing at 5 m/s, of which the radar gave one return in ten
+/// frames, among 5 clutter returns a frame (a deterministic scatter, 5-300 m out, 0-60 m up).
+fn sparse_radar() -> Scored {
+    let mut detections = Vec::new();
+    let mut state: u64 = 12345;
+    let mut unit = move || {
+        // A 64-bit linear congruential step; the top 53 bits as a unit float.
+        state = state
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        (state >> 11) as f64 / (1u64 << 53) as f64
+    };
+    for k in 0..100i64 {
+        let t = Timestamp::from_micros(1_000_000_000 + k * 100_000);
+        let radar = |position| Detection {
+            t,
+            position,
+            sensor: Sensor::Radar,
+            score: 0.5,
+            n_points: 1,
+        };
+        for _ in 0..5 {
+            let az = std::f64::consts::PI + (unit() - 0.5) * 2.1;
+            let r = 5.0 + 295.0 * unit();
+            detections.push(radar(Point::new(r * az.cos(), r * az.sin(), 60.0 * unit())));
+        }
+        if k % 10 == 3 {
+            let s = k as f64 * 0.1;
+            detections.push(radar(Point::new(-100.0, -20.0 + 5.0 * s, 40.0)));
+        }
+    }
+    let keep = vec![true; detections.len()];
+    Scored { detections, keep }
+}
+
+#[test]
+fn with_no_track_at_all_a_sparse_radar_target_on_a_line_answers() {
+    let models = PipelineModels::default();
+    let full = PipelineConfig::method(Method::Full);
+    assert!(full.radar_line.is_some());
+    let q = queries();
+    let r = finish_scored("s", sparse_radar(), None, &q, &full, &models).unwrap();
+    assert!(
+        r.fallback
+            .as_deref()
+            .is_some_and(|f| f.contains("constant-velocity line")),
+        "{:?}",
+        r.fallback
+    );
+    for (t, p) in q.iter().zip(&r.positions) {
+        let s = t.secs_since(Timestamp::from_micros(1_000_000_000));
+        let truth = Point::new(-100.0, -20.0 + 5.0 * s, 40.0);
+        assert!((p - truth).norm() < 3.0, "at {s} s: {p} vs {truth}");
+    }
+    // Without the search: the rig's origin.
+    let off = PipelineConfig {
+        radar_line: None,
+        ..full
+    };
+    let r = finish_scored("s", sparse_radar(), None, &q, &off, &models).unwrap();
+    assert!(
+        r.positions.iter().all(|p| p.coords.norm() < 1e-9),
+        "{:?}",
+        r.positions
+    );
+}

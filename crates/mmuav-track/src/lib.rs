@@ -19,7 +19,8 @@
 //! * [`Tracker`]: cuts detections into scans and runs the parts on each; a [`Track`] changes
 //!   only through its lifecycle methods; [`TrajectoryPicker`] ([`Tracker::picker`]),
 //!   [`best_track`] and [`stitch`] pick and assemble the UAV's trajectory, and
-//!   [`extend_back`] extends it into the past with the tracker run in reversed time.
+//!   [`extend_back`] extends it into the past with the tracker run in reversed time;
+//!   [`find_radar_line`] searches the whole sequence for a sparse radar target on a line.
 //!
 //! [`SeedTracker`] is the public code's tracker loop (Stone Soup's tutorial tracker with a
 //! holding initiator), built from the same predictor, updater and greedy associator.
@@ -41,6 +42,7 @@ pub mod initiator;
 pub mod merger;
 pub mod models;
 pub mod predictor;
+pub mod radar_line;
 pub mod seed;
 pub mod selection;
 pub mod smoother;
@@ -65,6 +67,7 @@ pub use models::{
     SensorNoiseConfig, SensorSet, StateMatrix, StateVector,
 };
 pub use predictor::{KalmanPredictor, Predictor};
+pub use radar_line::{find_radar_line, RadarLine, RadarLineConfig};
 pub use seed::{SeedTrack, SeedTracker, SeedTrackerConfig};
 pub use selection::{best_track, stitch, Stitched, TrajectoryPicker};
 pub use smoother::{RtsSmoother, Smoother};
