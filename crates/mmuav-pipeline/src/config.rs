@@ -331,6 +331,14 @@ pub struct PipelineConfig {
     /// ([`mmuav_track::radar_line`]) answer before the rig's origin. `None`: off.
     #[serde(default)]
     pub radar_line: Option<mmuav_track::RadarLineConfig>,
+    /// Where the pick spans less than this (seconds) and a radar line
+    /// ([`PipelineConfig::radar_line`]) spans at least twice as long, the line answers: around
+    /// the pick where it passes the pick's middle within its gate (one object), instead of it
+    /// where not (a bird glimpsed near the rig against a UAV the radar followed far out).
+    /// `None`: the line only where nothing was picked. Default
+    /// [`RADAR_LINE_SHORT_PICK_S`] with fusion.
+    #[serde(default)]
+    pub radar_line_short_pick_s: Option<f64>,
     /// When the models' track judge (`mmuav_learn::judge`), where they have one, overrules
     /// the picker's rules. `None`: never. Default [`JUDGE_VETO`] with fusion.
     #[serde(default)]
@@ -376,14 +384,14 @@ pub const BACKWARD: mmuav_track::BackwardConfig = mmuav_track::BackwardConfig {
 /// ([`PipelineConfig::radar_line`]). The gate is 6 % of the range (about 2σ of the radar's
 /// 1.5-2° angle noise across the line of sight), at least 2 m; 10 000 pairs 1-4 s apart;
 /// 0.5-20 m/s (a reflector's line has no speed, no UAV here flies faster); at least 8 returns
-/// over at least 4 s, at most 1e-7 likely by chance, on average at the height rule's 15 m or
-/// higher ([`FUSED_AIRBORNE_MIN_Z_M`], which recovers the simulator's reflector height: a low
-/// line is a reflector's). Development: of the 8 sequences of the development splits (those of
+/// over at least 4 s, at most 1e-7 likely by chance, at the height rule's 15 m or higher from
+/// end to end ([`FUSED_AIRBORNE_MIN_Z_M`], which recovers the simulator's reflector height: a
+/// low line is a reflector's). Development: of the 8 sequences of the development splits (those of
 /// [`FUSED_LOW_STILL_RADAR_IS_NO_PICK`] and seeds 20262201+k) that answered the rig's origin,
 /// it found the UAV in 2 (`airfield` 20262201 seq0020, 100 m out: 11312 -> 19.9 m²; `random`
 /// 20262209 seq0004, 110 m out: 11736 -> 18.7) and no line in the other 6 (landed or undetected
-/// UAVs, one 2.5 m up); every other sequence is untouched (it runs only where nothing was
-/// picked). In a prototype without the height rule it found reflectors in all 8; with 6
+/// UAVs, one 2.5 m up); where something was picked it stands only against a short pick
+/// ([`RADAR_LINE_SHORT_PICK_S`]). In a prototype without the height rule it found reflectors in all 8; with 6
 /// returns and no chance test, a false line in one.
 pub const RADAR_LINE: mmuav_track::RadarLineConfig = mmuav_track::RadarLineConfig {
     samples: 10000,
@@ -399,6 +407,16 @@ pub const RADAR_LINE: mmuav_track::RadarLineConfig = mmuav_track::RadarLineConfi
     min_span_s: 4.0,
     seed: 2026,
 };
+
+/// The pick's span under which a radar line may answer ([`PipelineConfig::radar_line_short_pick_s`]),
+/// seconds. Development (the splits of [`RADAR_LINE`]): it changed two sequences, `airfield`
+/// 20261901 seq0007 (a bird the Avia saw for 1.2 s against a UAV hovering 100 m out: 12327 ->
+/// 2.3 m²) and `degraded` 20262205 seq0008 (a bird for 2.3 s against a UAV 125 m out: 15398 ->
+/// 12.4); every other sequence kept its answer. Before the line had to lie in the air from end
+/// to end, a chance line that climbed from 6 m took the place of a right 2 s pick (`urban`
+/// 20261232 seq0016, 0.9 -> 5327), and one that climbed from 2.5 m was joined around a right
+/// pick (`airfield` 20261901 seq0018, 77 -> 168).
+pub const RADAR_LINE_SHORT_PICK_S: f64 = 3.0;
 
 /// The last-resort pass ([`PipelineConfig::last_resort`]): before answering the rig's origin
 /// for a whole sequence, track what the classifier doubted. A UAV whose returns look unlike the
@@ -511,6 +529,7 @@ impl PipelineConfig {
             last_resort: stages.fusion.then_some(LAST_RESORT),
             backward: stages.fusion.then_some(BACKWARD),
             radar_line: stages.fusion.then_some(RADAR_LINE),
+            radar_line_short_pick_s: stages.fusion.then_some(RADAR_LINE_SHORT_PICK_S),
             track_judge: stages.fusion.then_some(JUDGE_VETO),
         }
     }

@@ -284,6 +284,50 @@ pub fn finish_scored(
     };
     let mut track = chosen_track(&kept, cfg, |_| true, judging)?;
     drop(kept);
+    // A pick that spans only a moment against a radar target on a line over far longer (see
+    // `PipelineConfig::radar_line_short_pick_s`).
+    let mut line_over_pick = None;
+    if let (Some(lc), Some(short_s), Some(a), Some(b)) = (
+        &cfg.radar_line,
+        cfg.radar_line_short_pick_s,
+        track.first(),
+        track.last(),
+    ) {
+        let span = b.t.secs_since(a.t);
+        if span < short_s {
+            if let Some(line) = mmuav_track::find_radar_line(&scored.detections, lc) {
+                let times: Vec<Timestamp> = line
+                    .inliers
+                    .iter()
+                    .filter_map(|&i| scored.detections.get(i).map(|d| d.t))
+                    .collect();
+                let line_span = match (times.first(), times.last()) {
+                    (Some(&x), Some(&y)) => y.secs_since(x),
+                    _ => 0.0,
+                };
+                if line_span >= 2.0 * span.max(lc.pair_min_s) {
+                    // The same object when the line passes the pick's middle within its gate:
+                    // the pick where it is, the line around it; else the line alone.
+                    let mid = &track[track.len() / 2];
+                    let q = line.position(mid.t);
+                    let gate = lc.gate_m.max(lc.gate_per_m * q.coords.norm());
+                    let same = (q - mid.value).norm() <= gate;
+                    let (from, to) = (a.t, b.t);
+                    let mut joined: Vec<Stamped<Point>> = times
+                        .iter()
+                        .filter(|&&t| !same || t < from || t > to)
+                        .map(|&t| Stamped::new(t, line.position(t)))
+                        .collect();
+                    if same {
+                        joined.append(&mut track);
+                        joined.sort_by_key(|p| p.t);
+                    }
+                    track = joined;
+                    line_over_pick = Some((span, line_span, same));
+                }
+            }
+        }
+    }
     // No pick (nothing confirmed, or only a fixed reflector): the last resort, over what the
     // classifier doubted (see `LastResort`), before the rig's origin.
     let mut relaxed = false;
@@ -331,6 +375,12 @@ pub fn finish_scored(
     let (fitted, hold, mut fallback) = fit(&track, ground, cfg);
     if relaxed && fallback.is_none() {
         fallback = Some("no track picked: the last-resort pass's track in the air".to_string());
+    }
+    if let (Some((span, line_span, same)), None) = (line_over_pick, &fallback) {
+        fallback = Some(format!(
+            "the pick spans {span:.1} s: a radar target on a line over {line_span:.1} s answers{}",
+            if same { " around it" } else { " instead" }
+        ));
     }
     if let (Some(n), None) = (on_line, &fallback) {
         fallback = Some(format!(

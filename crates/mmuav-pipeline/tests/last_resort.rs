@@ -186,3 +186,72 @@ fn with_no_track_at_all_a_sparse_radar_target_on_a_line_answers() {
         r.positions
     );
 }
+
+/// [`sparse_radar`] with a lidar glimpse of 1.4 s, scored 0.99 in every frame: of the UAV
+/// itself at the end of the sequence (the Mid-360 at its place, from 8.5 s), or of a bird 10 m
+/// over the rig from 4 s.
+fn with_glimpse(of_uav: bool) -> Scored {
+    let mut s = sparse_radar();
+    let first = if of_uav { 85 } else { 40 };
+    for k in first..first + 15i64 {
+        let sec = k as f64 * 0.1;
+        let position = if of_uav {
+            Point::new(-100.0, -20.0 + 5.0 * sec, 40.0)
+        } else {
+            Point::new(-3.0 + 2.0 * sec, 2.0, 10.0)
+        };
+        s.detections.push(Detection {
+            t: Timestamp::from_micros(1_000_000_000 + k * 100_000 + 20_000),
+            position,
+            sensor: if of_uav {
+                Sensor::Lidar360
+            } else {
+                Sensor::Avia
+            },
+            score: 0.99,
+            n_points: 4,
+        });
+        s.keep.push(true);
+    }
+    let mut both: Vec<(Detection, bool)> = s.detections.into_iter().zip(s.keep).collect();
+    both.sort_by_key(|(d, _)| d.t);
+    let (detections, keep) = both.into_iter().unzip();
+    Scored { detections, keep }
+}
+
+#[test]
+fn a_radar_line_far_longer_than_a_short_pick_answers() {
+    let models = PipelineModels::default();
+    let full = PipelineConfig::method(Method::Full);
+    assert_eq!(full.radar_line_short_pick_s, Some(3.0));
+    let q = queries();
+    let truth = |t: &Timestamp| {
+        let s = t.secs_since(Timestamp::from_micros(1_000_000_000));
+        Point::new(-100.0, -20.0 + 5.0 * s, 40.0)
+    };
+    // A bird near the rig for 1.4 s: the line answers instead.
+    let r = finish_scored("s", with_glimpse(false), None, &q, &full, &models).unwrap();
+    let f = r.fallback.clone().unwrap_or_default();
+    assert!(f.contains("instead"), "{f}");
+    for (t, p) in q.iter().zip(&r.positions) {
+        assert!((p - truth(t)).norm() < 3.0, "{t}: {p}");
+    }
+    // Without the rule the bird is the answer, tens of metres off.
+    let off = PipelineConfig {
+        radar_line_short_pick_s: None,
+        ..full.clone()
+    };
+    let r = finish_scored("s", with_glimpse(false), None, &q, &off, &models).unwrap();
+    assert!(r
+        .positions
+        .iter()
+        .zip(&q)
+        .all(|(p, t)| (p - truth(t)).norm() > 20.0));
+    // The UAV itself for its last 1.4 s: the line before, the glimpse where it is.
+    let r = finish_scored("s", with_glimpse(true), None, &q, &full, &models).unwrap();
+    let f = r.fallback.clone().unwrap_or_default();
+    assert!(f.contains("around it"), "{f}");
+    for (t, p) in q.iter().zip(&r.positions) {
+        assert!((p - truth(t)).norm() < 3.0, "{t}: {p}");
+    }
+}

@@ -6,7 +6,7 @@
 //! its returns line up: a straight, steady flight through the clutter, which (spread over the
 //! radar's cone to hundreds of metres) almost never lines up by chance. Fixed reflectors line up
 //! too, standing still (their line has no speed) and low; multipath mirrors lie below the
-//! ground. So a line counts only when it moves and lies in the air.
+//! ground. So a line counts only when it moves and lies in the air from end to end.
 //!
 //! [`find_radar_line`] draws pairs of returns 1-4 s apart among those high enough (a seeded
 //! ChaCha stream, so the search is deterministic), takes the line through each pair, counts the returns within a
@@ -36,7 +36,8 @@ pub struct RadarLineConfig {
     /// metres (the radar's angle noise grows with range).
     pub gate_m: f64,
     pub gate_per_m: f64,
-    /// The pair and the inliers on average lie at least this high (rig frame), metres.
+    /// The pair, and the line over its inliers' whole span, lie at least this high (rig
+    /// frame), metres.
     pub min_z_m: f64,
     /// The least inliers, and the least time between the first and the last, seconds.
     pub min_inliers: usize,
@@ -56,6 +57,8 @@ pub struct RadarLineConfig {
 #[derive(Debug, Clone, PartialEq)]
 pub struct RadarLine {
     pub inliers: Vec<usize>,
+    /// log10 of the chance that clutter alone put this many returns in the line's gate.
+    pub log10_chance: f64,
     pub t_mean: Timestamp,
     pub mean: Point,
     pub velocity: Vec3,
@@ -216,7 +219,8 @@ pub fn find_radar_line(detections: &[Detection], cfg: &RadarLineConfig) -> Optio
             continue;
         };
         let span = radar[b].0.secs_since(radar[a].0);
-        let mean_z = ks.iter().map(|&k| radar[k].1.z).sum::<f64>() / ks.len() as f64;
+        // The line is in the air over its whole span (it is straight: its ends say so).
+        let low_z = h.at(radar[a].0).z.min(h.at(radar[b].0).z);
         let speed = h.v.norm();
         // The clutter's share of the gate: the returns around the line (one added, so that
         // an empty shell still says something), scaled by the volumes (the gate's sphere is
@@ -226,7 +230,7 @@ pub fn find_radar_line(detections: &[Detection], cfg: &RadarLineConfig) -> Optio
         if ks.len() < cfg.min_inliers
             || log10_p > cfg.max_chance_log10
             || span < cfg.min_span_s
-            || mean_z < cfg.min_z_m
+            || low_z < cfg.min_z_m
             || !(cfg.min_speed_mps..=cfg.max_speed_mps).contains(&speed)
         {
             continue;
@@ -236,9 +240,10 @@ pub fn find_radar_line(detections: &[Detection], cfg: &RadarLineConfig) -> Optio
             best = Some((log10_p, h, ks));
         }
     }
-    let (_, h, ks) = best?;
+    let (log10_chance, h, ks) = best?;
     Some(RadarLine {
         inliers: ks.iter().map(|&k| radar[k].2).collect(),
+        log10_chance,
         t_mean: h.t0,
         mean: h.p0,
         velocity: h.v,
