@@ -13,29 +13,39 @@ fn at(k: i64) -> Timestamp {
     Timestamp::from_micros(1_000_000_000 + k * 100_000)
 }
 
+fn det(t: Timestamp, position: Point, sensor: Sensor, score: f64, n_points: usize) -> Detection {
+    Detection {
+        t,
+        position,
+        sensor,
+        score,
+        n_points,
+    }
+}
+
 /// A UAV 60 m out flying 3 m/s, seen by the radar every third scan for 10 s, and a bird the
 /// Avia sees in every frame for 3 s overhead (its precise returns score far more per hit).
 fn detections() -> Vec<Detection> {
     let mut d = Vec::new();
     for k in (0..100).step_by(3) {
         let s = k as f64 * 0.1;
-        d.push(Detection {
-            t: at(k),
-            position: Point::new(-60.0 + 3.0 * s, 10.0, 20.0),
-            sensor: Sensor::Radar,
-            score: 0.5,
-            n_points: 1,
-        });
+        d.push(det(
+            at(k),
+            Point::new(-60.0 + 3.0 * s, 10.0, 20.0),
+            Sensor::Radar,
+            0.5,
+            1,
+        ));
     }
     for k in 30..60 {
         let s = k as f64 * 0.1;
-        d.push(Detection {
-            t: Timestamp::from_micros(at(k).micros() + 30_000),
-            position: Point::new(-3.0 + 1.5 * s, 2.0, 40.0),
-            sensor: Sensor::Avia,
-            score: 0.95,
-            n_points: 5,
-        });
+        d.push(det(
+            Timestamp::from_micros(at(k).micros() + 30_000),
+            Point::new(-3.0 + 1.5 * s, 2.0, 40.0),
+            Sensor::Avia,
+            0.95,
+            5,
+        ));
     }
     d.sort_by_key(|x| x.t);
     d
@@ -116,23 +126,23 @@ fn reflector_and_glimpse() -> Vec<Detection> {
             60.0 + 0.3 * (kf * 2.3).sin(),
             std::f64::consts::PI + 0.1 + 0.026 * (kf * 1.7).sin(),
         );
-        d.push(Detection {
-            t: at(k),
-            position: Point::new(r * a.cos(), r * a.sin(), 3.0 + 1.5 * (kf * 0.9).cos()),
-            sensor: Sensor::Radar,
-            score: 0.5,
-            n_points: 1,
-        });
+        d.push(det(
+            at(k),
+            Point::new(r * a.cos(), r * a.sin(), 3.0 + 1.5 * (kf * 0.9).cos()),
+            Sensor::Radar,
+            0.5,
+            1,
+        ));
     }
     for k in 40..58 {
         let s = (k - 40) as f64 * 0.1;
-        d.push(Detection {
-            t: Timestamp::from_micros(at(k).micros() + 20_000),
-            position: Point::new(-45.0 + 4.0 * s, 20.0, 12.0),
-            sensor: Sensor::Radar,
-            score: 0.5,
-            n_points: 1,
-        });
+        d.push(det(
+            Timestamp::from_micros(at(k).micros() + 20_000),
+            Point::new(-45.0 + 4.0 * s, 20.0, 12.0),
+            Sensor::Radar,
+            0.5,
+            1,
+        ));
     }
     d.sort_by_key(|x| x.t);
     d
