@@ -7,7 +7,11 @@
 //! ([`keep_mask`]). So the oracle's MSE bounds what a better classifier could bring; what is
 //! left between it and zero is lost in detection (no detection near the UAV) or in the finish
 //! (tracker, completion, extrapolation). Detection and scoring run once: the oracle re-finishes
-//! the detections of the step's own [`SequenceResult`].
+//! the detections of the step's own [`SequenceResult`]. The kept detections alone go on, each
+//! with the score 1: a detection of the UAV that the classifier doubted would otherwise start
+//! no track (the birth threshold reads the score), and the last-resort pass would track the
+//! rest (until stop 20 both held, so a UAV the classifier doubted throughout failed the oracle
+//! too).
 //!
 //! The corrected position is what is compared: candidates the classifier rejected carry no
 //! PointNet centre (only those that pass the threshold get one, [`crate::stage::score`]), so
@@ -45,9 +49,22 @@ pub fn answer(
     cfg: &PipelineConfig,
     models: &PipelineModels,
 ) -> Result<SequenceResult, PipelineError> {
+    // The true association: the UAV's detections alone, each vouched for (a detection the
+    // classifier doubted would start no track, and the last-resort pass would see the rest).
+    let keep = keep_mask(&result.detections, truth, radius);
+    let detections: Vec<Detection> = result
+        .detections
+        .iter()
+        .zip(&keep)
+        .filter(|(_, k)| **k)
+        .map(|(d, _)| Detection {
+            score: 1.0,
+            ..d.clone()
+        })
+        .collect();
     let scored = Scored {
-        keep: keep_mask(&result.detections, truth, radius),
-        detections: result.detections.clone(),
+        keep: vec![true; detections.len()],
+        detections,
     };
     finish_scored(&result.name, scored, ground, &result.queries, cfg, models)
         .map_err(|e| e.in_sequence(&result.name))

@@ -84,3 +84,55 @@ fn the_full_steps_oracle_is_no_worse_and_its_figures_are_shares() {
     .unwrap();
     assert_eq!(rep.mse, row.mse);
 }
+
+/// A UAV 3 m up that the classifier doubts throughout (0.01): the full method answers the rig's
+/// origin (no track starts, and it is too low for the last-resort pass), while the oracle, told
+/// which detections are the UAV's, tracks it.
+#[test]
+fn the_oracle_tracks_a_uav_the_classifier_doubted() {
+    use mmuav_core::{Detection, Point, Sensor, Stamped, Timestamp};
+    use mmuav_pipeline::label::{LabelRadius, Truth};
+    use mmuav_pipeline::run::finish_scored;
+    use mmuav_pipeline::stage::Scored;
+    let at = |k: i64| Timestamp::from_micros(1_000_000_000 + k * 100_000);
+    let uav = |k: i64| Point::new(-15.0 + 0.2 * k as f64, 6.0, 3.0);
+    let detections: Vec<Detection> = (0..100)
+        .map(|k| Detection {
+            t: at(k),
+            position: uav(k),
+            sensor: Sensor::Lidar360,
+            score: 0.01,
+            n_points: 6,
+        })
+        .collect();
+    let keep = vec![false; detections.len()];
+    let queries: Vec<Timestamp> = (0..10).map(|k| at(10 * k + 5)).collect();
+    let full = PipelineConfig::method(Method::Full);
+    let models = PipelineModels::default();
+    let step = finish_scored(
+        "s",
+        Scored { detections, keep },
+        None,
+        &queries,
+        &full,
+        &models,
+    )
+    .unwrap();
+    assert!(
+        step.positions.iter().all(|p| p.coords.norm() < 1e-9),
+        "{:?}",
+        step.positions
+    );
+    let truth = Truth::new(
+        (0..100).map(|k| Stamped::new(at(k), uav(k))).collect(),
+        500_000,
+    );
+    let radius = LabelRadius {
+        metres: 1.5,
+        radar_fraction: 0.08,
+    };
+    let o = mmuav_pipeline::oracle::answer(&step, None, &truth, &radius, &full, &models).unwrap();
+    for (k, p) in (0..10).zip(&o.positions) {
+        assert!((p - uav(10 * k + 5)).norm() < 0.5, "{k}: {p}");
+    }
+}
