@@ -251,15 +251,86 @@ pub fn tracker_input(
     if cfg.continuation_threshold.is_some() {
         let threshold = f64::from(cfg.threshold);
         kept.retain(|d| {
-            let p = d.position;
-            let floor = ground.map_or(0.0, |g| g.height_at(p.x, p.y));
             // NaN scores are doubted too (they pass the hysteresis as doubted hits).
             !d.sensor.is_lidar()
                 || d.score >= threshold
-                || p.z - floor >= cfg.continuation_min_height_m
+                || height_above(ground, &d.position) >= cfg.continuation_min_height_m
         });
     }
     kept
+}
+
+/// `p`'s height above the Mid-360's ground under it (above the rig's frame without one).
+fn height_above(ground: Option<&GroundMap>, p: &Point) -> f64 {
+    p.z - ground.map_or(0.0, |g| g.height_at(p.x, p.y))
+}
+
+/// `line`'s positions at its inliers' times (indices into `detections`) that pass `keep`.
+fn line_points(
+    line: &mmuav_track::RadarLine,
+    detections: &[Detection],
+    keep: impl Fn(Timestamp) -> bool,
+) -> Vec<Stamped<Point>> {
+    line.inliers
+        .iter()
+        .filter_map(|&i| detections.get(i))
+        .filter(|d| keep(d.t))
+        .map(|d| Stamped::new(d.t, line.position(d.t)))
+        .collect()
+}
+
+/// How a radar line took a short pick's place: the pick's span, the line's, and whether it is
+/// the same object (the line then answers around the pick).
+#[derive(Debug, Clone, Copy)]
+struct LineOverPick {
+    span_s: f64,
+    line_span_s: f64,
+    same: bool,
+}
+
+/// Where `track` (the pick) spans less than [`PipelineConfig::radar_line_short_pick_s`] and a
+/// radar line in `detections` spans at least twice as long: the answer's points (the pick where
+/// it is and the line around it when the line passes the pick's middle within its gate, else
+/// the line alone) and how. `None` leaves the pick.
+fn line_over_short_pick(
+    track: &[Stamped<Point>],
+    detections: &[Detection],
+    cfg: &PipelineConfig,
+) -> Option<(Vec<Stamped<Point>>, LineOverPick)> {
+    let (lc, short_s) = (cfg.radar_line.as_ref()?, cfg.radar_line_short_pick_s?);
+    let (a, b) = (track.first()?, track.last()?);
+    let span_s = b.t.secs_since(a.t);
+    if span_s >= short_s {
+        return None;
+    }
+    let line = mmuav_track::find_radar_line(detections, lc)?;
+    let all = line_points(&line, detections, |_| true);
+    let line_span_s = match (all.first(), all.last()) {
+        (Some(x), Some(y)) => y.t.secs_since(x.t),
+        _ => 0.0,
+    };
+    if line_span_s < 2.0 * span_s.max(lc.pair_min_s) {
+        return None;
+    }
+    let mid = track.get(track.len() / 2)?;
+    let q = line.position(mid.t);
+    let same = (q - mid.value).norm() <= lc.gate_m.max(lc.gate_per_m * q.coords.norm());
+    let points = if same {
+        let mut around = line_points(&line, detections, |t| t < a.t || t > b.t);
+        around.extend_from_slice(track);
+        around.sort_by_key(|p| p.t);
+        around
+    } else {
+        all
+    };
+    Some((
+        points,
+        LineOverPick {
+            span_s,
+            line_span_s,
+            same,
+        },
+    ))
 }
 
 /// The second half of a run: track the detections `scored.keep` marks → complete, smooth and
@@ -284,50 +355,14 @@ pub fn finish_scored(
     };
     let mut track = chosen_track(&kept, cfg, |_| true, judging)?;
     drop(kept);
-    // A pick that spans only a moment against a radar target on a line over far longer (see
-    // `PipelineConfig::radar_line_short_pick_s`).
-    let mut line_over_pick = None;
-    if let (Some(lc), Some(short_s), Some(a), Some(b)) = (
-        &cfg.radar_line,
-        cfg.radar_line_short_pick_s,
-        track.first(),
-        track.last(),
-    ) {
-        let span = b.t.secs_since(a.t);
-        if span < short_s {
-            if let Some(line) = mmuav_track::find_radar_line(&scored.detections, lc) {
-                let times: Vec<Timestamp> = line
-                    .inliers
-                    .iter()
-                    .filter_map(|&i| scored.detections.get(i).map(|d| d.t))
-                    .collect();
-                let line_span = match (times.first(), times.last()) {
-                    (Some(&x), Some(&y)) => y.secs_since(x),
-                    _ => 0.0,
-                };
-                if line_span >= 2.0 * span.max(lc.pair_min_s) {
-                    // The same object when the line passes the pick's middle within its gate:
-                    // the pick where it is, the line around it; else the line alone.
-                    let mid = &track[track.len() / 2];
-                    let q = line.position(mid.t);
-                    let gate = lc.gate_m.max(lc.gate_per_m * q.coords.norm());
-                    let same = (q - mid.value).norm() <= gate;
-                    let (from, to) = (a.t, b.t);
-                    let mut joined: Vec<Stamped<Point>> = times
-                        .iter()
-                        .filter(|&&t| !same || t < from || t > to)
-                        .map(|&t| Stamped::new(t, line.position(t)))
-                        .collect();
-                    if same {
-                        joined.append(&mut track);
-                        joined.sort_by_key(|p| p.t);
-                    }
-                    track = joined;
-                    line_over_pick = Some((span, line_span, same));
-                }
-            }
+    // A pick that spans only a moment against a radar target on a line over far longer.
+    let line_over_pick = match line_over_short_pick(&track, &scored.detections, cfg) {
+        Some((points, how)) => {
+            track = points;
+            Some(how)
         }
-    }
+        None => None,
+    };
     // No pick (nothing confirmed, or only a fixed reflector): the last resort, over what the
     // classifier doubted (see `LastResort`), before the rig's origin.
     let mut relaxed = false;
@@ -347,10 +382,8 @@ pub fn finish_scored(
             let span = t.hit_span_s();
             span >= lr.min_span_s
                 && f64::from(t.hits()) >= lr.min_hit_rate_hz * span
-                && t.mean_hit_position().is_some_and(|p| {
-                    let floor = ground.map_or(0.0, |g| g.height_at(p.x, p.y));
-                    p.z - floor >= lr.min_height_m
-                })
+                && t.mean_hit_position()
+                    .is_some_and(|p| height_above(ground, &p) >= lr.min_height_m)
         };
         track = chosen_track(&all, &relaxed_cfg, airborne, judging)?;
         relaxed = !track.is_empty();
@@ -360,12 +393,7 @@ pub fn finish_scored(
     let mut on_line = None;
     if let (true, Some(lc)) = (track.is_empty(), &cfg.radar_line) {
         if let Some(line) = mmuav_track::find_radar_line(&scored.detections, lc) {
-            track = line
-                .inliers
-                .iter()
-                .filter_map(|&i| scored.detections.get(i))
-                .map(|d| Stamped::new(d.t, line.position(d.t)))
-                .collect();
+            track = line_points(&line, &scored.detections, |_| true);
             on_line = Some(line.inliers.len());
         }
     }
@@ -376,10 +404,12 @@ pub fn finish_scored(
     if relaxed && fallback.is_none() {
         fallback = Some("no track picked: the last-resort pass's track in the air".to_string());
     }
-    if let (Some((span, line_span, same)), None) = (line_over_pick, &fallback) {
+    if let (Some(how), None) = (line_over_pick, &fallback) {
         fallback = Some(format!(
-            "the pick spans {span:.1} s: a radar target on a line over {line_span:.1} s answers{}",
-            if same { " around it" } else { " instead" }
+            "the pick spans {:.1} s: a radar target on a line over {:.1} s answers{}",
+            how.span_s,
+            how.line_span_s,
+            if how.same { " around it" } else { " instead" }
         ));
     }
     if let (Some(n), None) = (on_line, &fallback) {

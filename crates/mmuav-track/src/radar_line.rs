@@ -9,11 +9,12 @@
 //! ground. So a line counts only when it moves and lies in the air from end to end.
 //!
 //! [`find_radar_line`] draws pairs of returns 1-4 s apart among those high enough (a seeded
-//! ChaCha stream, so the search is deterministic), takes the line through each pair, counts the returns within a
-//! gate of it (at most one per radar message, the nearest), refits the line to those by least
-//! squares twice, and keeps the line least likely by chance that passes [`RadarLineConfig`];
-//! chance is the clutter about the line, counted in the shell from one to three gates and
-//! scaled to the gate's volume.
+//! ChaCha stream, so the search is deterministic), takes the line through each pair, counts
+//! the returns within a gate of it (at most one per radar message, the nearest), refits the
+//! line to those by least squares twice, and keeps the line least likely by chance that passes
+//! [`RadarLineConfig`]; chance is the clutter about the line, counted in the shell from one to
+//! three gates and scaled to the gate's volume.
+//!
 //! Written here because the sample consensus needs this gate (growing with range, one return
 //! per message) and time as the line's parameter, which no RANSAC crate offers.
 
@@ -41,13 +42,13 @@ pub struct RadarLineConfig {
     pub min_z_m: f64,
     /// The least inliers, and the least time between the first and the last, seconds.
     pub min_inliers: usize,
+    pub min_span_s: f64,
     /// The inliers are at most this likely by chance (log10 of a probability): a Poisson count
     /// with the clutter's expected share of the gate as its mean, estimated from the returns
     /// between one and three gates from the line (a local constant-false-alarm test: far out
     /// the gate is wide and catches clutter by chance). The best of thousands of hypotheses is
     /// kept, so the bound is far below one in thousands.
     pub max_chance_log10: f64,
-    pub min_span_s: f64,
     /// The seed of the sample stream.
     pub seed: u64,
 }
@@ -222,17 +223,19 @@ pub fn find_radar_line(detections: &[Detection], cfg: &RadarLineConfig) -> Optio
         // The line is in the air over its whole span (it is straight: its ends say so).
         let low_z = h.at(radar[a].0).z.min(h.at(radar[b].0).z);
         let speed = h.v.norm();
+        if ks.len() < cfg.min_inliers
+            || span < cfg.min_span_s
+            || low_z < cfg.min_z_m
+            || !(cfg.min_speed_mps..=cfg.max_speed_mps).contains(&speed)
+        {
+            continue;
+        }
         // The clutter's share of the gate: the returns around the line (one added, so that
         // an empty shell still says something), scaled by the volumes (the gate's sphere is
         // 1/26 of the shell from one to three gates).
         let chance = (around as f64 + 1.0) / 26.0;
         let log10_p = poisson_tail_log10(ks.len(), chance);
-        if ks.len() < cfg.min_inliers
-            || log10_p > cfg.max_chance_log10
-            || span < cfg.min_span_s
-            || low_z < cfg.min_z_m
-            || !(cfg.min_speed_mps..=cfg.max_speed_mps).contains(&speed)
-        {
+        if log10_p > cfg.max_chance_log10 {
             continue;
         }
         // The least likely by chance; the first drawn keeps a tie.
