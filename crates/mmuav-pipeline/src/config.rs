@@ -141,6 +141,17 @@ pub const FUSED_AIRBORNE_MIN_Z_M: f64 = 15.0;
 /// origin; the rest of the 660 kept their answers.
 pub const FUSED_LOW_STILL_RADAR_IS_NO_PICK: bool = true;
 
+/// The fused methods let a still pick lower than [`FUSED_AIRBORNE_MIN_Z_M`] give way to a
+/// moving lidar track in the air with [`FUSED_RADAR_MOVING_RIVAL_MIN_HITS`] vouched lidar hits
+/// over [`FUSED_RADAR_MOVING_RIVAL_MIN_S`]
+/// ([`mmuav_track::SelectionConfig::low_still_gives_way_to_airborne_lidar`]): the radar rule's
+/// reasoning for whatever saw the pick. No new threshold. Development: on the 40 development
+/// splits (the 33 of [`FUSED_LOW_STILL_RADAR_IS_NO_PICK`], `harbour` seed 20262101 and the six
+/// of seed 20262201+k) it changes one sequence of 790 (`harbour` seq0008: a post the Mid-360
+/// saw 67 times, all vouched, at the rig's height, against the UAV the Avia followed 21 m
+/// overhead, 714 -> 0.02 m²; the split 64.7 -> 40.9).
+pub const FUSED_LOW_STILL_GIVES_WAY_TO_AIRBORNE_LIDAR: bool = true;
+
 /// The fused tracker scores radar hits against clutter uniform in range and angle, its rate
 /// estimated per sequence from the radar's own detections (`mmuav_track::clutter`): near the
 /// rig, in dense radar clutter, a radar return is worth less and a coasting track takes it less
@@ -487,6 +498,8 @@ impl PipelineConfig {
             tracker.selection.radar_trend_min_m = FUSED_RADAR_TREND_MIN_M;
             tracker.selection.airborne_min_z_m = FUSED_AIRBORNE_MIN_Z_M;
             tracker.selection.low_still_radar_is_no_pick = FUSED_LOW_STILL_RADAR_IS_NO_PICK;
+            tracker.selection.low_still_gives_way_to_airborne_lidar =
+                FUSED_LOW_STILL_GIVES_WAY_TO_AIRBORNE_LIDAR;
             if FUSED_RADAR_CLUTTER {
                 tracker.radar_clutter = Some(mmuav_track::clutter::RadarClutterConfig::default());
             }

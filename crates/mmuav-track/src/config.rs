@@ -88,6 +88,16 @@ pub struct SelectionConfig {
     /// without the hysteresis.
     #[serde(default)]
     pub lidar_rival_min_score: f64,
+    /// Where the pick is a still track (by [`SelectionConfig::radar_still_per_m`], whatever
+    /// saw it) lower than [`SelectionConfig::airborne_min_z_m`], a moving lidar track in the
+    /// air (its hits on average at least that high) with at least
+    /// [`SelectionConfig::radar_moving_rival_min_hits`] vouched lidar hits
+    /// ([`SelectionConfig::lidar_rival_min_score`]) over at least
+    /// [`SelectionConfig::radar_moving_rival_min_s`] takes its place: a post or a crate that the
+    /// classifier took for a UAV all sequence long against the UAV the other lidar followed
+    /// overhead. Off by default.
+    #[serde(default)]
+    pub low_still_gives_way_to_airborne_lidar: bool,
 }
 
 impl SelectionConfig {
@@ -106,6 +116,24 @@ impl SelectionConfig {
     pub fn sustained(&self, track: &crate::Track) -> bool {
         track.hits() >= self.radar_moving_rival_min_hits
             && track.hit_span_s() >= self.radar_moving_rival_min_s
+    }
+
+    /// Whether `track`'s hits lie on average lower than [`SelectionConfig::airborne_min_z_m`]
+    /// (never when the rule is off).
+    pub fn low(&self, track: &crate::Track) -> bool {
+        self.airborne_min_z_m > 0.0
+            && track
+                .mean_hit_position()
+                .is_some_and(|p| p.z < self.airborne_min_z_m)
+    }
+
+    /// Whether `track`'s hits lie on average at least [`SelectionConfig::airborne_min_z_m`]
+    /// high (never when the rule is off).
+    pub fn airborne(&self, track: &crate::Track) -> bool {
+        self.airborne_min_z_m > 0.0
+            && track
+                .mean_hit_position()
+                .is_some_and(|p| p.z >= self.airborne_min_z_m)
     }
 
     /// Whether `track` spans less than [`SelectionConfig::min_extent_m`].
@@ -144,18 +172,27 @@ impl SelectionConfig {
         if self.lidar_rival_min_score <= 0.0 {
             return has_lidar_hits(track) && self.moves_by_share(track);
         }
-        let vouched = |s: &crate::TrackStep| match &s.kind {
+        self.vouched_lidar_hits(track) >= 3
+            && track
+                .range_and_spread_of(|s| self.vouched(s))
+                .is_some_and(|(range, spread)| spread >= self.radar_still_per_m * range)
+    }
+
+    /// How many of `track`'s hits a lidar gave whose detection scored at least
+    /// [`SelectionConfig::lidar_rival_min_score`].
+    pub fn vouched_lidar_hits(&self, track: &crate::Track) -> usize {
+        track.steps().iter().filter(|s| self.vouched(s)).count()
+    }
+
+    fn vouched(&self, step: &crate::TrackStep) -> bool {
+        match &step.kind {
             crate::StepKind::Hit {
                 sensor,
                 detection_score,
                 ..
             } => sensor.is_lidar() && *detection_score >= self.lidar_rival_min_score,
             crate::StepKind::Miss => false,
-        };
-        track.steps().iter().filter(|s| vouched(s)).count() >= 3
-            && track
-                .range_and_spread_of(vouched)
-                .is_some_and(|(range, spread)| spread >= self.radar_still_per_m * range)
+        }
     }
 
     /// Whether the RMS spread of `track`'s hit positions is at least
@@ -187,6 +224,7 @@ impl Default for SelectionConfig {
             airborne_min_z_m: 0.0,
             low_still_radar_is_no_pick: false,
             lidar_rival_min_score: 0.0,
+            low_still_gives_way_to_airborne_lidar: false,
         }
     }
 }

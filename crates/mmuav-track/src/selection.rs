@@ -12,7 +12,9 @@
 //!   significant drift of its measured range, [`SelectionConfig::radar_trend_t`]), else, when
 //!   it lies low ([`SelectionConfig::airborne_min_z_m`]), to the best such still radar-only
 //!   track higher up; a low one that none of these stands against is no pick at all where
-//!   [`SelectionConfig::low_still_radar_is_no_pick`] says so.
+//!   [`SelectionConfig::low_still_radar_is_no_pick`] says so; any low still pick gives way to
+//!   a sustained moving lidar track in the air, vouched for by the classifier, where
+//!   [`SelectionConfig::low_still_gives_way_to_airborne_lidar`] says so.
 //! * [`stitch`]: from a seed track, repeatedly joins the confirmed fragment that starts after
 //!   the chain's last hit (or ends before its first step) within `max_gap_s`, whose boundary
 //!   state agrees with the chain's predicted by the motion model within a chi-square gate;
@@ -46,6 +48,7 @@ where
     let mut best_lidar_moving: Option<&Track> = None;
     let mut best_radar_moving: Option<&Track> = None;
     let mut best_airborne_still: Option<&Track> = None;
+    let mut best_airborne_lidar: Option<&Track> = None;
     let better = |cand: &Track, cur: Option<&Track>| match cur {
         None => true,
         Some(c) => cand.score() > c.score() || (cand.score() == c.score() && cand.id() < c.id()),
@@ -60,8 +63,7 @@ where
         if selection.airborne_min_z_m > 0.0
             && selection.is_still_radar(t)
             && selection.sustained(t)
-            && t.mean_hit_position()
-                .is_some_and(|p| p.z >= selection.airborne_min_z_m)
+            && selection.airborne(t)
             && better(t, best_airborne_still)
         {
             best_airborne_still = Some(t);
@@ -72,6 +74,15 @@ where
             }
             if selection.lidar_moves(t) && better(t, best_lidar_moving) {
                 best_lidar_moving = Some(t);
+            }
+            if selection.low_still_gives_way_to_airborne_lidar
+                && selection.lidar_moves(t)
+                && selection.airborne(t)
+                && t.hit_span_s() >= selection.radar_moving_rival_min_s
+                && selection.vouched_lidar_hits(t) >= selection.radar_moving_rival_min_hits as usize
+                && better(t, best_airborne_lidar)
+            {
+                best_airborne_lidar = Some(t);
             }
             if selection.radar_moving_rival_min_hits > 0
                 && !crate::config::has_lidar_hits(t)
@@ -85,9 +96,7 @@ where
     }
     match best_moving.or(best_any) {
         Some(t) if selection.is_still_radar(t) => {
-            let low = selection.airborne_min_z_m > 0.0
-                && t.mean_hit_position()
-                    .is_some_and(|p| p.z < selection.airborne_min_z_m);
+            let low = selection.low(t);
             let rival = best_lidar_moving.or(best_radar_moving).or(if low {
                 best_airborne_still
             } else {
@@ -98,6 +107,13 @@ where
             } else {
                 rival.or(Some(t))
             }
+        }
+        Some(t)
+            if selection.low_still_gives_way_to_airborne_lidar
+                && !selection.moves_by_share(t)
+                && selection.low(t) =>
+        {
+            best_airborne_lidar.or(Some(t))
         }
         other => other,
     }

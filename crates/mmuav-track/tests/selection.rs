@@ -275,3 +275,49 @@ fn a_lidar_rival_carried_by_doubted_hits_is_no_rival_when_asked() {
     assert!(!vouched.lidar_moves(&tracks[1]));
     assert_eq!(best_track(&tracks, &vouched).unwrap().id(), TrackId(1));
 }
+
+#[test]
+fn a_low_still_lidar_pick_gives_way_to_a_moving_lidar_track_in_the_air_when_asked() {
+    // A post 9 m from the rig at the Mid-360's height that the classifier took for a UAV all
+    // sequence long (98 hits, capped score), against the UAV the Avia followed 21 m overhead
+    // (33 hits over 3.2 s, moving 8 m), scoring less.
+    let post = track(1, Sensor::Lidar360, 98, 400.0, |k| {
+        Point::new(3.8, 8.4 + 0.02 * ((k as f64) * 1.3).sin(), -0.5)
+    });
+    let uav = track(2, Sensor::Avia, 33, 324.0, |k| {
+        Point::new(0.4, -4.8 - 0.22 * k as f64, 21.3 - 0.1 * k as f64)
+    });
+    let asked = SelectionConfig {
+        low_still_gives_way_to_airborne_lidar: true,
+        lidar_rival_min_score: 0.5,
+        ..full_rule()
+    };
+    let tracks = vec![post.clone(), uav.clone()];
+    assert_eq!(best_track(&tracks, &full_rule()).unwrap().id(), TrackId(1));
+    assert_eq!(best_track(&tracks, &asked).unwrap().id(), TrackId(2));
+    // A UAV hovering low near the rig keeps its place against a bird overhead that the
+    // classifier vouched for in 14 frames only (fewer than the sustained rival's 15) ...
+    let bird: Vec<_> = uav.steps()[..14].to_vec();
+    let confirmed = Some(bird[2].t);
+    let bird = Track::from_history(TrackId(2), bird, 324.0, confirmed, None).unwrap();
+    assert_eq!(
+        best_track(&[post.clone(), bird], &asked).unwrap().id(),
+        TrackId(1)
+    );
+    // ... and against one that flies low (8 m up: not in the air by the height rule).
+    let low_flier = track(2, Sensor::Avia, 33, 324.0, |k| {
+        Point::new(0.4, -4.8 - 0.22 * k as f64, 8.0)
+    });
+    assert_eq!(
+        best_track(&[post.clone(), low_flier], &asked).unwrap().id(),
+        TrackId(1)
+    );
+    // A still pick in the air keeps its place: the rule is about structures on the ground.
+    let high_hover = track(1, Sensor::Lidar360, 98, 400.0, |k| {
+        Point::new(3.8, 8.4 + 0.02 * ((k as f64) * 1.3).sin(), 18.0)
+    });
+    assert_eq!(
+        best_track(&[high_hover, uav], &asked).unwrap().id(),
+        TrackId(1)
+    );
+}
