@@ -217,10 +217,16 @@ pub enum Preset {
     /// that often start mid-flight. Added for the acceptance of issue 9 in stop 20, defined
     /// before anything ran on it; never used in development or training.
     Harbour,
+    /// A forest clearing: dense trees all round, branches and tree tops inside the Avia's cone,
+    /// foliage that gives the radar many false returns and dims its view of the UAV, birds in
+    /// the canopy, few people and no cars, flights that often take off next to the rig and
+    /// fly agile paths between the trees. Added for the acceptance of issue 9 in stop 21,
+    /// defined before anything ran on it; never used in development or training.
+    Forest,
 }
 
 impl Preset {
-    pub const ALL: [Preset; 9] = [
+    pub const ALL: [Preset; 10] = [
         Preset::Default,
         Preset::DenseRadar,
         Preset::Urban,
@@ -230,6 +236,7 @@ impl Preset {
         Preset::Coast,
         Preset::Airfield,
         Preset::Harbour,
+        Preset::Forest,
     ];
 
     /// Its name on the command line and in `world.json`.
@@ -244,6 +251,7 @@ impl Preset {
             Preset::Coast => "coast",
             Preset::Airfield => "airfield",
             Preset::Harbour => "harbour",
+            Preset::Forest => "forest",
         }
     }
 
@@ -337,6 +345,24 @@ impl Preset {
                 ("takeoff_near_rig_prob", 0.1),
                 ("agile_prob", 0.3),
                 ("dropout_prob", 0.22),
+            ],
+            Preset::Forest => &[
+                ("scene_density", 2.0),
+                ("avia_statics", 2.5),
+                ("birds", 4.0),
+                ("walkers", 1.0),
+                ("cars", 0.0),
+                ("radar_reflectors", 2.0),
+                ("radar_clutter_per_frame", 3.5),
+                ("radar_clutter_max_m", 120.0),
+                ("radar_multipath_prob", 0.15),
+                ("radar_pd_scale", 0.7),
+                ("radar_angle_sigma_deg", 2.2),
+                ("lidar_uav_reflect", 0.5),
+                ("takeoff_near_rig_prob", 0.5),
+                ("mid_flight_prob", 0.3),
+                ("agile_prob", 0.5),
+                ("dropout_prob", 0.1),
             ],
             Preset::Coast => &[
                 ("scene_density", 0.4),
@@ -562,6 +588,7 @@ mod tests {
             (Preset::Coast, 8),
             (Preset::Airfield, 8),
             (Preset::Harbour, 10),
+            (Preset::Forest, 7),
         ] {
             let cfg = p.apply(&SimConfig::default());
             let out = r.outside(&cfg);
