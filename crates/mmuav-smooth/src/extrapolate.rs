@@ -10,7 +10,9 @@
 //!   `window_s` seconds, its magnitude clamped to `max_speed`, and it decays exponentially with
 //!   time constant `tau_s`: `p(dt) = p_end + v tau (1 - exp(-dt / tau))`. Speed is therefore
 //!   always `<= max_speed` and the total excursion `<= max_speed * tau_s`; the prediction settles
-//!   instead of running away. Optionally `z >= ground_z`.
+//!   instead of running away. Optionally `z >= ground_z`: where the prediction reaches that
+//!   ground it stays at the touchdown point, across as well as up (a UAV on the ground does not
+//!   slide along it; before the first sample, it took off from there).
 //! * [`Extrapolation::Ar`]: AR(3) forecast per axis on the (regular) end samples, with the
 //!   stability guard of [`crate::ar`] (damped linear fallback).
 //!
@@ -251,6 +253,12 @@ impl Extrapolator {
             Model::Hold => self.anchor,
             Model::Linear { v } => self.anchor + v * dt,
             Model::Decaying { v, tau, ground_z } => {
+                // A UAV that reaches the ground stays where it touched down (before its first
+                // sample: it took off from there).
+                let dt = match ground_z {
+                    Some(g) => dt.min(touchdown_s(self.anchor.z, v.z, *tau, *g)),
+                    None => dt,
+                };
                 let mut p = self.anchor + v * (tau * (1.0 - (-dt / tau).exp()));
                 if let Some(g) = ground_z {
                     p.z = p.z.max(*g);
@@ -293,6 +301,25 @@ impl Extrapolator {
 
 /// Least-squares slope of the samples within `window_s` of the last one (at least the last
 /// two samples), in units per second.
+/// The time (seconds outwards from the end) at which the decaying extrapolation from height
+/// `z0` with vertical speed `vz` and time constant `tau` reaches `ground`: 0 where it starts
+/// on or below it and descends, infinite where it never gets there.
+fn touchdown_s(z0: f64, vz: f64, tau: f64, ground: f64) -> f64 {
+    if vz >= 0.0 || vz.is_nan() {
+        return f64::INFINITY;
+    }
+    if z0 <= ground {
+        return 0.0;
+    }
+    // z0 + vz tau (1 - exp(-dt / tau)) = ground
+    let f = (z0 - ground) / (-vz * tau);
+    if f >= 1.0 || f.is_nan() {
+        f64::INFINITY
+    } else {
+        -tau * (1.0 - f).ln()
+    }
+}
+
 fn end_velocity(tt: &[f64], pp: &[Point], window_s: f64) -> Vec3 {
     let n = tt.len();
     let t_end = tt[n - 1];

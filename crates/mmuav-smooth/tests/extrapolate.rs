@@ -143,3 +143,39 @@ fn rejects_bad_input() {
     let one = Extrapolator::new(&Extrapolation::Linear, &[0.0], &p[..1], Side::End).unwrap();
     assert_eq!(one.at(5.0), Point::origin());
 }
+
+#[test]
+fn a_uav_that_reaches_the_ground_stays_where_it_touched_down() {
+    // A take-off seen from 0.5 m above the ground (z = 0) on: climbing at 1 m/s while it
+    // drifts 3 m/s across. Before its first sample it sat where it left the ground, 0.5 s of
+    // flight back along its path, not 3 m/s further back along the ground.
+    let times: Vec<f64> = (0..20).map(|i| 4.0 + i as f64 * 0.1).collect();
+    let pts: Vec<Point> = times
+        .iter()
+        .map(|&t| Point::new(3.0 * (t - 4.0), 1.0, 0.5 + (t - 4.0)))
+        .collect();
+    let ex = Extrapolator::new(&bounded(10.0, Some(0.0)), &times, &pts, Side::Start).unwrap();
+    let at_rest = ex.at(0.0);
+    assert_eq!(at_rest.z, 0.0);
+    // 0.5 m down at a decaying 1 m/s takes a little over 0.5 s: about 1.6 m back across.
+    assert!(at_rest.x < -1.4 && at_rest.x > -2.0, "{at_rest:?}");
+    assert_eq!(ex.at(1.0), at_rest, "it rests, it does not slide");
+    // Without the ground it goes on back across and below it.
+    let free = Extrapolator::new(&bounded(10.0, None), &times, &pts, Side::Start).unwrap();
+    assert!(free.at(0.0).x < -3.0 && free.at(0.0).z < -0.5);
+    // A landing at the end is the same in forward time, and a flight that never comes down
+    // (climbing at the end) is unbounded across.
+    let land: Vec<Point> = pts.iter().rev().copied().collect();
+    let landed = Extrapolator::new(&bounded(10.0, Some(0.0)), &times, &land, Side::End).unwrap();
+    assert_eq!(landed.at(20.0), landed.at(30.0));
+    assert!(landed.at(20.0).z.abs() < 1e-9);
+    let up = Extrapolator::new(&bounded(10.0, Some(0.0)), &times, &pts, Side::End).unwrap();
+    assert!(up.at(20.0).x > up.at(10.0).x);
+    // On or under the ground and coming down: it rests at once.
+    let low: Vec<Point> = pts
+        .iter()
+        .map(|p| Point::new(p.x, p.y, p.z - 0.6))
+        .collect();
+    let ex = Extrapolator::new(&bounded(10.0, Some(0.0)), &times, &low, Side::Start).unwrap();
+    assert_eq!(ex.at(0.0), Point::new(low[0].x, low[0].y, 0.0));
+}
