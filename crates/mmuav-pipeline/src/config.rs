@@ -152,6 +152,20 @@ pub const FUSED_LOW_STILL_RADAR_IS_NO_PICK: bool = true;
 /// overhead, 714 -> 0.02 m²; the split 64.7 -> 40.9).
 pub const FUSED_LOW_STILL_GIVES_WAY_TO_AIRBORNE_LIDAR: bool = true;
 
+/// The fused methods' reach join ([`mmuav_track::StitchConfig::reach_mps`]): fragments the
+/// constant-velocity gate keeps apart are joined where both boundary steps are lidar hits
+/// within 8 m/s times the gap plus 1 m and each scores at least a fifth of the other. A UAV
+/// that takes off next to the rig and climbs out of the Mid-360's view at several m/s, then
+/// met by the Avia, leaves the gate of its slower climb. Tuned on the 40 development splits
+/// of [`FUSED_LOW_STILL_GIVES_WAY_TO_AIRBORNE_LIDAR`] (after `forest`'s measurement, which
+/// showed two such climbs): 5 sequences better (agile seed 20261284 seq0015 11.1 -> 0.06,
+/// harbour seq0013 5.7 -> 0.02, unseen 20261285 seq0012 5.6 -> 0.02), none worse. 10 m/s
+/// joined a bird to a take-off (degraded 20262005 seq0005, 0.08 -> 117); without the score
+/// condition, 8 m/s joined walkers and birds in 5 sequences (up to 1.7 -> 108).
+pub const FUSED_STITCH_REACH_MPS: f64 = 8.0;
+pub const FUSED_STITCH_REACH_MARGIN_M: f64 = 1.0;
+pub const FUSED_STITCH_REACH_MIN_SCORE_RATIO: f64 = 0.2;
+
 /// The fused tracker scores radar hits against clutter uniform in range and angle, its rate
 /// estimated per sequence from the radar's own detections (`mmuav_track::clutter`): near the
 /// rig, in dense radar clutter, a radar return is worth less and a coasting track takes it less
@@ -498,6 +512,9 @@ impl PipelineConfig {
             tracker.selection.radar_trend_min_m = FUSED_RADAR_TREND_MIN_M;
             tracker.selection.airborne_min_z_m = FUSED_AIRBORNE_MIN_Z_M;
             tracker.selection.low_still_radar_is_no_pick = FUSED_LOW_STILL_RADAR_IS_NO_PICK;
+            tracker.stitching.reach_mps = FUSED_STITCH_REACH_MPS;
+            tracker.stitching.reach_margin_m = FUSED_STITCH_REACH_MARGIN_M;
+            tracker.stitching.reach_min_score_ratio = FUSED_STITCH_REACH_MIN_SCORE_RATIO;
             tracker.selection.low_still_gives_way_to_airborne_lidar =
                 FUSED_LOW_STILL_GIVES_WAY_TO_AIRBORNE_LIDAR;
             if FUSED_RADAR_CLUTTER {

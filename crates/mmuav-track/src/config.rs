@@ -244,6 +244,19 @@ pub struct StitchConfig {
     /// overlapping unsupported parts are then dropped. Empty: fragments never overlap.
     #[serde(default = "default_anchor_sensors")]
     pub anchor_sensors: SensorSet,
+    /// Where the gate refuses a join, the fragments are still joined when both boundary steps
+    /// are lidar hits no farther apart than this speed times the gap plus
+    /// [`StitchConfig::reach_margin_m`] (metres per second), and each fragment scores at least
+    /// [`StitchConfig::reach_min_score_ratio`] of the other: a UAV that climbs or turns
+    /// sharply leaves its constant-velocity gate, but not the reach of a UAV's speed. 0: off.
+    #[serde(default)]
+    pub reach_mps: f64,
+    /// The distance a reach join allows on top of the speed's, metres.
+    #[serde(default)]
+    pub reach_margin_m: f64,
+    /// The least share of the other fragment's score each fragment of a reach join has.
+    #[serde(default)]
+    pub reach_min_score_ratio: f64,
 }
 
 fn default_anchor_sensors() -> SensorSet {
@@ -256,6 +269,9 @@ impl Default for StitchConfig {
             gate: 16.27,
             max_gap_s: 5.0,
             anchor_sensors: default_anchor_sensors(),
+            reach_mps: 0.0,
+            reach_margin_m: 0.0,
+            reach_min_score_ratio: 0.0,
         }
     }
 }

@@ -21,7 +21,9 @@
 //!   the closest such fragment wins. Fragments that overlap in time are joined too when only
 //!   their parts unsupported by the anchor sensors (the lidars by default) overlap: the
 //!   earlier one then ends at its last lidar hit, the later one starts at its first (a track
-//!   born from a radar return elsewhere that took over the target keeps no wrong head).
+//!   born from a radar return elsewhere that took over the target keeps no wrong head). Where
+//!   the gate refuses, [`StitchConfig::reach_mps`] may still join two lidar-bounded fragments
+//!   of like score that a UAV's speed connects (a sharp climb or turn leaves the gate).
 
 use nalgebra::Cholesky;
 use serde::{Deserialize, Serialize};
@@ -199,7 +201,22 @@ fn join(
             return None;
         }
         let d2 = boundary_distance(model, end, first)?;
-        (d2 <= cfg.gate).then_some(Join { d2, a_to, b_from })
+        let within_reach = || {
+            let lidar = |t: &Track, i: usize| {
+                t.steps().get(i).is_some_and(
+                    |s| matches!(s.kind, StepKind::Hit { sensor, .. } if sensor.is_lidar()),
+                )
+            };
+            let (sa, sb) = (a.0.score().max(0.0), b.0.score().max(0.0));
+            let reach = cfg.reach_mps * first.t.secs_since(end.t) + cfg.reach_margin_m;
+            cfg.reach_mps > 0.0
+                && lidar(a.0, a_to)
+                && lidar(b.0, b_from)
+                && sb >= cfg.reach_min_score_ratio * sa
+                && sa >= cfg.reach_min_score_ratio * sb
+                && (first.position() - end.position()).norm() <= reach
+        };
+        (d2 <= cfg.gate || within_reach()).then_some(Join { d2, a_to, b_from })
     };
     try_join(a.1.last_hit, 0).or_else(|| {
         let (a_to, b_from) = (a.1.core_last, b.1.core_first);

@@ -479,6 +479,92 @@ fn fragments_are_stitched_and_decoys_are_not() {
     assert_eq!(smooth.points.len(), stitched.points.len());
 }
 
+/// A take-off next to the rig: the Mid-360 follows a 1 m/s climb to 5.7 m (0-4.9 s), the UAV
+/// then climbs at 6.5 m/s out of its view, and the Avia follows it from 10.4 m up (5.6-9.9 s).
+/// The constant-velocity gate keeps the two fragments apart; the reach join (8 m/s times the
+/// 0.7 s gap plus 1 m) puts them together. A bird that the Avia follows from 20 m away over
+/// the same time is out of reach.
+#[test]
+fn a_sharp_climb_is_joined_within_a_uavs_reach() {
+    let mut rng = ChaCha8Rng::seed_from_u64(29);
+    let climb = |t: f64| Point::new(4.1, -5.6, 5.7 * t / 4.9);
+    let fly = |t: f64| {
+        Point::new(
+            4.1 + 0.9 * (t - 5.6),
+            -5.6 + 1.3 * (t - 5.6),
+            10.4 + 1.4 * (t - 5.6),
+        )
+    };
+    let bird = |t: f64| Point::new(-12.0 + 1.0 * (t - 5.6), 8.0, 14.0);
+    let mut dets = Vec::new();
+    for k in 0..100 {
+        let t = k * DT;
+        let ts = secs_of(t);
+        if ts <= 4.9 {
+            dets.push(det(t, noisy(&mut rng, climb(ts), 0.05), Sensor::Lidar360));
+        } else if ts >= 5.6 {
+            dets.push(det(
+                t + 10_000,
+                noisy(&mut rng, fly(ts), 0.05),
+                Sensor::Avia,
+            ));
+        }
+        // A static beacon keeps scans coming during the gap.
+        dets.push(det(
+            t + 20_000,
+            noisy(&mut rng, Point::new(-80.0, -80.0, 3.0), 0.1),
+            Sensor::Radar,
+        ));
+    }
+    let birds: Vec<Detection> = (56..100)
+        .map(|k| {
+            let t = k * DT + 30_000;
+            det(t, noisy(&mut rng, bird(secs_of(t)), 0.05), Sensor::Avia)
+        })
+        .collect();
+    // The default selection sets the still beacon aside (it never moves 2 m).
+    let mut cfg = TrackerConfig::default();
+    let picked = |cfg: &TrackerConfig, dets: &[Detection]| {
+        let tracks = mmuav_track::track_detections(cfg.clone(), dets).unwrap();
+        common::picker(cfg)
+            .trajectory(&tracks, false)
+            .unwrap()
+            .unwrap()
+    };
+    let gated = picked(&cfg, &dets);
+    assert_eq!(
+        gated.track_ids.len(),
+        1,
+        "the gate alone joins: {:?}",
+        gated.track_ids
+    );
+    cfg.stitching.reach_mps = 8.0;
+    cfg.stitching.reach_margin_m = 1.0;
+    cfg.stitching.reach_min_score_ratio = 0.2;
+    let joined = picked(&cfg, &dets);
+    assert_eq!(joined.track_ids.len(), 2, "{:?}", joined.track_ids);
+    let first = joined.points.first().unwrap();
+    let last = joined.points.last().unwrap();
+    assert!(
+        secs(first.t) < 0.2 && secs(last.t) > 9.8,
+        "{first:?} {last:?}"
+    );
+    // Only the bird after the Mid-360's fragment: out of reach, never joined.
+    let mut with_bird: Vec<Detection> = dets
+        .iter()
+        .filter(|d| d.sensor != Sensor::Avia)
+        .cloned()
+        .collect();
+    with_bird.extend(birds);
+    with_bird.sort_by_key(|d| d.t);
+    let alone = picked(&cfg, &with_bird);
+    assert_eq!(alone.track_ids.len(), 1, "{:?}", alone.track_ids);
+    assert!(alone
+        .points
+        .iter()
+        .all(|p| (p.position - climb(secs(p.t))).norm() < 1.0));
+}
+
 /// A lidar target 30 m up at 10 Hz whose detector is sure for 2 s and then doubts (score 0.01)
 /// for 3 s: with hysteresis its confirmed track lives on through the doubt; doubtful
 /// detections alone start nothing; a doubtful detection of a sensor that never vouched for the
