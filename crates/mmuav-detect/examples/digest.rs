@@ -92,6 +92,7 @@ fn main() {
             n_frames,
             hover_until,
             seed,
+            hover_base: common::HOVER_BASE,
         });
         let name = format!("scene{seed}");
         report(&name, &s.frames, &s.frames, &s.frames);

@@ -22,7 +22,9 @@
 //!    `free_min_height_m` above the ground estimate, and no part of it touches a ground voxel
 //!    or a persistent voxel below that height), and surrounded by empty space (no persistent
 //!    voxel, nor one at half the presence threshold, in a shell `free_clearance_m` wide
-//!    around it). Walls, trees, poles and buildings are large or reach the ground, so their
+//!    around it; the ground's own voxels do not count there, `free_clearance_ignores_ground`:
+//!    a UAV hovering low over open ground has the ground within that shell, and what stands
+//!    on the ground touches it). Walls, trees, poles and buildings are large or reach the ground, so their
 //!    components never qualify. With `keep_free_objects` (default) free-floating components are
 //!    kept as foreground: a hovering UAV is never suppressed; a genuinely fixed floating object
 //!    (rare) is left for the classifier, which sees it never move.
@@ -73,6 +75,10 @@ pub struct BackgroundConfig {
     pub free_max_extent_m: f64,
     /// Empty space required around a free-floating component, metres.
     pub free_clearance_m: f64,
+    /// The ground's own voxels (bottom below the ground height plus `ground_band_m`) do not
+    /// count against that empty space: a UAV hovering 1.5 m above open ground has the ground
+    /// within its clearance, and what stands on the ground is kept out by the height rule.
+    pub free_clearance_ignores_ground: bool,
     /// Least height of a free-floating component's bottom above the ground, metres.
     pub free_min_height_m: f64,
     /// Estimate the ground from these frames (off for a sky-facing sensor; give it another
@@ -104,6 +110,7 @@ impl Default for BackgroundConfig {
             keep_free_objects: true,
             free_max_extent_m: 1.6,
             free_clearance_m: 1.2,
+            free_clearance_ignores_ground: true,
             free_min_height_m: 0.8,
             estimate_ground: true,
             ground_cell_m: 2.0,
@@ -770,6 +777,12 @@ fn free_floating(
         let gz = ground.map_or(f64::NEG_INFINITY, |g| g.height_at(cx, cy));
         bottom >= gz + cfg.free_min_height_m
     };
+    // A voxel the ground's returns fall in: its bottom below the ground's band.
+    let on_ground = |c: [i64; 3]| -> bool {
+        let Some(g) = ground else { return false };
+        let (cx, cy) = centre_xy(c, size);
+        (c[2] as f64 * size) < g.height_at(cx, cy) + cfg.ground_band_m
+    };
     let mut visited = vec![false; vox.keys.len()];
     let mut comp = Component::default();
     let (mut n_obj, mut n_vox) = (0usize, 0usize);
@@ -782,7 +795,9 @@ fn free_floating(
         comp.gather(start, (&vox.keys, nbrs), flags, &mut visited, elevated);
         if comp.grounded
             || (0..3).any(|a| comp.hi[a] - comp.lo[a] + 1 > max_cells.max(1))
-            || !shell_is_clear((comp.lo, comp.hi), margin, vox, shell_need)
+            || !shell_is_clear((comp.lo, comp.hi), margin, vox, shell_need, |c| {
+                cfg.free_clearance_ignores_ground && on_ground(c)
+            })
         {
             continue;
         }
@@ -865,6 +880,7 @@ fn shell_is_clear(
     margin: i64,
     vox: &Voxels,
     shell_need: u32,
+    skip: impl Fn([i64; 3]) -> bool,
 ) -> bool {
     for x in lo[0] - margin..=hi[0] + margin {
         for y in lo[1] - margin..=hi[1] + margin {
@@ -875,7 +891,7 @@ fn shell_is_clear(
                     && y <= hi[1] + 1
                     && z >= lo[2] - 1
                     && z <= hi[2] + 1;
-                if inner {
+                if inner || skip([x, y, z]) {
                     continue;
                 }
                 // Past the key range, or never hit: no voxel there.

@@ -94,6 +94,39 @@ fn a_uav_hovering_the_whole_sequence_is_kept_as_a_free_object() {
 }
 
 #[test]
+fn a_uav_hovering_low_over_open_ground_is_kept_as_a_free_object() {
+    // 1.5 m over ground the Mid-360 sees, all sequence long: the ground lies within the
+    // clearance the free-object rule asks for.
+    let s = scene(&SceneSpec {
+        hover_until: usize::MAX,
+        hover_base: Point::new(-14.0, -7.0, GROUND_Z + 1.5),
+        seed: 3,
+        ..SceneSpec::default()
+    });
+    let cfg = BackgroundConfig::default();
+    let m = model_of(&s.frames, &cfg);
+    let all = |_: &Point| true;
+    let r = suppression(&m, &s.frames, &s.labels, Src::HoverUav, all);
+    assert!(r <= 0.10, "low hovering UAV: {:.1}% suppressed", 100.0 * r);
+    for src in [Src::Ground, Src::Wall, Src::Tree] {
+        assert!(
+            suppression(&m, &s.frames, &s.labels, src, all) >= 0.95,
+            "{src:?}"
+        );
+    }
+    // Counting the ground against the clearance takes the UAV for structure.
+    let counted = model_of(
+        &s.frames,
+        &BackgroundConfig {
+            free_clearance_ignores_ground: false,
+            ..cfg
+        },
+    );
+    let r = suppression(&counted, &s.frames, &s.labels, Src::HoverUav, all);
+    assert!(r >= 0.9, "{:.1}%", 100.0 * r);
+}
+
+#[test]
 fn nan_and_padding_points_are_skipped() {
     let mut s = scene(&SceneSpec {
         n_frames: 30,

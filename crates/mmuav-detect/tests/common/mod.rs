@@ -42,6 +42,8 @@ pub struct SceneSpec {
     pub n_frames: usize,
     /// The hovering UAV holds still for frames `0..hover_until`, then flies off.
     pub hover_until: usize,
+    /// Where it hovers.
+    pub hover_base: Point,
     pub seed: u64,
 }
 
@@ -50,6 +52,7 @@ impl Default for SceneSpec {
         Self {
             n_frames: 80,
             hover_until: 50,
+            hover_base: HOVER_BASE,
             seed: 1,
         }
     }
@@ -64,8 +67,10 @@ pub fn moving_uav_at(k: usize) -> Point {
     )
 }
 
-pub fn hover_at(k: usize, hover_until: usize) -> Point {
-    let base = Point::new(-4.0, -7.0, 2.5);
+/// Where the hovering UAV of the default scene hovers (no ground returns under it).
+pub const HOVER_BASE: Point = Point::new(-4.0, -7.0, 2.5);
+
+pub fn hover_at(k: usize, hover_until: usize, base: Point) -> Point {
     if k < hover_until {
         base
     } else {
@@ -212,7 +217,7 @@ pub fn scene(spec: &SceneSpec) -> Scene {
         moving.push(m);
         blob(&mut rng, (m, 0.25, 12), Src::MovingUav, &mut f);
         // Hovering UAV.
-        let h = hover_at(k, spec.hover_until);
+        let h = hover_at(k, spec.hover_until, spec.hover_base);
         hover.push(h);
         blob(&mut rng, (h, 0.25, 12), Src::HoverUav, &mut f);
         walkers(&mut rng, k, &mut f);
