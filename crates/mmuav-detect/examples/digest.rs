@@ -93,6 +93,7 @@ fn main() {
             hover_until,
             seed,
             hover_base: common::HOVER_BASE,
+            hover_shift: None,
         });
         let name = format!("scene{seed}");
         report(&name, &s.frames, &s.frames, &s.frames);

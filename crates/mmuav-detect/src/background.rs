@@ -24,7 +24,9 @@
 //!    voxel, nor one at half the presence threshold, in a shell `free_clearance_m` wide
 //!    around it; the ground's own voxels do not count there, `free_clearance_ignores_ground`:
 //!    a UAV hovering low over open ground has the ground within that shell, and what stands
-//!    on the ground touches it). Walls, trees, poles and buildings are large or reach the ground, so their
+//!    on the ground touches it; a shell voxel counts only in the time blocks in which the
+//!    component was hit too, `free_clearance_same_time`: the spot a UAV hovered at before it
+//!    moved on is not structure around it). Walls, trees, poles and buildings are large or reach the ground, so their
 //!    components never qualify. With `keep_free_objects` (default) free-floating components are
 //!    kept as foreground: a hovering UAV is never suppressed; a genuinely fixed floating object
 //!    (rare) is left for the classifier, which sees it never move.
@@ -79,6 +81,10 @@ pub struct BackgroundConfig {
     /// count against that empty space: a UAV hovering 1.5 m above open ground has the ground
     /// within its clearance, and what stands on the ground is kept out by the height rule.
     pub free_clearance_ignores_ground: bool,
+    /// A voxel counts against that empty space only for the time blocks in which the
+    /// component was hit too: structure around a fixed object is there while the object is,
+    /// the spot a UAV hovered at before it moved on 1.5 m is not.
+    pub free_clearance_same_time: bool,
     /// Least height of a free-floating component's bottom above the ground, metres.
     pub free_min_height_m: f64,
     /// Estimate the ground from these frames (off for a sky-facing sensor; give it another
@@ -111,6 +117,7 @@ impl Default for BackgroundConfig {
             free_max_extent_m: 1.6,
             free_clearance_m: 1.2,
             free_clearance_ignores_ground: true,
+            free_clearance_same_time: true,
             free_min_height_m: 0.8,
             estimate_ground: true,
             ground_cell_m: 2.0,
@@ -795,9 +802,21 @@ fn free_floating(
         comp.gather(start, (&vox.keys, nbrs), flags, &mut visited, elevated);
         if comp.grounded
             || (0..3).any(|a| comp.hi[a] - comp.lo[a] + 1 > max_cells.max(1))
-            || !shell_is_clear((comp.lo, comp.hi), margin, vox, shell_need, |c| {
-                cfg.free_clearance_ignores_ground && on_ground(c)
-            })
+            || !shell_is_clear(
+                (comp.lo, comp.hi),
+                margin,
+                vox,
+                shell_need,
+                if cfg.free_clearance_same_time {
+                    comp.members
+                        .iter()
+                        .filter_map(|&i| vox.accs.get(i))
+                        .fold(0u32, |m, a| m | a.blocks)
+                } else {
+                    u32::MAX
+                },
+                |c| cfg.free_clearance_ignores_ground && on_ground(c),
+            )
         {
             continue;
         }
@@ -880,6 +899,7 @@ fn shell_is_clear(
     margin: i64,
     vox: &Voxels,
     shell_need: u32,
+    during: u32,
     skip: impl Fn([i64; 3]) -> bool,
 ) -> bool {
     for x in lo[0] - margin..=hi[0] + margin {
@@ -901,7 +921,7 @@ fn shell_is_clear(
                 if vox
                     .accs
                     .get(j as usize)
-                    .is_some_and(|a| a.blocks.count_ones() >= shell_need)
+                    .is_some_and(|a| (a.blocks & during).count_ones() >= shell_need)
                 {
                     return false;
                 }

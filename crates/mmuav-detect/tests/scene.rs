@@ -5,7 +5,7 @@
 mod common;
 
 use common::{scene, SceneSpec, Src, GROUND_Z};
-use mmuav_core::{Point, Sensor, Stamped};
+use mmuav_core::{Point, Sensor, Stamped, Vec3};
 use mmuav_detect::{
     detect_candidates, BackgroundConfig, BackgroundModel, DetectConfig, Emit, WindowClusterer,
     WindowConfig,
@@ -124,6 +124,40 @@ fn a_uav_hovering_low_over_open_ground_is_kept_as_a_free_object() {
     );
     let r = suppression(&counted, &s.frames, &s.labels, Src::HoverUav, all);
     assert!(r >= 0.9, "{:.1}%", 100.0 * r);
+}
+
+#[test]
+fn a_uav_that_hovers_at_two_nearby_spots_is_kept_at_both() {
+    // 3 s at one spot, then 5 s at another 1.6 m away: the first spot lies within the second
+    // one's clearance, but it was occupied before, not while the UAV hovered at the second.
+    let s = scene(&SceneSpec {
+        hover_until: usize::MAX,
+        hover_shift: Some((30, Vec3::new(-1.6, 0.3, 0.1))),
+        seed: 4,
+        ..SceneSpec::default()
+    });
+    let cfg = BackgroundConfig::default();
+    let m = model_of(&s.frames, &cfg);
+    let all = |_: &Point| true;
+    let r = suppression(&m, &s.frames, &s.labels, Src::HoverUav, all);
+    assert!(r <= 0.10, "two-spot hover: {:.1}% suppressed", 100.0 * r);
+    for src in [Src::Ground, Src::Wall, Src::Tree] {
+        assert!(
+            suppression(&m, &s.frames, &s.labels, src, all) >= 0.95,
+            "{src:?}"
+        );
+    }
+    // Counting the first spot against the second's clearance whenever it was hit takes the
+    // UAV at the second spot for structure.
+    let any_time = model_of(
+        &s.frames,
+        &BackgroundConfig {
+            free_clearance_same_time: false,
+            ..cfg
+        },
+    );
+    let r = suppression(&any_time, &s.frames, &s.labels, Src::HoverUav, all);
+    assert!(r >= 0.5, "{:.1}%", 100.0 * r);
 }
 
 #[test]

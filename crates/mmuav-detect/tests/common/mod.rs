@@ -44,6 +44,8 @@ pub struct SceneSpec {
     pub hover_until: usize,
     /// Where it hovers.
     pub hover_base: Point,
+    /// From this frame on it hovers this far from `hover_base` instead (a second hover spot).
+    pub hover_shift: Option<(usize, Vec3)>,
     pub seed: u64,
 }
 
@@ -53,6 +55,7 @@ impl Default for SceneSpec {
             n_frames: 80,
             hover_until: 50,
             hover_base: HOVER_BASE,
+            hover_shift: None,
             seed: 1,
         }
     }
@@ -217,7 +220,11 @@ pub fn scene(spec: &SceneSpec) -> Scene {
         moving.push(m);
         blob(&mut rng, (m, 0.25, 12), Src::MovingUav, &mut f);
         // Hovering UAV.
-        let h = hover_at(k, spec.hover_until, spec.hover_base);
+        let base = match spec.hover_shift {
+            Some((from, d)) if k >= from => spec.hover_base + d,
+            _ => spec.hover_base,
+        };
+        let h = hover_at(k, spec.hover_until, base);
         hover.push(h);
         blob(&mut rng, (h, 0.25, 12), Src::HoverUav, &mut f);
         walkers(&mut rng, k, &mut f);
