@@ -223,10 +223,16 @@ pub enum Preset {
     /// fly agile paths between the trees. Added for the acceptance of issue 9 in stop 21,
     /// defined before anything ran on it; never used in development or training.
     Forest,
+    /// A motorway verge: open ground with few buildings, dense traffic, gantries and signs
+    /// as radar reflectors, multipath off the road surface, a radar with coarse range, flights
+    /// that often start mid-flight, and sensor dropouts from the traffic's vibration. Added
+    /// for the acceptance of issue 9 in stop 21, after `forest`'s measurement, defined before
+    /// anything ran on it; never used in development or training.
+    Motorway,
 }
 
 impl Preset {
-    pub const ALL: [Preset; 10] = [
+    pub const ALL: [Preset; 11] = [
         Preset::Default,
         Preset::DenseRadar,
         Preset::Urban,
@@ -237,6 +243,7 @@ impl Preset {
         Preset::Airfield,
         Preset::Harbour,
         Preset::Forest,
+        Preset::Motorway,
     ];
 
     /// Its name on the command line and in `world.json`.
@@ -252,6 +259,7 @@ impl Preset {
             Preset::Airfield => "airfield",
             Preset::Harbour => "harbour",
             Preset::Forest => "forest",
+            Preset::Motorway => "motorway",
         }
     }
 
@@ -345,6 +353,26 @@ impl Preset {
                 ("takeoff_near_rig_prob", 0.1),
                 ("agile_prob", 0.3),
                 ("dropout_prob", 0.22),
+            ],
+            Preset::Motorway => &[
+                ("scene_density", 0.6),
+                ("walkers", 1.0),
+                ("cars", 5.0),
+                ("birds", 1.0),
+                ("radar_reflectors", 3.5),
+                ("radar_clutter_per_frame", 2.5),
+                ("radar_clutter_max_m", 200.0),
+                ("radar_multipath_prob", 0.35),
+                ("radar_range_sigma_m", 0.6),
+                ("radar_angle_sigma_deg", 1.8),
+                ("radar_empty_prob", 0.05),
+                ("radar_repeat_prob", 0.3),
+                ("avia_statics", 1.0),
+                ("lidar_uav_reflect", 0.6),
+                ("takeoff_near_rig_prob", 0.2),
+                ("mid_flight_prob", 0.5),
+                ("agile_prob", 0.3),
+                ("dropout_prob", 0.25),
             ],
             Preset::Forest => &[
                 ("scene_density", 2.0),
@@ -589,6 +617,7 @@ mod tests {
             (Preset::Airfield, 8),
             (Preset::Harbour, 10),
             (Preset::Forest, 7),
+            (Preset::Motorway, 7),
         ] {
             let cfg = p.apply(&SimConfig::default());
             let out = r.outside(&cfg);
