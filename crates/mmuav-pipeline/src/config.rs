@@ -166,6 +166,16 @@ pub const FUSED_STITCH_REACH_MPS: f64 = 8.0;
 pub const FUSED_STITCH_REACH_MARGIN_M: f64 = 1.0;
 pub const FUSED_STITCH_REACH_MIN_SCORE_RATIO: f64 = 0.2;
 
+/// The fused methods' speed cap on joins ([`mmuav_track::StitchConfig::max_speed_mps`]): no
+/// join implies a flight faster than the extrapolation's top speed
+/// ([`EXTRAPOLATION_MAX_SPEED_MPS`]) between the boundary steps, plus 3 m of their noise. Not
+/// tuned: found on `motorway` (after its measurement), where three radar returns 57 m out,
+/// confirmed as a track, were joined by their 2.5 s-wide gate to the UAV's track 44 m away
+/// (17 m/s; seq0002 155 -> 0.06 m², the split 7.62 -> 2.45). On the other development splits
+/// it changes nothing, nor does 8 m/s.
+pub const FUSED_STITCH_MAX_SPEED_MPS: f64 = EXTRAPOLATION_MAX_SPEED_MPS;
+pub const FUSED_STITCH_MAX_SPEED_MARGIN_M: f64 = 3.0;
+
 /// The fused tracker scores radar hits against clutter uniform in range and angle, its rate
 /// estimated per sequence from the radar's own detections (`mmuav_track::clutter`): near the
 /// rig, in dense radar clutter, a radar return is worth less and a coasting track takes it less
@@ -515,6 +525,8 @@ impl PipelineConfig {
             tracker.stitching.reach_mps = FUSED_STITCH_REACH_MPS;
             tracker.stitching.reach_margin_m = FUSED_STITCH_REACH_MARGIN_M;
             tracker.stitching.reach_min_score_ratio = FUSED_STITCH_REACH_MIN_SCORE_RATIO;
+            tracker.stitching.max_speed_mps = FUSED_STITCH_MAX_SPEED_MPS;
+            tracker.stitching.max_speed_margin_m = FUSED_STITCH_MAX_SPEED_MARGIN_M;
             tracker.selection.low_still_gives_way_to_airborne_lidar =
                 FUSED_LOW_STILL_GIVES_WAY_TO_AIRBORNE_LIDAR;
             if FUSED_RADAR_CLUTTER {

@@ -257,6 +257,16 @@ pub struct StitchConfig {
     /// The least share of the other fragment's score each fragment of a reach join has.
     #[serde(default)]
     pub reach_min_score_ratio: f64,
+    /// No join, by the gate or by reach, implies a faster flight than this between the
+    /// boundary steps: their distance stays within this speed times the gap plus
+    /// [`StitchConfig::max_speed_margin_m`] (metres per second). A short fragment far out has
+    /// a covariance so wide after a gap of seconds that its gate holds anything. 0: off.
+    #[serde(default)]
+    pub max_speed_mps: f64,
+    /// The distance the speed cap allows on top of its speed's, metres (the boundary steps'
+    /// noise).
+    #[serde(default)]
+    pub max_speed_margin_m: f64,
 }
 
 fn default_anchor_sensors() -> SensorSet {
@@ -272,6 +282,8 @@ impl Default for StitchConfig {
             reach_mps: 0.0,
             reach_margin_m: 0.0,
             reach_min_score_ratio: 0.0,
+            max_speed_mps: 0.0,
+            max_speed_margin_m: 0.0,
         }
     }
 }

@@ -200,6 +200,11 @@ fn join(
         if first.t <= end.t || first.t.secs_since(end.t) > cfg.max_gap_s {
             return None;
         }
+        let gap_s = first.t.secs_since(end.t);
+        let apart = (first.position() - end.position()).norm();
+        if cfg.max_speed_mps > 0.0 && apart > cfg.max_speed_mps * gap_s + cfg.max_speed_margin_m {
+            return None;
+        }
         let d2 = boundary_distance(model, end, first)?;
         let within_reach = || {
             let lidar = |t: &Track, i: usize| {
@@ -208,13 +213,13 @@ fn join(
                 )
             };
             let (sa, sb) = (a.0.score().max(0.0), b.0.score().max(0.0));
-            let reach = cfg.reach_mps * first.t.secs_since(end.t) + cfg.reach_margin_m;
+            let reach = cfg.reach_mps * gap_s + cfg.reach_margin_m;
             cfg.reach_mps > 0.0
                 && lidar(a.0, a_to)
                 && lidar(b.0, b_from)
                 && sb >= cfg.reach_min_score_ratio * sa
                 && sa >= cfg.reach_min_score_ratio * sb
-                && (first.position() - end.position()).norm() <= reach
+                && apart <= reach
         };
         (d2 <= cfg.gate || within_reach()).then_some(Join { d2, a_to, b_from })
     };

@@ -8,7 +8,7 @@
 mod common;
 
 use common::{det, hit_measurements, noisy, normal, secs};
-use mmuav_core::{Detection, Point, Sensor, Timestamp};
+use mmuav_core::{Detection, Point, Sensor, Timestamp, Vec3};
 use mmuav_track::{
     best_track, DeleteReason, Gate, SensorNoise, StepKind, TracePart, Track, TrackError,
     TrackStatus, Tracker, TrackerConfig,
@@ -659,4 +659,87 @@ fn deletion_ignores_scans_of_blind_sensors() {
 
 fn secs_of(t_us: i64) -> f64 {
     t_us as f64 / 1e6
+}
+
+/// A short fragment 57 m out ends at 0.8 s (clutter the tracker confirmed); a UAV the Avia
+/// follows starts 2.5 s later 44 m away. With a motion noise as loose as a far, short
+/// fragment's covariance after a gap of seconds, the gate holds the UAV, which would then
+/// have flown 17 m/s; the speed cap (12 m/s times the gap plus 3 m) keeps the clutter out.
+#[test]
+fn no_join_implies_a_flight_faster_than_a_uav() {
+    let mut rng = ChaCha8Rng::seed_from_u64(31);
+    let clutter = |t: f64| Point::new(-56.8 + 7.1 * t, -13.0 + 8.5 * t, 6.1 + 8.9 * t);
+    let uav = |t: f64| Point::new(-8.8 + 0.17 * (t - 3.3), -1.0 + 1.0 * (t - 3.3), 25.1);
+    let mut dets = Vec::new();
+    for k in 0..100 {
+        let t = k * DT;
+        let ts = secs_of(t);
+        if ts <= 0.85 {
+            dets.push(det(t, noisy(&mut rng, clutter(ts), 0.1), Sensor::Avia));
+        }
+        if ts >= 3.3 {
+            dets.push(det(
+                t + 10_000,
+                noisy(&mut rng, uav(ts), 0.05),
+                Sensor::Avia,
+            ));
+        }
+        // A static beacon keeps scans coming during the gap.
+        dets.push(det(
+            t + 20_000,
+            noisy(&mut rng, Point::new(-80.0, -80.0, 3.0), 0.1),
+            Sensor::Radar,
+        ));
+    }
+    let mut cfg = TrackerConfig::default();
+    cfg.stitching.gate = 1e4;
+    let picked = |cfg: &TrackerConfig| {
+        let tracks = mmuav_track::track_detections(cfg.clone(), &dets).unwrap();
+        common::picker(cfg)
+            .trajectory(&tracks, false)
+            .unwrap()
+            .unwrap()
+    };
+    let loose = picked(&cfg);
+    assert_eq!(
+        loose.track_ids.len(),
+        2,
+        "without the cap the loose gate joins the clutter: {:?}",
+        loose.track_ids
+    );
+    cfg.stitching.max_speed_mps = 12.0;
+    cfg.stitching.max_speed_margin_m = 3.0;
+    let capped = picked(&cfg);
+    assert_eq!(capped.track_ids.len(), 1, "{:?}", capped.track_ids);
+    assert!(capped
+        .points
+        .iter()
+        .all(|p| (p.position - uav(secs(p.t))).norm() < 1.0));
+    // A UAV's own pace across the same gap stays joinable under the cap.
+    let near: Vec<Detection> = dets
+        .iter()
+        .map(|d| {
+            let s = secs(d.t);
+            let mut d = d.clone();
+            if d.sensor == Sensor::Avia && s < 1.0 {
+                d.position =
+                    uav(3.3) + (d.position - clutter(s)) + Vec3::new(-2.0 * (3.3 - s), 0.0, 0.0);
+            }
+            d
+        })
+        .collect();
+    let tracks = mmuav_track::track_detections(cfg.clone(), &near).unwrap();
+    let joined = common::picker(&cfg)
+        .trajectory(&tracks, false)
+        .unwrap()
+        .unwrap();
+    let (first, last) = (
+        joined.points.first().unwrap(),
+        joined.points.last().unwrap(),
+    );
+    assert!(
+        secs(first.t) < 0.1 && secs(last.t) > 9.8,
+        "{:?}: {first:?} {last:?}",
+        joined.track_ids
+    );
 }
