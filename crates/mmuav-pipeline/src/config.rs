@@ -374,6 +374,12 @@ pub struct PipelineConfig {
     /// [`RADAR_LINE_SHORT_PICK_S`] with fusion.
     #[serde(default)]
     pub radar_line_short_pick_s: Option<f64>,
+    /// Where the pick has no lidar hit and the last-resort pass ([`PipelineConfig::last_resort`])
+    /// finds a track with lidar hits over at least this many times the pick's span, that track
+    /// answers: a radar track of a bird or of clutter against a UAV whose lidar returns the
+    /// classifier doubted all along. `None`: the last resort only where nothing was picked.
+    #[serde(default)]
+    pub last_resort_over_radar_pick: Option<f64>,
     /// When the models' track judge (`mmuav_learn::judge`), where they have one, overrules
     /// the picker's rules. `None`: never. Default [`JUDGE_VETO`] with fusion.
     #[serde(default)]
@@ -479,6 +485,14 @@ pub struct LastResort {
 /// it picked a bird 57 m up (14 hits over 6.9 s: 4380 against the origin's 270 m²); half the
 /// lidars' 10 Hz keeps such a glimpsed bird out. The 2 s is the radar rival's
 /// ([`FUSED_RADAR_MOVING_RIVAL_MIN_S`]).
+/// The fused methods' [`PipelineConfig::last_resort_over_radar_pick`]: twice the pick's span.
+/// Development (the 43 development splits, stop 22): one sequence changes, `agile` 20262203
+/// seq0009 (a radar track of 2.9 s against the UAV the Avia and the Mid-360 followed for
+/// 9.9 s, every return scored under 0.51: 1237 -> 0.10 m²). At 1.25 and 1.0 times, radar
+/// picks of 7.8-9.7 s gave way to lidar tracks of 9.9 s of something else (`harbour` seq0029
+/// 2.4 -> 14105, seq0025, `random` 20261260 seq0014).
+pub const FUSED_LAST_RESORT_OVER_RADAR_PICK: f64 = 2.0;
+
 pub const LAST_RESORT: LastResort = LastResort {
     threshold: 0.0,
     min_height_m: 5.0,
@@ -569,6 +583,7 @@ impl PipelineConfig {
             ground_clearance_m: GROUND_CLEARANCE_M,
             used_radius_m: USED_RADIUS_M,
             last_resort: stages.fusion.then_some(LAST_RESORT),
+            last_resort_over_radar_pick: stages.fusion.then_some(FUSED_LAST_RESORT_OVER_RADAR_PICK),
             backward: stages.fusion.then_some(BACKWARD),
             radar_line: stages.fusion.then_some(RADAR_LINE),
             radar_line_short_pick_s: stages.fusion.then_some(RADAR_LINE_SHORT_PICK_S),

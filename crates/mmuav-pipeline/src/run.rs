@@ -22,6 +22,7 @@ use mmuav_smooth::SmoothedTrajectory;
 use mmuav_track::{Stitched, Track, Tracker};
 use serde::Serialize;
 
+use crate::config::LastResort;
 use crate::sensors::SensorData;
 use crate::{stage, Finish, PipelineConfig, PipelineError, PipelineModels};
 
@@ -364,29 +365,41 @@ pub fn finish_scored(
         None => None,
     };
     // No pick (nothing confirmed, or only a fixed reflector): the last resort, over what the
-    // classifier doubted (see `LastResort`), before the rig's origin.
+    // classifier doubted (see `LastResort`), before the rig's origin. Also against a pick no
+    // lidar saw, where the last resort's track has lidar hits over far longer.
     let mut relaxed = false;
-    if let (true, Some(lr)) = (track.is_empty(), cfg.last_resort) {
-        let all: Vec<Detection> = scored
-            .detections
-            .iter()
-            .filter(|d| d.score >= f64::from(lr.threshold))
-            .cloned()
-            .collect();
-        let relaxed_cfg = PipelineConfig {
-            threshold: lr.threshold,
-            continuation_threshold: None,
-            ..cfg.clone()
+    let mut over_radar_pick = None;
+    if let Some(lr) = cfg.last_resort {
+        let radar_pick = match (track.is_empty(), cfg.last_resort_over_radar_pick) {
+            (false, Some(ratio)) if line_over_pick.is_none() => {
+                let kept_lidar = scored
+                    .detections
+                    .iter()
+                    .zip(&scored.keep)
+                    .filter(|(d, k)| **k && d.sensor.is_lidar())
+                    .map(|(d, _)| d);
+                (!on_points(&track, kept_lidar, cfg.used_radius_m)).then_some(ratio)
+            }
+            _ => None,
         };
-        let airborne = |t: &Track| {
-            let span = t.hit_span_s();
-            span >= lr.min_span_s
-                && f64::from(t.hits()) >= lr.min_hit_rate_hz * span
-                && t.mean_hit_position()
-                    .is_some_and(|p| height_above(ground, &p) >= lr.min_height_m)
-        };
-        track = chosen_track(&all, &relaxed_cfg, airborne, judging)?;
-        relaxed = !track.is_empty();
+        if track.is_empty() || radar_pick.is_some() {
+            let alt = last_resort_track(&scored, ground, cfg, &lr, judging)?;
+            match radar_pick {
+                None => {
+                    track = alt;
+                    relaxed = !track.is_empty();
+                }
+                Some(ratio) => {
+                    let lidar = scored.detections.iter().filter(|d| d.sensor.is_lidar());
+                    let (pick_s, alt_s) = (points_span_s(&track), points_span_s(&alt));
+                    if alt_s >= ratio * pick_s && on_points(&alt, lidar, cfg.used_radius_m) {
+                        track = alt;
+                        relaxed = true;
+                        over_radar_pick = Some((pick_s, alt_s));
+                    }
+                }
+            }
+        }
     }
     // Still nothing: a sparse radar target on a line over the whole sequence (see
     // `mmuav_track::radar_line`), before the rig's origin.
@@ -402,7 +415,12 @@ pub fn finish_scored(
     let clock = Instant::now();
     let (fitted, hold, mut fallback) = fit(&track, ground, cfg);
     if relaxed && fallback.is_none() {
-        fallback = Some("no track picked: the last-resort pass's track in the air".to_string());
+        fallback = Some(match over_radar_pick {
+            Some((pick_s, alt_s)) => format!(
+                "the pick, no lidar's, spans {pick_s:.1} s: the last-resort pass's lidar track over {alt_s:.1} s answers"
+            ),
+            None => "no track picked: the last-resort pass's track in the air".to_string(),
+        });
     }
     if let (Some(how), None) = (line_over_pick, &fallback) {
         fallback = Some(format!(
@@ -441,6 +459,60 @@ pub fn finish_scored(
         lidar_type,
         type_stage: None,
         candidate_cap: None,
+    })
+}
+
+/// The last-resort pass: the UAV's track among what the classifier doubted too (every
+/// detection from `lr.threshold`), kept to tracks in the air (see [`LastResort`]); empty
+/// without one.
+fn last_resort_track(
+    scored: &stage::Scored,
+    ground: Option<&GroundMap>,
+    cfg: &PipelineConfig,
+    lr: &LastResort,
+    judging: Option<Judging<'_>>,
+) -> Result<Vec<Stamped<Point>>, PipelineError> {
+    let all: Vec<Detection> = scored
+        .detections
+        .iter()
+        .filter(|d| d.score >= f64::from(lr.threshold))
+        .cloned()
+        .collect();
+    let relaxed_cfg = PipelineConfig {
+        threshold: lr.threshold,
+        continuation_threshold: None,
+        ..cfg.clone()
+    };
+    let airborne = |t: &Track| {
+        let span = t.hit_span_s();
+        span >= lr.min_span_s
+            && f64::from(t.hits()) >= lr.min_hit_rate_hz * span
+            && t.mean_hit_position()
+                .is_some_and(|p| height_above(ground, &p) >= lr.min_height_m)
+    };
+    chosen_track(&all, &relaxed_cfg, airborne, judging)
+}
+
+/// Seconds from the first to the last of `points` (0 for fewer than two).
+fn points_span_s(points: &[Stamped<Point>]) -> f64 {
+    match (points.first(), points.last()) {
+        (Some(a), Some(b)) => b.t.secs_since(a.t),
+        _ => 0.0,
+    }
+}
+
+/// Whether one of `detections` lies on `points`: within `radius_m` of the point at its own
+/// time (`points` sorted by time, as a track's are).
+fn on_points<'a>(
+    points: &[Stamped<Point>],
+    detections: impl IntoIterator<Item = &'a Detection>,
+    radius_m: f64,
+) -> bool {
+    detections.into_iter().any(|d| {
+        let i = points.partition_point(|p| p.t < d.t);
+        points
+            .get(i)
+            .is_some_and(|p| p.t == d.t && (p.value - d.position).norm() < radius_m)
     })
 }
 

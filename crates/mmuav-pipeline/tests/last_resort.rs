@@ -255,3 +255,89 @@ fn a_radar_line_far_longer_than_a_short_pick_answers() {
         assert!((p - truth(t)).norm() < 3.0, "{t}: {p}");
     }
 }
+
+/// A radar track (kept) from `from` s to `to` s of a bird 41-44 m out in the radar's view, 20 m up, flying 3 m/s, and the
+/// UAV of [`doubted`] that only the Avia saw, for 10 s, scored 0.01 (no lidar detection kept).
+fn radar_pick_against_doubted_uav(from: f64, to: f64) -> Scored {
+    let mut detections: Vec<Detection> = object(Sensor::Radar, 0.9, |s| {
+        Point::new(-40.0 + 3.0 * s, 10.0, 20.0)
+    })
+    .into_iter()
+    .filter(|d| {
+        let s = d.t.secs_since(Timestamp::from_micros(1_000_000_000));
+        s >= from && s <= to
+    })
+    .collect();
+    let radar = detections.len();
+    detections.extend(object(Sensor::Avia, 0.01, |s| {
+        Point::new(-20.0 + 2.0 * s, -9.0, 30.0)
+    }));
+    let keep = (0..detections.len()).map(|i| i < radar).collect();
+    let mut scored = Scored { detections, keep };
+    let mut order: Vec<usize> = (0..scored.detections.len()).collect();
+    order.sort_by_key(|&i| scored.detections[i].t);
+    scored.detections = order
+        .iter()
+        .map(|&i| scored.detections[i].clone())
+        .collect();
+    scored.keep = order.iter().map(|&i| scored.keep[i]).collect();
+    scored
+}
+
+#[test]
+fn a_short_pick_no_lidar_saw_gives_way_to_the_last_resorts_lidar_track() {
+    let models = PipelineModels::default();
+    let full = PipelineConfig::method(Method::Full);
+    assert_eq!(full.last_resort_over_radar_pick, Some(2.0));
+    let q = queries();
+    let uav = |t: &Timestamp| {
+        let s = t.secs_since(Timestamp::from_micros(1_000_000_000));
+        Point::new(-20.0 + 2.0 * s, -9.0, 30.0)
+    };
+    // The radar track spans 3 s, the doubted UAV's Avia track 9.9 s: the UAV answers.
+    let r = finish_scored(
+        "s",
+        radar_pick_against_doubted_uav(1.5, 4.5),
+        None,
+        &q,
+        &full,
+        &models,
+    )
+    .unwrap();
+    assert!(
+        r.fallback
+            .as_deref()
+            .is_some_and(|f| f.contains("lidar track")),
+        "{:?}",
+        r.fallback
+    );
+    for (t, p) in q.iter().zip(&r.positions) {
+        assert!((p - uav(t)).norm() < 1.0, "{t:?}: {p}");
+    }
+    // Without the rule, the radar track answers.
+    let off = PipelineConfig {
+        last_resort_over_radar_pick: None,
+        ..full.clone()
+    };
+    let r = finish_scored(
+        "s",
+        radar_pick_against_doubted_uav(1.5, 4.5),
+        None,
+        &q,
+        &off,
+        &models,
+    )
+    .unwrap();
+    assert!(r.positions.iter().all(|p| p.y > 5.0), "{:?}", r.positions);
+    // A radar track over 8 s is no short pick against 9.9 s: it stays.
+    let r = finish_scored(
+        "s",
+        radar_pick_against_doubted_uav(1.0, 9.0),
+        None,
+        &q,
+        &full,
+        &models,
+    )
+    .unwrap();
+    assert!(r.positions.iter().all(|p| p.y > 5.0), "{:?}", r.positions);
+}

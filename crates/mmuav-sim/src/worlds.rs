@@ -229,10 +229,17 @@ pub enum Preset {
     /// for the acceptance of issue 9 in stop 21, after `forest`'s measurement, defined before
     /// anything ran on it; never used in development or training.
     Motorway,
+    /// Farmland: open fields with a few barns, tractors and farm vehicles, flocks of birds
+    /// over the crops, radar clutter from the moving crops out to 150 m and a radar that
+    /// sees the UAV less often and with a wider angle error, a matte UAV the lidars see
+    /// less, flights that often take off next to the rig. Added for the acceptance of issue 9
+    /// in stop 22, after `motorway`'s measurement, defined before anything ran on it; never
+    /// used in development or training.
+    Farmland,
 }
 
 impl Preset {
-    pub const ALL: [Preset; 11] = [
+    pub const ALL: [Preset; 12] = [
         Preset::Default,
         Preset::DenseRadar,
         Preset::Urban,
@@ -244,6 +251,7 @@ impl Preset {
         Preset::Harbour,
         Preset::Forest,
         Preset::Motorway,
+        Preset::Farmland,
     ];
 
     /// Its name on the command line and in `world.json`.
@@ -260,6 +268,7 @@ impl Preset {
             Preset::Harbour => "harbour",
             Preset::Forest => "forest",
             Preset::Motorway => "motorway",
+            Preset::Farmland => "farmland",
         }
     }
 
@@ -373,6 +382,25 @@ impl Preset {
                 ("mid_flight_prob", 0.5),
                 ("agile_prob", 0.3),
                 ("dropout_prob", 0.25),
+            ],
+            Preset::Farmland => &[
+                ("scene_density", 0.5),
+                ("walkers", 1.0),
+                ("cars", 2.5),
+                ("birds", 5.0),
+                ("radar_reflectors", 1.0),
+                ("radar_clutter_per_frame", 3.5),
+                ("radar_clutter_max_m", 150.0),
+                ("radar_multipath_prob", 0.1),
+                ("radar_pd_scale", 0.7),
+                ("radar_angle_sigma_deg", 2.8),
+                ("radar_empty_prob", 0.1),
+                ("lidar_uav_reflect", 0.25),
+                ("avia_spurious_prob", 0.3),
+                ("takeoff_near_rig_prob", 0.6),
+                ("mid_flight_prob", 0.3),
+                ("agile_prob", 0.3),
+                ("dropout_prob", 0.15),
             ],
             Preset::Forest => &[
                 ("scene_density", 2.0),
@@ -618,6 +646,7 @@ mod tests {
             (Preset::Harbour, 10),
             (Preset::Forest, 7),
             (Preset::Motorway, 7),
+            (Preset::Farmland, 8),
         ] {
             let cfg = p.apply(&SimConfig::default());
             let out = r.outside(&cfg);
