@@ -4,7 +4,7 @@
 
 mod common;
 
-use common::{scene, SceneSpec, Src, GROUND_Z};
+use common::{scene, Scene, SceneSpec, Src, GROUND_Z};
 use mmuav_core::{Point, Sensor, Stamped, Vec3};
 use mmuav_detect::{
     detect_candidates, BackgroundConfig, BackgroundModel, DetectConfig, Emit, WindowClusterer,
@@ -62,6 +62,32 @@ fn background_suppresses_structure_and_keeps_uavs() {
     }
 }
 
+/// The share of `s`'s hovering UAV that a background model with `cfg` suppresses.
+fn hover_suppressed(s: &Scene, cfg: &BackgroundConfig) -> f64 {
+    let m = model_of(&s.frames, cfg);
+    suppression(&m, &s.frames, &s.labels, Src::HoverUav, |_| true)
+}
+
+/// The default model keeps `s`'s hovering UAV (at most 10 % suppressed) as a free object and
+/// suppresses the ground, the wall and the tree; `off` (a rule switched off) takes the UAV for
+/// structure: at least `off_least` of it suppressed.
+fn kept_by_the_rule(s: &Scene, what: &str, off: &BackgroundConfig, off_least: f64) {
+    let cfg = BackgroundConfig::default();
+    let m = model_of(&s.frames, &cfg);
+    let all = |_: &Point| true;
+    let r = suppression(&m, &s.frames, &s.labels, Src::HoverUav, all);
+    assert!(r <= 0.10, "{what}: {:.1}% suppressed", 100.0 * r);
+    assert!(m.stats().free_objects >= 1, "{what}");
+    for src in [Src::Ground, Src::Wall, Src::Tree] {
+        assert!(
+            suppression(&m, &s.frames, &s.labels, src, all) >= 0.95,
+            "{what}: {src:?}"
+        );
+    }
+    let r = hover_suppressed(s, off);
+    assert!(r >= off_least, "{what}, rule off: {:.1}%", 100.0 * r);
+}
+
 #[test]
 fn a_uav_hovering_the_whole_sequence_is_kept_as_a_free_object() {
     let s = scene(&SceneSpec {
@@ -69,95 +95,49 @@ fn a_uav_hovering_the_whole_sequence_is_kept_as_a_free_object() {
         seed: 2,
         ..SceneSpec::default()
     });
-    let cfg = BackgroundConfig::default();
-    let m = model_of(&s.frames, &cfg);
-    let all = |_: &Point| true;
-    let r = suppression(&m, &s.frames, &s.labels, Src::HoverUav, all);
-    assert!(r <= 0.10, "hovering UAV: {:.1}% suppressed", 100.0 * r);
-    assert!(m.stats().free_objects >= 1);
-    for src in [Src::Ground, Src::Wall, Src::Tree] {
-        assert!(
-            suppression(&m, &s.frames, &s.labels, src, all) >= 0.95,
-            "{src:?}"
-        );
-    }
     // Without the free-object rule the same UAV is taken for structure: the rule is what keeps it.
-    let off = model_of(
-        &s.frames,
-        &BackgroundConfig {
-            keep_free_objects: false,
-            ..cfg
-        },
-    );
-    let r = suppression(&off, &s.frames, &s.labels, Src::HoverUav, all);
-    assert!(r >= 0.9, "{:.1}%", 100.0 * r);
+    let off = BackgroundConfig {
+        keep_free_objects: false,
+        ..BackgroundConfig::default()
+    };
+    kept_by_the_rule(&s, "hovering UAV", &off, 0.9);
 }
 
 #[test]
 fn a_uav_hovering_low_over_open_ground_is_kept_as_a_free_object() {
     // 1.5 m over ground the Mid-360 sees, all sequence long: the ground lies within the
-    // clearance the free-object rule asks for.
+    // clearance the free-object rule asks for. Counting the ground against the clearance
+    // takes the UAV for structure.
     let s = scene(&SceneSpec {
         hover_until: usize::MAX,
         hover_base: Point::new(-14.0, -7.0, GROUND_Z + 1.5),
         seed: 3,
         ..SceneSpec::default()
     });
-    let cfg = BackgroundConfig::default();
-    let m = model_of(&s.frames, &cfg);
-    let all = |_: &Point| true;
-    let r = suppression(&m, &s.frames, &s.labels, Src::HoverUav, all);
-    assert!(r <= 0.10, "low hovering UAV: {:.1}% suppressed", 100.0 * r);
-    for src in [Src::Ground, Src::Wall, Src::Tree] {
-        assert!(
-            suppression(&m, &s.frames, &s.labels, src, all) >= 0.95,
-            "{src:?}"
-        );
-    }
-    // Counting the ground against the clearance takes the UAV for structure.
-    let counted = model_of(
-        &s.frames,
-        &BackgroundConfig {
-            free_clearance_ignores_ground: false,
-            ..cfg
-        },
-    );
-    let r = suppression(&counted, &s.frames, &s.labels, Src::HoverUav, all);
-    assert!(r >= 0.9, "{:.1}%", 100.0 * r);
+    let counted = BackgroundConfig {
+        free_clearance_ignores_ground: false,
+        ..BackgroundConfig::default()
+    };
+    kept_by_the_rule(&s, "low hovering UAV", &counted, 0.9);
 }
 
 #[test]
 fn a_uav_that_hovers_at_two_nearby_spots_is_kept_at_both() {
     // 3 s at one spot, then 5 s at another 1.6 m away: the first spot lies within the second
     // one's clearance, but it was occupied before, not while the UAV hovered at the second.
+    // Counting the first spot against the second's clearance whenever it was hit takes the
+    // UAV at the second spot for structure.
     let s = scene(&SceneSpec {
         hover_until: usize::MAX,
         hover_shift: Some((30, Vec3::new(-1.6, 0.3, 0.1))),
         seed: 4,
         ..SceneSpec::default()
     });
-    let cfg = BackgroundConfig::default();
-    let m = model_of(&s.frames, &cfg);
-    let all = |_: &Point| true;
-    let r = suppression(&m, &s.frames, &s.labels, Src::HoverUav, all);
-    assert!(r <= 0.10, "two-spot hover: {:.1}% suppressed", 100.0 * r);
-    for src in [Src::Ground, Src::Wall, Src::Tree] {
-        assert!(
-            suppression(&m, &s.frames, &s.labels, src, all) >= 0.95,
-            "{src:?}"
-        );
-    }
-    // Counting the first spot against the second's clearance whenever it was hit takes the
-    // UAV at the second spot for structure.
-    let any_time = model_of(
-        &s.frames,
-        &BackgroundConfig {
-            free_clearance_same_time: false,
-            ..cfg
-        },
-    );
-    let r = suppression(&any_time, &s.frames, &s.labels, Src::HoverUav, all);
-    assert!(r >= 0.5, "{:.1}%", 100.0 * r);
+    let any_time = BackgroundConfig {
+        free_clearance_same_time: false,
+        ..BackgroundConfig::default()
+    };
+    kept_by_the_rule(&s, "two-spot hover", &any_time, 0.5);
 }
 
 #[test]
