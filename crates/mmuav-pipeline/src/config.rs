@@ -152,6 +152,14 @@ pub const FUSED_LOW_STILL_RADAR_IS_NO_PICK: bool = true;
 /// overhead, 714 -> 0.02 m²; the split 64.7 -> 40.9).
 pub const FUSED_LOW_STILL_GIVES_WAY_TO_AIRBORNE_LIDAR: bool = true;
 
+/// The fused methods' [`mmuav_track::SelectionConfig::low_short_gives_way_ratio`]: a pick
+/// lower than [`FUSED_AIRBORNE_MIN_Z_M`] gives way to the sustained moving lidar track in the
+/// air of [`FUSED_LOW_STILL_GIVES_WAY_TO_AIRBORNE_LIDAR`] that spans twice as long. Found on
+/// `farmland` after its measurement (seq0016: a bird 7 m from the rig, 6.6 m up, that the
+/// Mid-360 saw for 3.3 s, scored above the UAV the Avia followed 25 m up for 8.3 s: 817 ->
+/// 0.04 m²). On the 43 other development splits nothing changes, nor at 1.25 times.
+pub const FUSED_LOW_SHORT_GIVES_WAY_RATIO: f64 = 2.0;
+
 /// The fused methods' reach join ([`mmuav_track::StitchConfig::reach_mps`]): fragments the
 /// constant-velocity gate keeps apart are joined where both boundary steps are lidar hits
 /// within 8 m/s times the gap plus 1 m and each scores at least a fifth of the other. A UAV
@@ -543,6 +551,7 @@ impl PipelineConfig {
             tracker.stitching.max_speed_margin_m = FUSED_STITCH_MAX_SPEED_MARGIN_M;
             tracker.selection.low_still_gives_way_to_airborne_lidar =
                 FUSED_LOW_STILL_GIVES_WAY_TO_AIRBORNE_LIDAR;
+            tracker.selection.low_short_gives_way_ratio = FUSED_LOW_SHORT_GIVES_WAY_RATIO;
             if FUSED_RADAR_CLUTTER {
                 tracker.radar_clutter = Some(mmuav_track::clutter::RadarClutterConfig::default());
             }

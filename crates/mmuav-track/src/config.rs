@@ -98,6 +98,14 @@ pub struct SelectionConfig {
     /// overhead. Off by default.
     #[serde(default)]
     pub low_still_gives_way_to_airborne_lidar: bool,
+    /// Where the pick, moving or not, lies lower than [`SelectionConfig::airborne_min_z_m`]
+    /// and the moving lidar track in the air of
+    /// [`SelectionConfig::low_still_gives_way_to_airborne_lidar`] spans (first to last hit) at
+    /// least this many times the pick's span, that track takes its place: a bird the Mid-360
+    /// saw up close for a few seconds against the UAV the Avia followed overhead all along.
+    /// 0: off (the default).
+    #[serde(default)]
+    pub low_short_gives_way_ratio: f64,
 }
 
 impl SelectionConfig {
@@ -225,6 +233,7 @@ impl Default for SelectionConfig {
             low_still_radar_is_no_pick: false,
             lidar_rival_min_score: 0.0,
             low_still_gives_way_to_airborne_lidar: false,
+            low_short_gives_way_ratio: 0.0,
         }
     }
 }

@@ -77,7 +77,8 @@ where
             if selection.lidar_moves(t) && better(t, best_lidar_moving) {
                 best_lidar_moving = Some(t);
             }
-            if selection.low_still_gives_way_to_airborne_lidar
+            if (selection.low_still_gives_way_to_airborne_lidar
+                || selection.low_short_gives_way_ratio > 0.0)
                 && selection.lidar_moves(t)
                 && selection.airborne(t)
                 && t.hit_span_s() >= selection.radar_moving_rival_min_s
@@ -116,6 +117,16 @@ where
                 && selection.low(t) =>
         {
             best_airborne_lidar.or(Some(t))
+        }
+        Some(t) if selection.low_short_gives_way_ratio > 0.0 && selection.low(t) => {
+            match best_airborne_lidar {
+                Some(a)
+                    if a.hit_span_s() >= selection.low_short_gives_way_ratio * t.hit_span_s() =>
+                {
+                    Some(a)
+                }
+                _ => Some(t),
+            }
         }
         other => other,
     }

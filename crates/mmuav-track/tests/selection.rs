@@ -321,3 +321,38 @@ fn a_low_still_lidar_pick_gives_way_to_a_moving_lidar_track_in_the_air_when_aske
         TrackId(1)
     );
 }
+
+#[test]
+fn a_low_short_pick_gives_way_to_a_lidar_track_in_the_air_twice_as_long_when_asked() {
+    // A bird 7 m from the rig, 6.6 m up, that the Mid-360 saw up close for 3.2 s (33 hits,
+    // flying 7 m), against the UAV the Avia followed 25 m up for 8.2 s (83 hits), scoring a
+    // little less.
+    let bird = |z: f64| {
+        track(1, Sensor::Lidar360, 33, 227.0, move |k| {
+            Point::new(4.5 - 0.2 * k as f64, -0.8 - 0.1 * k as f64, z)
+        })
+    };
+    let uav = |n: usize| {
+        track(2, Sensor::Avia, n, 216.0, |k| {
+            Point::new(-10.2 + 0.13 * k as f64, 7.5 + 0.07 * k as f64, 25.0)
+        })
+    };
+    let asked = SelectionConfig {
+        low_short_gives_way_ratio: 2.0,
+        lidar_rival_min_score: 0.5,
+        ..full_rule()
+    };
+    let tracks = vec![bird(6.6), uav(83)];
+    assert_eq!(best_track(&tracks, &full_rule()).unwrap().id(), TrackId(1));
+    assert_eq!(best_track(&tracks, &asked).unwrap().id(), TrackId(2));
+    // A UAV track over 5 s is not twice the bird's 3.2 s: the bird stays.
+    assert_eq!(
+        best_track(&[bird(6.6), uav(51)], &asked).unwrap().id(),
+        TrackId(1)
+    );
+    // A pick in the air (18 m up) is no low pick: it stays.
+    assert_eq!(
+        best_track(&[bird(18.0), uav(83)], &asked).unwrap().id(),
+        TrackId(1)
+    );
+}
