@@ -236,10 +236,18 @@ pub enum Preset {
     /// in stop 22, after `motorway`'s measurement, defined before anything ran on it; never
     /// used in development or training.
     Farmland,
+    /// A quarry: steep rock faces all round (dense structure, ledges inside the Avia's cone),
+    /// dump trucks and a few workers, rock faces and machinery as radar reflectors with strong
+    /// multipath, a radar with coarse range and more empty frames in the dust, sensor
+    /// dropouts from blasting and heavy machinery, flights that often take off next to the
+    /// rig. Added for the acceptance of issue 9 in stop 22, after `farmland`'s measurement
+    /// and the changes it led to, defined before anything ran on it; never used in
+    /// development or training.
+    Quarry,
 }
 
 impl Preset {
-    pub const ALL: [Preset; 12] = [
+    pub const ALL: [Preset; 13] = [
         Preset::Default,
         Preset::DenseRadar,
         Preset::Urban,
@@ -252,6 +260,7 @@ impl Preset {
         Preset::Forest,
         Preset::Motorway,
         Preset::Farmland,
+        Preset::Quarry,
     ];
 
     /// Its name on the command line and in `world.json`.
@@ -269,6 +278,7 @@ impl Preset {
             Preset::Forest => "forest",
             Preset::Motorway => "motorway",
             Preset::Farmland => "farmland",
+            Preset::Quarry => "quarry",
         }
     }
 
@@ -401,6 +411,23 @@ impl Preset {
                 ("mid_flight_prob", 0.3),
                 ("agile_prob", 0.3),
                 ("dropout_prob", 0.15),
+            ],
+            Preset::Quarry => &[
+                ("scene_density", 1.8),
+                ("avia_statics", 2.0),
+                ("walkers", 2.0),
+                ("cars", 3.0),
+                ("birds", 1.0),
+                ("radar_reflectors", 4.0),
+                ("radar_multipath_prob", 0.4),
+                ("radar_clutter_per_frame", 2.0),
+                ("radar_range_sigma_m", 0.7),
+                ("radar_empty_prob", 0.2),
+                ("lidar_uav_reflect", 0.45),
+                ("takeoff_near_rig_prob", 0.5),
+                ("mid_flight_prob", 0.3),
+                ("agile_prob", 0.2),
+                ("dropout_prob", 0.3),
             ],
             Preset::Forest => &[
                 ("scene_density", 2.0),
@@ -647,6 +674,7 @@ mod tests {
             (Preset::Forest, 7),
             (Preset::Motorway, 7),
             (Preset::Farmland, 8),
+            (Preset::Quarry, 9),
         ] {
             let cfg = p.apply(&SimConfig::default());
             let out = r.outside(&cfg);
