@@ -154,16 +154,20 @@ fn parse_header<'b>(path: &Path, bytes: &'b [u8]) -> Result<(Header, &'b [u8]), 
         reason,
     };
     check_header_len(path, bytes)?;
-    let mut rest: &[u8] = bytes;
-    let header = NpyHeader::from_reader(&mut rest).map_err(|e| fmt(e.to_string()))?;
-    let shape = header.shape().to_vec();
-    let order = header.order();
-    let DType::Plain(ts) = header.dtype() else {
-        return Err(IoError::NpyDtype {
-            path: path.to_path_buf(),
-            dtype: header.dtype().descr(),
-            wanted: "a plain numeric dtype",
-        });
+    let (shape, order, ts, rest) = match canonical_header(bytes) {
+        Some(h) => h,
+        None => {
+            let mut rest: &[u8] = bytes;
+            let header = NpyHeader::from_reader(&mut rest).map_err(|e| fmt(e.to_string()))?;
+            let DType::Plain(ts) = header.dtype() else {
+                return Err(IoError::NpyDtype {
+                    path: path.to_path_buf(),
+                    dtype: header.dtype().descr(),
+                    wanted: "a plain numeric dtype",
+                });
+            };
+            (header.shape().to_vec(), header.order(), ts, rest)
+        }
     };
     let supported = matches!(
         (ts.type_char(), ts.size_field()),
@@ -215,6 +219,55 @@ fn parse_header<'b>(path: &Path, bytes: &'b [u8]) -> Result<(Header, &'b [u8]), 
 /// The header's declared length must fit in the file: npyz allocates that many bytes before
 /// reading them, and a version 2/3 header may declare up to 4 GiB. (A file without the magic
 /// is left to npyz, which names the problem.)
+/// The header as numpy writes it for a plain array, read without a general parser: version 1
+/// or 2, then exactly `{'descr': 'D', 'fortran_order': False|True, 'shape': (S), }` padded with
+/// spaces to a newline. npyz parses the dict as a Python literal with a grammar (pest), about
+/// 180 000 instructions a header: a tenth of a whole run on the real sample, whose clouds all
+/// have this form. Anything else (other key order, other spacing, version 3's UTF-8 header)
+/// is `None` and goes to npyz; the result is the same either way (tested against npyz).
+fn canonical_header(bytes: &[u8]) -> Option<(Vec<u64>, Order, npyz::TypeStr, &[u8])> {
+    let rest = bytes.strip_prefix(b"\x93NUMPY")?;
+    let (&major, rest) = rest.split_first()?;
+    let (_minor, rest) = rest.split_first()?;
+    let (len, rest) = match major {
+        1 => {
+            let (l, r) = rest.split_first_chunk::<2>()?;
+            (usize::from(u16::from_le_bytes(*l)), r)
+        }
+        2 => {
+            let (l, r) = rest.split_first_chunk::<4>()?;
+            (usize::try_from(u32::from_le_bytes(*l)).ok()?, r)
+        }
+        _ => return None,
+    };
+    let text = std::str::from_utf8(rest.get(..len)?).ok()?;
+    let data = rest.get(len..)?;
+    let dict = text.strip_suffix('\n')?.trim_end_matches(' ');
+    let inner = dict.strip_prefix("{'descr': '")?;
+    let (descr, inner) = inner.split_once("', 'fortran_order': ")?;
+    let (order, inner) = match inner.strip_prefix("False, 'shape': (") {
+        Some(r) => (Order::C, r),
+        None => (Order::Fortran, inner.strip_prefix("True, 'shape': (")?),
+    };
+    let dims = inner.strip_suffix("), }")?;
+    // `()`, `(N,)`, `(N, M)`, ...: digits only, as numpy writes them.
+    let dim = |d: &str| -> Option<u64> {
+        if d.is_empty() || !d.bytes().all(|b| b.is_ascii_digit()) {
+            return None;
+        }
+        d.parse().ok()
+    };
+    let shape: Vec<u64> = if dims.is_empty() {
+        Vec::new()
+    } else if let Some(one) = dims.strip_suffix(',') {
+        vec![dim(one)?]
+    } else {
+        dims.split(", ").map(dim).collect::<Option<_>>()?
+    };
+    let ts: npyz::TypeStr = descr.parse().ok()?;
+    Some((shape, order, ts, data))
+}
+
 fn check_header_len(path: &Path, bytes: &[u8]) -> Result<(), IoError> {
     let (start, declared) = match bytes {
         [0x93, b'N', b'U', b'M', b'P', b'Y', 1, _, a, b, ..] => {
@@ -331,26 +384,53 @@ pub fn read_points_with(path: &Path, buf: &mut Vec<u8>) -> Result<PointCloud, Io
         // The layout of every real file: little-endian float64 rows. Padding rows (±0 in all
         // three columns) are recognised from their bits, without decoding.
         const NO_SIGN: u64 = !(1u64 << 63);
-        let word = |b: &[u8], i: usize| {
-            let mut a = [0u8; 8];
-            if let Some(s) = b.get(8 * i..8 * i + 8) {
-                a.copy_from_slice(s);
-            }
-            u64::from_le_bytes(a)
+        // A row's first three words, from a fixed-size view (no bounds checks per word).
+        let words = |row: &[u8]| -> Option<(u64, u64, u64)> {
+            let r: &[u8; 24] = row.first_chunk::<24>()?;
+            let (a, rest) = r.split_first_chunk::<8>()?;
+            let (b, c) = rest.split_first_chunk::<8>()?;
+            let c: &[u8; 8] = c.first_chunk::<8>()?;
+            Some((
+                u64::from_le_bytes(*a),
+                u64::from_le_bytes(*b),
+                u64::from_le_bytes(*c),
+            ))
         };
-        for row in data.chunks_exact(8 * cols).take(rows) {
-            let (a, b, c) = (word(row, 0), word(row, 1), word(row, 2));
-            if (a | b | c) & NO_SIGN == 0 {
-                notes.padding_rows += 1;
+        // Blocks of rows that are all zero bytes (the padding at a file's tail) are counted
+        // whole: an OR over the block's bytes, which the compiler vectorises.
+        const BLOCK_ROWS: usize = 64;
+        let row_bytes = 8 * cols;
+        let body = data.get(..rows * row_bytes).unwrap_or(data);
+        let rows_of = |block: &[u8], notes: &mut CloudNotes, points: &mut Vec<Point>| {
+            for row in block.chunks_exact(row_bytes) {
+                let Some((a, b, c)) = words(row) else {
+                    // (cols >= 3: every row has three words.)
+                    notes.non_finite_rows += 1;
+                    continue;
+                };
+                if (a | b | c) & NO_SIGN == 0 {
+                    notes.padding_rows += 1;
+                    continue;
+                }
+                classify(
+                    notes,
+                    points,
+                    f64::from_bits(a),
+                    f64::from_bits(b),
+                    f64::from_bits(c),
+                );
+            }
+        };
+        for block in body.chunks(BLOCK_ROWS * row_bytes) {
+            let zero = block.len() == BLOCK_ROWS * row_bytes
+                && block.chunks_exact(8).fold(0u64, |x, w| {
+                    x | w.first_chunk::<8>().map_or(1, |w| u64::from_ne_bytes(*w))
+                }) == 0;
+            if zero {
+                notes.padding_rows += BLOCK_ROWS;
                 continue;
             }
-            classify(
-                &mut notes,
-                &mut points,
-                f64::from_bits(a),
-                f64::from_bits(b),
-                f64::from_bits(c),
-            );
+            rows_of(block, &mut notes, &mut points);
         }
         return Ok(PointCloud { points, notes });
     }
@@ -517,6 +597,63 @@ mod tests {
         let txt = String::from_utf8_lossy(&h[10..]);
         assert!(txt.starts_with("{'descr': '<f8', 'fortran_order': False, 'shape': (20064, 3), }"));
         assert!(String::from_utf8_lossy(&header_bytes("<f8", &[0])).contains("'shape': (0,)"));
+    }
+
+    /// The canonical fast path reads every header numpy writes as npyz does, and leaves
+    /// every other form to npyz.
+    #[test]
+    fn the_canonical_header_agrees_with_npyz() {
+        let file = |dict: &str, major: u8| {
+            let mut b = b"\x93NUMPY".to_vec();
+            b.push(major);
+            b.push(0);
+            let text = format!("{dict}{}\n", " ".repeat(7));
+            match major {
+                1 => b.extend_from_slice(&(text.len() as u16).to_le_bytes()),
+                _ => b.extend_from_slice(&(text.len() as u32).to_le_bytes()),
+            }
+            b.extend_from_slice(text.as_bytes());
+            b.extend_from_slice(&[0u8; 5]);
+            b
+        };
+        let numpy = |descr: &str, fortran: &str, shape: &str| {
+            format!("{{'descr': '{descr}', 'fortran_order': {fortran}, 'shape': {shape}, }}")
+        };
+        let mut canonical = 0;
+        for (descr, fortran, shape) in [
+            ("<f8", "False", "(20064, 3)"),
+            ("<f4", "True", "(7, 4)"),
+            (">f8", "False", "(3,)"),
+            ("|u1", "False", "()"),
+            ("<i8", "False", "(0, 3)"),
+            ("<f8", "False", "(2, 3, 4)"),
+        ] {
+            for major in [1, 2] {
+                let b = file(&numpy(descr, fortran, shape), major);
+                let fast = canonical_header(&b).expect(shape);
+                let mut rest: &[u8] = &b;
+                let slow = NpyHeader::from_reader(&mut rest).unwrap();
+                let DType::Plain(ts) = slow.dtype() else {
+                    panic!("{descr}")
+                };
+                assert_eq!(fast.0, slow.shape().to_vec(), "{shape}");
+                assert_eq!(fast.1, slow.order());
+                assert_eq!(fast.2, ts);
+                assert_eq!(fast.3, rest);
+                canonical += 1;
+            }
+        }
+        assert_eq!(canonical, 12);
+        for dict in [
+            "{'fortran_order': False, 'descr': '<f8', 'shape': (2, 3), }",
+            "{'descr': '<f8', 'fortran_order': False, 'shape': (2,3), }",
+            "{'descr': '<f8', 'fortran_order': False, 'shape': (2, 3)}",
+            "{'descr': '<f8', 'fortran_order': False, 'shape': (-2, 3), }",
+            "{'descr': '<f8', 'fortran_order': false, 'shape': (2, 3), }",
+        ] {
+            assert!(canonical_header(&file(dict, 1)).is_none(), "{dict}");
+        }
+        assert!(canonical_header(&file(&numpy("<f8", "False", "(2, 3)"), 3)).is_none());
     }
 
     #[test]
