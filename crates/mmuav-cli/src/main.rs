@@ -80,8 +80,30 @@ fn on_interrupt() {
     std::process::exit(130);
 }
 
+/// A reader that stops reading (`mmuav eval --json | head`) closes the pipe, and `print!`
+/// then panics with "failed printing to stdout: Broken pipe". That is no fault of the run:
+/// like a tool killed by SIGPIPE, mmuav removes its unfinished outputs and exits quietly with
+/// 141 (128 + SIGPIPE). Every other panic goes to the default hook.
+fn quiet_on_closed_stdout() {
+    let default = std::panic::take_hook();
+    std::panic::set_hook(Box::new(move |info| {
+        let message = info
+            .payload()
+            .downcast_ref::<String>()
+            .map(String::as_str)
+            .or_else(|| info.payload().downcast_ref::<&str>().copied())
+            .unwrap_or("");
+        if message.starts_with("failed printing to stdout") && message.contains("Broken pipe") {
+            mmuav_core::atomic::abandon_in_flight();
+            std::process::exit(141);
+        }
+        default(info);
+    }));
+}
+
 fn main() -> Result<()> {
     let cli = Cli::parse();
+    quiet_on_closed_stdout();
     ctrlc::set_handler(on_interrupt).context("installing the Ctrl-C handler")?;
     // Fault injection for the fault tests: stall every writer after N files, so that a test
     // can stop the process at a known point part-way through its output.

@@ -143,3 +143,42 @@ fn eval_names_a_header_only_truth_file_and_counts_rows_without_a_position() {
         "{stderr}"
     );
 }
+
+/// A reader that closes the pipe early (`mmuav eval --json | head -1`): no panic, no
+/// backtrace, the exit status of a tool stopped by SIGPIPE.
+#[test]
+fn a_closed_stdout_ends_the_run_quietly() {
+    let dir = tempfile::tempdir().unwrap();
+    let header = "Sequence,Timestamp,Position,Classification\n";
+    let mut rows = String::from(header);
+    for k in 0..20_000 {
+        rows += &format!("s,{}.000000,\"[1.0, 2.0, 3.0]\",0\n", 1000 + k);
+    }
+    let truth = dir.path().join("truth.csv");
+    std::fs::write(&truth, rows).unwrap();
+    // One row answered: the report lists the other 19 999 as missing (megabytes of JSON,
+    // more than a pipe holds).
+    let pred = dir.path().join("pred.csv");
+    std::fs::write(
+        &pred,
+        format!("{header}s,1000.000000,\"[1.0, 2.0, 3.0]\",0\n"),
+    )
+    .unwrap();
+    let mut child = Command::new(env!("CARGO_BIN_EXE_mmuav"))
+        .args(["eval", "--json", "--pred"])
+        .arg(&pred)
+        .arg("--truth")
+        .arg(&truth)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    // Read one byte, then close the pipe while the report is still being printed.
+    let mut first = [0u8; 1];
+    std::io::Read::read_exact(child.stdout.as_mut().unwrap(), &mut first).unwrap();
+    drop(child.stdout.take());
+    let out = child.wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!stderr.contains("panicked"), "{stderr}");
+    assert_eq!(out.status.code(), Some(141), "{stderr}");
+}
