@@ -216,9 +216,6 @@ fn parse_header<'b>(path: &Path, bytes: &'b [u8]) -> Result<(Header, &'b [u8]), 
     ))
 }
 
-/// The header's declared length must fit in the file: npyz allocates that many bytes before
-/// reading them, and a version 2/3 header may declare up to 4 GiB. (A file without the magic
-/// is left to npyz, which names the problem.)
 /// The header as numpy writes it for a plain array, read without a general parser: version 1
 /// or 2, then exactly `{'descr': 'D', 'fortran_order': False|True, 'shape': (S), }` padded with
 /// spaces to a newline. npyz parses the dict as a Python literal with a grammar (pest), about
@@ -268,6 +265,9 @@ fn canonical_header(bytes: &[u8]) -> Option<(Vec<u64>, Order, npyz::TypeStr, &[u
     Some((shape, order, ts, data))
 }
 
+/// The header's declared length must fit in the file: npyz allocates that many bytes before
+/// reading them, and a version 2/3 header may declare up to 4 GiB. (A file without the magic
+/// is left to npyz, which names the problem.)
 fn check_header_len(path: &Path, bytes: &[u8]) -> Result<(), IoError> {
     let (start, declared) = match bytes {
         [0x93, b'N', b'U', b'M', b'P', b'Y', 1, _, a, b, ..] => {
@@ -422,11 +422,7 @@ pub fn read_points_with(path: &Path, buf: &mut Vec<u8>) -> Result<PointCloud, Io
             }
         };
         for block in body.chunks(BLOCK_ROWS * row_bytes) {
-            let zero = block.len() == BLOCK_ROWS * row_bytes
-                && block.chunks_exact(8).fold(0u64, |x, w| {
-                    x | w.first_chunk::<8>().map_or(1, |w| u64::from_ne_bytes(*w))
-                }) == 0;
-            if zero {
+            if block.len() == BLOCK_ROWS * row_bytes && block.iter().fold(0u8, |x, &y| x | y) == 0 {
                 notes.padding_rows += BLOCK_ROWS;
                 continue;
             }

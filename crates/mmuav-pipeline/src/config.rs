@@ -485,14 +485,6 @@ pub struct LastResort {
     pub min_span_s: f64,
 }
 
-/// The fused methods' last-resort pass. The threshold is not tuned: every candidate. The
-/// height is a person's or a car's roof with room to spare (5 m). Development (seed 20261235,
-/// `agile` seq0002 and seq0019, no track in the first pass): the UAV's Avia returns scored
-/// 0.00-0.08; the second pass without the height picked a walker, with it the UAV (71 hits
-/// over 7.2 s, 47 over 6.1 s). On seed 20261288 (`random` seq0014, the UAV landed and unseen)
-/// it picked a bird 57 m up (14 hits over 6.9 s: 4380 against the origin's 270 m²); half the
-/// lidars' 10 Hz keeps such a glimpsed bird out. The 2 s is the radar rival's
-/// ([`FUSED_RADAR_MOVING_RIVAL_MIN_S`]).
 /// The fused methods' [`PipelineConfig::last_resort_over_radar_pick`]: twice the pick's span.
 /// Development (the 43 development splits, stop 22): one sequence changes, `agile` 20262203
 /// seq0009 (a radar track of 2.9 s against the UAV the Avia and the Mid-360 followed for
@@ -501,6 +493,14 @@ pub struct LastResort {
 /// 2.4 -> 14105, seq0025, `random` 20261260 seq0014).
 pub const FUSED_LAST_RESORT_OVER_RADAR_PICK: f64 = 2.0;
 
+/// The fused methods' last-resort pass. The threshold is not tuned: every candidate. The
+/// height is a person's or a car's roof with room to spare (5 m). Development (seed 20261235,
+/// `agile` seq0002 and seq0019, no track in the first pass): the UAV's Avia returns scored
+/// 0.00-0.08; the second pass without the height picked a walker, with it the UAV (71 hits
+/// over 7.2 s, 47 over 6.1 s). On seed 20261288 (`random` seq0014, the UAV landed and unseen)
+/// it picked a bird 57 m up (14 hits over 6.9 s: 4380 against the origin's 270 m²); half the
+/// lidars' 10 Hz keeps such a glimpsed bird out. The 2 s is the radar rival's
+/// ([`FUSED_RADAR_MOVING_RIVAL_MIN_S`]).
 pub const LAST_RESORT: LastResort = LastResort {
     threshold: 0.0,
     min_height_m: 5.0,

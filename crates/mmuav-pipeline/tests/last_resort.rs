@@ -268,20 +268,16 @@ fn radar_pick_against_doubted_uav(from: f64, to: f64) -> Scored {
         s >= from && s <= to
     })
     .collect();
-    let radar = detections.len();
     detections.extend(object(Sensor::Avia, 0.01, |s| {
         Point::new(-20.0 + 2.0 * s, -9.0, 30.0)
     }));
-    let keep = (0..detections.len()).map(|i| i < radar).collect();
-    let mut scored = Scored { detections, keep };
-    let mut order: Vec<usize> = (0..scored.detections.len()).collect();
-    order.sort_by_key(|&i| scored.detections[i].t);
-    scored.detections = order
+    detections.sort_by_key(|d| d.t);
+    // The radar's returns are kept, the doubted Avia's are not.
+    let keep = detections
         .iter()
-        .map(|&i| scored.detections[i].clone())
+        .map(|d| d.sensor == Sensor::Radar)
         .collect();
-    scored.keep = order.iter().map(|&i| scored.keep[i]).collect();
-    scored
+    Scored { detections, keep }
 }
 
 #[test]

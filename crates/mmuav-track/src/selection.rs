@@ -208,10 +208,10 @@ fn join(
     let try_join = |a_to: usize, b_from: usize| -> Option<Join> {
         let end = &a.0.steps().get(a_to)?.filtered;
         let first = &b.0.steps().get(b_from)?.filtered;
-        if first.t <= end.t || first.t.secs_since(end.t) > cfg.max_gap_s {
+        let gap_s = first.t.secs_since(end.t);
+        if first.t <= end.t || gap_s > cfg.max_gap_s {
             return None;
         }
-        let gap_s = first.t.secs_since(end.t);
         let apart = (first.position() - end.position()).norm();
         if cfg.max_speed_mps > 0.0 && apart > cfg.max_speed_mps * gap_s + cfg.max_speed_margin_m {
             return None;
