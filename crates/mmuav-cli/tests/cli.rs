@@ -292,3 +292,87 @@ fn seed_method_runs_with_built_in_or_given_weights() {
     assert!(err.contains("other.pth"), "{err}");
     assert!(!err.contains("panicked"), "{err}");
 }
+
+/// `train --method judge` refits the track judge alone: the models folder it writes holds the
+/// built-in models' files unchanged, and a judge fitted on the new split; `--from` belongs to
+/// that method only.
+#[test]
+fn train_method_judge_replaces_only_the_judge() {
+    let d = tempfile::tempdir().unwrap();
+    let sim = d.path().join("sim");
+    let (ok, _, err) = mmuav(&[
+        "simulate",
+        "--no-images",
+        "--out",
+        s(&sim),
+        "--train",
+        "4",
+        "--val",
+        "0",
+        "--test",
+        "0",
+        "--seconds",
+        "5",
+        "--no-pad",
+        "--seed",
+        "17",
+    ]);
+    assert!(ok, "{err}");
+    let models = d.path().join("m");
+    let (ok, _, err) = mmuav(&[
+        "train",
+        "--method",
+        "judge",
+        "--data",
+        s(&sim),
+        "--models",
+        s(&models),
+    ]);
+    assert!(ok, "{err}");
+    assert!(
+        err.contains("judge:") && err.contains("last-resort pass"),
+        "{err}"
+    );
+    let shipped = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../models/default");
+    for f in [
+        "full/classifier.safetensors",
+        "full/centre.safetensors",
+        "uav_type.json",
+    ] {
+        assert_eq!(
+            std::fs::read(models.join(f)).unwrap(),
+            std::fs::read(shipped.join(f)).unwrap(),
+            "{f}"
+        );
+    }
+    let judge: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(models.join("full/judge.json")).unwrap())
+            .unwrap();
+    let shipped_judge: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(shipped.join("full/judge.json")).unwrap())
+            .unwrap();
+    assert_ne!(judge["weights"], shipped_judge["weights"]);
+    assert!(judge["samples"].as_u64().unwrap() > 0);
+    // The folder runs.
+    let pred = d.path().join("r.csv");
+    let (ok, _, err) = mmuav(&[
+        "run",
+        "--data",
+        s(&sim.join("train")),
+        "--models",
+        s(&models),
+        "--out",
+        s(&pred),
+    ]);
+    assert!(ok, "{err}");
+    let (ok, _, err) = mmuav(&[
+        "train",
+        "--data",
+        s(&sim),
+        "--models",
+        s(&d.path().join("other")),
+        "--from",
+        s(&models),
+    ]);
+    assert!(!ok && err.contains("--from"), "{err}");
+}

@@ -403,16 +403,23 @@ pub struct JudgeVeto {
     pub doubt: f64,
 }
 
-/// The fused methods' veto. The judge (trained on 187 tracks of the default models' split, 99
-/// of them the UAV's) is often sure where it is wrong: picking by it alone, the development
-/// worlds (seeds 20261230, 20261260, 20261280; 440 sequences) gained two sequences (a bird
-/// over a far radar UAV, urban and coast) and lost eight. As a veto it changed one: `urban`
-/// seed 20261263 seq0002 (10318 m², a bird the Avia saw at 0.25 against the radar UAV at
-/// 0.97). The rules' pick it must not overrule scored 0.64 (`default` seed 20261261 seq0020),
-/// so the doubt sits at even odds; the 0.9 is a sure verdict (0.8 gave the same).
+/// The fused methods' veto: the judge's likeliest track takes the rules' place where the
+/// judge is sure of it (0.9) and not of the rules' pick (under 0.9).
+///
+/// The shipped judge is refitted alone (`mmuav train --method judge`, stop 23) on 2413
+/// tracks over 800 sequences of the `random` world (1229 of them the UAV's, 829 from the
+/// last-resort pass); the first judge had 185, of 96 sequences. On the 43 development splits (890 sequences)
+/// and with the doubt at 0.5 as before, the new judge changed 2 sequences for the better and
+/// none for the worse; with the doubt at 0.9, 3 (`urban` seed 20261263 seq0002, a walker the
+/// Mid-360 followed 5.5 s against the UAV the Avia saw in two pieces 40 m up, 10270 -> 0.56
+/// m²; `farmland` 20262501 seq0013, a bird near the rig, 1017 -> 28; `unseen` 20261236 seq0004 53 ->
+/// 5.8), none worse, and any doubt from 0.9 to 0.99 gives the same. At 0.8/0.8 and 0.7/0.7
+/// one or two more got better, but a judge fitted on another 400 sequences then lost
+/// `degraded` 20262202 seq0020 (0.06 -> 826: the UAV seen by the Avia alone, which a judge of
+/// fused worlds doubts), so the sure verdict stays at 0.9.
 pub const JUDGE_VETO: JudgeVeto = JudgeVeto {
     sure: 0.9,
-    doubt: 0.5,
+    doubt: 0.9,
 };
 
 /// The fused methods' backward pass ([`PipelineConfig::backward`]): 1 s into the trajectory

@@ -354,7 +354,10 @@ pub fn finish_scored(
         }
         _ => None,
     };
-    let mut track = chosen_track(&kept, cfg, |_| true, judging)?;
+    let Chosen {
+        points: mut track,
+        probability: pick_probability,
+    } = chosen_track(&kept, cfg, |_| true, judging)?;
     drop(kept);
     // A pick that spans only a moment against a radar target on a line over far longer.
     let line_over_pick = match line_over_short_pick(&track, &scored.detections, cfg) {
@@ -383,7 +386,10 @@ pub fn finish_scored(
             _ => None,
         };
         if track.is_empty() || radar_pick.is_some() {
-            let alt = last_resort_track(&scored, ground, cfg, &lr, judging)?;
+            let Chosen {
+                points: alt,
+                probability: alt_probability,
+            } = last_resort_track(&scored, ground, cfg, &lr, judging)?;
             match radar_pick {
                 None => {
                     track = alt;
@@ -392,7 +398,15 @@ pub fn finish_scored(
                 Some(ratio) => {
                     let lidar = scored.detections.iter().filter(|d| d.sensor.is_lidar());
                     let (pick_s, alt_s) = (points_span_s(&track), points_span_s(&alt));
-                    if alt_s >= ratio * pick_s && on_points(&alt, lidar, cfg.used_radius_m) {
+                    // Where the judge weighed both, it must find the last resort's likelier.
+                    let judged_likelier = match (alt_probability, pick_probability) {
+                        (Some(a), Some(p)) => a > p,
+                        _ => true,
+                    };
+                    if alt_s >= ratio * pick_s
+                        && judged_likelier
+                        && on_points(&alt, lidar, cfg.used_radius_m)
+                    {
                         track = alt;
                         relaxed = true;
                         over_radar_pick = Some((pick_s, alt_s));
@@ -471,7 +485,23 @@ fn last_resort_track(
     cfg: &PipelineConfig,
     lr: &LastResort,
     judging: Option<Judging<'_>>,
-) -> Result<Vec<Stamped<Point>>, PipelineError> {
+) -> Result<Chosen, PipelineError> {
+    let (all, relaxed_cfg) = last_resort_input(scored, cfg, lr);
+    chosen_track(
+        &all,
+        &relaxed_cfg,
+        last_resort_airborne(ground, lr),
+        judging,
+    )
+}
+
+/// What the last-resort pass tracks: every detection from `lr.threshold`, under `cfg` with
+/// that threshold and no hysteresis.
+pub fn last_resort_input(
+    scored: &stage::Scored,
+    cfg: &PipelineConfig,
+    lr: &LastResort,
+) -> (Vec<Detection>, PipelineConfig) {
     let all: Vec<Detection> = scored
         .detections
         .iter()
@@ -483,14 +513,22 @@ fn last_resort_track(
         continuation_threshold: None,
         ..cfg.clone()
     };
-    let airborne = |t: &Track| {
+    (all, relaxed_cfg)
+}
+
+/// The tracks the last-resort pass may pick: in the air above `ground`, seen solidly over long
+/// enough (see [`LastResort`]).
+pub fn last_resort_airborne<'a>(
+    ground: Option<&'a GroundMap>,
+    lr: &'a LastResort,
+) -> impl Fn(&Track) -> bool + 'a {
+    move |t: &Track| {
         let span = t.hit_span_s();
         span >= lr.min_span_s
             && f64::from(t.hits()) >= lr.min_hit_rate_hz * span
             && t.mean_hit_position()
                 .is_some_and(|p| height_above(ground, &p) >= lr.min_height_m)
-    };
-    chosen_track(&all, &relaxed_cfg, airborne, judging)
+    }
 }
 
 /// Seconds from the first to the last of `points` (0 for fewer than two).
@@ -542,16 +580,27 @@ fn chosen_track(
     cfg: &PipelineConfig,
     eligible: impl Fn(&Track) -> bool,
     judging: Option<Judging<'_>>,
-) -> Result<Vec<Stamped<Point>>, PipelineError> {
-    let (_, stitched) = track_stage_judged(kept, cfg, eligible, judging)?;
-    Ok(stitched
-        .map(|s| {
-            s.points
+) -> Result<Chosen, PipelineError> {
+    let (_, picked) = track_stage_picked(kept, cfg, eligible, judging)?;
+    Ok(picked
+        .map(|p| Chosen {
+            points: p
+                .stitched
+                .points
                 .into_iter()
-                .map(|p| Stamped::new(p.t, p.position))
-                .collect()
+                .map(|q| Stamped::new(q.t, q.position))
+                .collect(),
+            probability: p.probability,
         })
         .unwrap_or_default())
+}
+
+/// A chosen trajectory as points (empty without one), and the judge's probability that its
+/// seed track is the UAV, where a judge weighed it.
+#[derive(Debug, Clone, Default)]
+struct Chosen {
+    points: Vec<Stamped<Point>>,
+    probability: Option<f64>,
 }
 
 /// The track completed and smoothed: the fitted trajectory, or (without one) the point to hold
@@ -651,6 +700,25 @@ pub fn track_stage_judged(
     eligible: impl Fn(&Track) -> bool,
     judging: Option<Judging<'_>>,
 ) -> Result<(Vec<Track>, Option<Stitched>), PipelineError> {
+    let (tracks, picked) = track_stage_picked(kept, cfg, eligible, judging)?;
+    Ok((tracks, picked.map(|p| p.stitched)))
+}
+
+/// The trajectory [`track_stage_judged`] picks, and the judge's probability that its seed
+/// track is the UAV (`None` without a judge).
+#[derive(Debug, Clone)]
+pub struct Picked {
+    pub stitched: Stitched,
+    pub probability: Option<f64>,
+}
+
+/// [`track_stage_judged`], with the judge's verdict on the pick.
+pub fn track_stage_picked(
+    kept: &[Detection],
+    cfg: &PipelineConfig,
+    eligible: impl Fn(&Track) -> bool,
+    judging: Option<Judging<'_>>,
+) -> Result<(Vec<Track>, Option<Picked>), PipelineError> {
     let mut tracker = Tracker::new(cfg.tracker_config())?;
     tracker.process(kept)?;
     let picker = tracker.picker();
@@ -710,7 +778,14 @@ pub fn track_stage_judged(
             stitched.points = head;
         }
     }
-    Ok((tracks, Some(stitched)))
+    let probability = judging.map(|j| j.probability(pick));
+    Ok((
+        tracks,
+        Some(Picked {
+            stitched,
+            probability,
+        }),
+    ))
 }
 
 /// The first and last time of `detections` (`None` without any).

@@ -156,6 +156,8 @@ pub struct JudgeReport {
     /// Eligible tracks over the split's sequences, and of them the UAV's.
     pub tracks: usize,
     pub uav_tracks: usize,
+    /// Of those tracks, the last-resort pass's (tracked from every detection, in the air).
+    pub last_resort_tracks: usize,
     /// Sequences in which some track is the UAV's, and in which the judge's pick is one.
     pub sequences_with_uav: usize,
     pub sequences_picked_right: usize,
@@ -518,6 +520,45 @@ fn train_judge(
             .collect::<Result<_, _>>()?;
         all.extend(per_seq);
     }
+    fit_judge(&all)
+}
+
+/// Refits only the track judge, on `seqs` (those with ground truth) tracked with `models` as
+/// they are: models that never saw these sequences make the judge's tracks the way they make
+/// them on new data, so no cross-fitting is needed. `models`' own judge plays no part (the
+/// rules pick alone while the rows are gathered). For adapting a judge to more, or other,
+/// worlds than its models were trained on, at the cost of one tracking pass.
+pub fn train_judge_only(
+    seqs: &[Sequence],
+    models: &PipelineModels,
+    opts: &TrainOptions,
+    progress: &(dyn Fn(TrainProgress) + Sync),
+) -> Result<(mmuav_learn::TrackJudge, JudgeReport), PipelineError> {
+    let labelled = labelled(seqs)?;
+    let cfg = crate::PipelineConfig {
+        track_judge: None,
+        ..crate::PipelineConfig::method(crate::Method::Full)
+    };
+    let selection = cfg.tracker_config().selection;
+    let all: Vec<SequenceRows> = labelled
+        .par_iter()
+        .map(|s| {
+            let r =
+                judge_rows(s, &cfg, &selection, models, opts).map_err(|e| e.in_sequence(&s.name));
+            progress(TrainProgress::Collected {
+                set: "judge",
+                sequence: s.name.clone(),
+            });
+            r
+        })
+        .collect::<Result<_, _>>()?;
+    fit_judge(&all)
+}
+
+/// Fits the judge to the sequences' rows and reports how it and the rules pick on them.
+fn fit_judge(
+    all: &[SequenceRows],
+) -> Result<(mmuav_learn::TrackJudge, JudgeReport), PipelineError> {
     let rows: Vec<Vec<f64>> = all.iter().flat_map(|s| s.rows.iter().cloned()).collect();
     let labels: Vec<bool> = all.iter().flat_map(|s| s.labels.iter().copied()).collect();
     let judge = mmuav_learn::TrackJudge::fit(
@@ -529,6 +570,7 @@ fn train_judge(
     let mut rep = JudgeReport {
         tracks: rows.len(),
         uav_tracks: labels.iter().filter(|l| **l).count(),
+        last_resort_tracks: all.iter().map(|s| s.last_resort).sum(),
         train_accuracy: judge.train_accuracy,
         ..JudgeReport::default()
     };
@@ -554,6 +596,8 @@ fn train_judge(
 struct SequenceRows {
     rows: Vec<Vec<f64>>,
     labels: Vec<bool>,
+    /// How many of the rows (the last ones) are the last-resort pass's.
+    last_resort: usize,
     rules_right: bool,
 }
 
@@ -572,6 +616,7 @@ fn judge_rows(
         return Ok(SequenceRows {
             rows: Vec::new(),
             labels: Vec::new(),
+            last_resort: 0,
             rules_right: false,
         });
     };
@@ -597,12 +642,26 @@ fn judge_rows(
     let mut out = SequenceRows {
         rows: Vec::new(),
         labels: Vec::new(),
+        last_resort: 0,
         rules_right: mmuav_track::best_track(&tracks, selection).is_some_and(is_uav),
     };
     for t in tracks.iter().filter(|t| selection.eligible(t)) {
         out.rows
             .push(mmuav_track::evidence::track_features(t, span).to_vec());
         out.labels.push(is_uav(t));
+    }
+    // The judge weighs the last-resort pass's tracks too (every detection, however doubted):
+    // it learns them as that pass makes them, not only from the tracks the classifier kept.
+    if let Some(lr) = &cfg.last_resort {
+        let (all, relaxed_cfg) = crate::run::last_resort_input(&s.scored, cfg, lr);
+        let airborne = crate::run::last_resort_airborne(s.ground.as_ref(), lr);
+        let (relaxed, _) = crate::run::track_stage_among(&all, &relaxed_cfg, &airborne)?;
+        for t in relaxed.iter().filter(|t| selection.eligible(t)) {
+            out.rows
+                .push(mmuav_track::evidence::track_features(t, span).to_vec());
+            out.labels.push(is_uav(t));
+            out.last_resort += 1;
+        }
     }
     Ok(out)
 }

@@ -193,3 +193,47 @@ fn where_the_rules_pick_nothing_only_a_sure_judge_picks() {
     let (_, none) = track_stage_judged(&dets, &cfg, |_| true, Some(judging)).unwrap();
     assert!(none.is_none());
 }
+
+/// `mmuav train --method judge`: the judge alone, refitted on a new split's tracks as the
+/// built-in models make them, from both passes (the classifier's and the last resort's),
+/// deterministically; it finds the UAV's tracks likelier than the others on its own split.
+#[test]
+fn a_judge_refitted_alone_learns_from_both_passes_of_the_models_it_joins() {
+    use mmuav_pipeline::train::{train_judge_only, TrainOptions};
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = mmuav_sim::SimConfig {
+        train: 8,
+        val: 0,
+        test: 0,
+        seconds: 6.0,
+        pad: false,
+        seed: 21,
+        camera: mmuav_sim::config::CameraSimConfig {
+            enabled: false,
+            ..Default::default()
+        },
+        ..mmuav_sim::SimConfig::default()
+    };
+    mmuav_sim::write_dataset(&cfg, dir.path(), &|_| {}).unwrap();
+    let seqs = mmuav_io::Dataset::open(&dir.path().join("train"))
+        .unwrap()
+        .sequences;
+    let models = mmuav_pipeline::PipelineModels::embedded().unwrap();
+    let opts = TrainOptions::default();
+    let (judge, rep) = train_judge_only(&seqs, &models, &opts, &|_| {}).unwrap();
+    assert_eq!(judge.samples, rep.tracks);
+    assert_eq!(judge.positives, rep.uav_tracks);
+    assert!(rep.uav_tracks > 0 && rep.uav_tracks < rep.tracks, "{rep:?}");
+    assert!(
+        rep.last_resort_tracks > 0 && rep.last_resort_tracks < rep.tracks,
+        "{rep:?}"
+    );
+    assert!(rep.sequences_with_uav >= 6, "{rep:?}");
+    assert!(
+        rep.sequences_picked_right * 10 >= rep.sequences_with_uav * 8,
+        "{rep:?}"
+    );
+    assert!(judge.train_accuracy > 0.8, "{rep:?}");
+    let (again, _) = train_judge_only(&seqs, &models, &opts, &|_| {}).unwrap();
+    assert_eq!(judge, again);
+}

@@ -337,3 +337,57 @@ fn a_short_pick_no_lidar_saw_gives_way_to_the_last_resorts_lidar_track() {
     .unwrap();
     assert!(r.positions.iter().all(|p| p.y > 5.0), "{:?}", r.positions);
 }
+
+/// A judge that weighs only the radar's share of a track's hits (column 7), by `w` per unit,
+/// never sure either way (at most σ(|w|/2)).
+fn radar_share_judge(w: f64) -> mmuav_learn::TrackJudge {
+    let n = mmuav_track::evidence::N_TRACK_FEATURES;
+    let mut weights = vec![0.0; n + 1];
+    weights[7] = w;
+    mmuav_learn::TrackJudge {
+        format: 1,
+        features: mmuav_track::evidence::TRACK_FEATURES
+            .iter()
+            .map(|s| s.to_string())
+            .collect(),
+        mean: vec![0.5; n],
+        std: vec![1.0; n],
+        weights,
+        samples: 0,
+        positives: 0,
+        train_accuracy: 0.0,
+    }
+}
+
+#[test]
+fn the_last_resorts_lidar_track_replaces_a_radar_pick_only_where_the_judge_finds_it_likelier() {
+    let full = PipelineConfig::method(Method::Full);
+    let q = queries();
+    let with_judge = |w: f64| {
+        let mut models = PipelineModels::default();
+        models.full.judge = Some(radar_share_judge(w));
+        finish_scored(
+            "s",
+            radar_pick_against_doubted_uav(1.5, 4.5),
+            None,
+            &q,
+            &full,
+            &models,
+        )
+        .unwrap()
+    };
+    // A judge that finds radar tracks likelier (0.73 against 0.27, sure of neither): the radar
+    // pick stays.
+    let r = with_judge(2.0);
+    assert!(r.positions.iter().all(|p| p.y > 5.0), "{:?}", r.positions);
+    // One that finds lidar tracks likelier: the doubted UAV's Avia track answers.
+    let r = with_judge(-2.0);
+    assert!(
+        r.fallback
+            .as_deref()
+            .is_some_and(|f| f.contains("lidar track")),
+        "{:?}",
+        r.fallback
+    );
+    assert!(r.positions.iter().all(|p| p.y < -5.0), "{:?}", r.positions);
+}

@@ -1,5 +1,5 @@
 //! `mmuav train`: every learned part from a split with ground truth (`--method seed`: only the
-//! seed method's LSTM).
+//! seed method's LSTM; `--method judge`: only the track judge, for given models).
 
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
@@ -8,7 +8,9 @@ use anyhow::{Context, Result};
 use indicatif::ProgressBar;
 use mmuav_learn::TrainEvent;
 use mmuav_pipeline::seed::train::SeedReport;
-use mmuav_pipeline::train::{train, train_seed_lstm, TrainOptions, TrainProgress, TrainReport};
+use mmuav_pipeline::train::{
+    train, train_judge_only, train_seed_lstm, JudgeReport, TrainOptions, TrainProgress, TrainReport,
+};
 
 use super::progress::bar;
 
@@ -19,6 +21,10 @@ pub enum TrainMethod {
     All,
     /// Only the seed method's LSTM: the models folder then holds just seed/lstm.safetensors.
     Seed,
+    /// Only the track judge, refitted on the split's tracks as the models of `--from` (the
+    /// built-in ones by default) make them: the models folder then holds those models with
+    /// the new judge.
+    Judge,
 }
 
 #[derive(clap::Args)]
@@ -60,9 +66,13 @@ pub struct Args {
     /// stops early on held-out views); 0 trains none.
     #[arg(long, default_value_t = 30)]
     pub spotter_epochs: usize,
-    /// What to train: everything, or only the seed method's LSTM.
+    /// What to train: everything, only the seed method's LSTM, or only the track judge.
     #[arg(long, value_enum, default_value_t = TrainMethod::All)]
     pub method: TrainMethod,
+    /// With `--method judge`: the models that track the split and that the new judge joins
+    /// (a models folder; default: the built-in ones).
+    #[arg(long, value_name = "DIR")]
+    pub from: Option<PathBuf>,
     /// Epochs of the seed method's LSTM (the public recipe's 20; the best validation epoch is
     /// kept); 0 trains none.
     #[arg(long, default_value_t = 20)]
@@ -88,12 +98,20 @@ pub fn run(a: Args) -> Result<()> {
         judge: !a.no_judge,
         ..TrainOptions::default()
     };
+    if a.from.is_some() && a.method != TrainMethod::Judge {
+        anyhow::bail!(
+            "--from names the models of --method judge; other methods train from scratch"
+        );
+    }
     match a.method {
         TrainMethod::All => {
             train_into(&a.data, &a.models, &opts)?;
         }
         TrainMethod::Seed => {
             train_seed_into(&a.data, &a.models, &opts)?;
+        }
+        TrainMethod::Judge => {
+            train_judge_into(&a.data, a.from.as_deref(), &a.models, &opts)?;
         }
     }
     Ok(())
@@ -240,12 +258,13 @@ pub fn train_into(data: &Path, models: &Path, opts: &TrainOptions) -> Result<Tra
         None => eprintln!("    type: no Image/ frames (or --no-images): the lidar cue decides"),
     }
     match (&report.judge, &report.judge_skipped) {
-        (Some(j), _) => eprintln!(
-            "   judge: {} tracks ({} the UAV's) from classifiers fitted on the other half; in {} sequences with a UAV track it picks one in {} (the rules: {}); training accuracy {:.3}",
-            j.tracks, j.uav_tracks, j.sequences_with_uav, j.sequences_picked_right, j.sequences_rules_right, j.train_accuracy
-        ),
-        (None, Some(why)) => eprintln!("   judge: not trained ({why}); the picker's rules choose the track"),
-        (None, None) => eprintln!("   judge: not trained (--no-judge); the picker's rules choose the track"),
+        (Some(j), _) => print_judge(j, "from classifiers fitted on the other half"),
+        (None, Some(why)) => {
+            eprintln!("   judge: not trained ({why}); the picker's rules choose the track")
+        }
+        (None, None) => {
+            eprintln!("   judge: not trained (--no-judge); the picker's rules choose the track")
+        }
     }
     match &report.seed {
         Some(s) => print_seed(s),
@@ -288,6 +307,40 @@ pub fn train_seed_into(data: &Path, models: &Path, opts: &TrainOptions) -> Resul
     print_seed(&report);
     eprintln!("models written to {}", models.display());
     Ok(report)
+}
+
+/// Refits only the track judge on `data`, with the models of `from` (the built-in ones
+/// without it) tracking the sequences, and replaces the models folder `models` whole with
+/// those models and the new judge. `from` may be `models` itself: it is read before anything
+/// is written.
+pub fn train_judge_into(
+    data: &Path,
+    from: Option<&Path>,
+    models: &Path,
+    opts: &TrainOptions,
+) -> Result<JudgeReport> {
+    let mut base = super::run::load_models(from)?;
+    super::output::prepare(models, &MODELS)?;
+    let seqs = sequences(data)?;
+    let bars = Bars::new(seqs.len());
+    let (judge, report) = train_judge_only(&seqs, &base, opts, &|p| bars.on(p))
+        .with_context(|| format!("training the track judge on {}", data.display()))?;
+    bars.finish();
+    base.full.judge = Some(judge);
+    super::output::whole_folder(models, |tmp| {
+        base.save(tmp)
+            .with_context(|| format!("saving models into {}", models.display()))
+    })?;
+    print_judge(&report, "from the models as they are");
+    eprintln!("models written to {}", models.display());
+    Ok(report)
+}
+
+fn print_judge(j: &JudgeReport, whose: &str) {
+    eprintln!(
+        "   judge: {} tracks ({} the UAV's, {} of the last-resort pass) {whose}; in {} sequences with a UAV track it picks one in {} (the rules: {}); training accuracy {:.3}",
+        j.tracks, j.uav_tracks, j.last_resort_tracks, j.sequences_with_uav, j.sequences_picked_right, j.sequences_rules_right, j.train_accuracy
+    );
 }
 
 fn print_seed(s: &SeedReport) {
