@@ -244,10 +244,18 @@ pub enum Preset {
     /// and the changes it led to, defined before anything ran on it; never used in
     /// development or training.
     Quarry,
+    /// A rooftop in a city centre: the rig on a roof among taller buildings, antennas, masts
+    /// and roof structures inside the Avia's cone, glass facades that give the Avia spurious
+    /// far returns, pigeons in numbers, busy streets below, towers as radar reflectors with
+    /// strong multipath and far ghosts off the facades, a radar link under load that often
+    /// repeats stale messages, flights that often start mid-flight. Added for the acceptance
+    /// of issue 9 in stop 23, after the judge's refit, defined before anything ran on it;
+    /// never used in development or training.
+    Rooftop,
 }
 
 impl Preset {
-    pub const ALL: [Preset; 13] = [
+    pub const ALL: [Preset; 14] = [
         Preset::Default,
         Preset::DenseRadar,
         Preset::Urban,
@@ -261,6 +269,7 @@ impl Preset {
         Preset::Motorway,
         Preset::Farmland,
         Preset::Quarry,
+        Preset::Rooftop,
     ];
 
     /// Its name on the command line and in `world.json`.
@@ -279,6 +288,7 @@ impl Preset {
             Preset::Motorway => "motorway",
             Preset::Farmland => "farmland",
             Preset::Quarry => "quarry",
+            Preset::Rooftop => "rooftop",
         }
     }
 
@@ -411,6 +421,25 @@ impl Preset {
                 ("mid_flight_prob", 0.3),
                 ("agile_prob", 0.3),
                 ("dropout_prob", 0.15),
+            ],
+            Preset::Rooftop => &[
+                ("scene_density", 1.7),
+                ("avia_statics", 2.5),
+                ("avia_spurious_prob", 0.5),
+                ("walkers", 1.0),
+                ("cars", 4.0),
+                ("birds", 5.0),
+                ("radar_reflectors", 5.0),
+                ("radar_multipath_prob", 0.35),
+                ("radar_far_ghosts_per_frame", 0.8),
+                ("radar_clutter_per_frame", 2.5),
+                ("radar_clutter_max_m", 300.0),
+                ("radar_repeat_prob", 0.7),
+                ("lidar_uav_reflect", 0.6),
+                ("takeoff_near_rig_prob", 0.2),
+                ("mid_flight_prob", 0.5),
+                ("agile_prob", 0.3),
+                ("dropout_prob", 0.1),
             ],
             Preset::Quarry => &[
                 ("scene_density", 1.8),
@@ -675,6 +704,7 @@ mod tests {
             (Preset::Motorway, 7),
             (Preset::Farmland, 8),
             (Preset::Quarry, 9),
+            (Preset::Rooftop, 10),
         ] {
             let cfg = p.apply(&SimConfig::default());
             let out = r.outside(&cfg);

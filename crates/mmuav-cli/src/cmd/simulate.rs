@@ -39,7 +39,7 @@ pub struct Args {
     #[arg(long)]
     pub config: Option<PathBuf>,
     /// The world to draw from: a preset (default, dense-radar, urban, degraded, agile,
-    /// unseen, coast, airfield, harbour, forest, motorway, farmland, quarry) or `random` (each sequence draws its own world from the training ranges).
+    /// unseen, coast, airfield, harbour, forest, motorway, farmland, quarry, rooftop) or `random` (each sequence draws its own world from the training ranges).
     /// Applied on top of --config; recorded in each split's world.json.
     #[arg(long)]
     pub world: Option<String>,
