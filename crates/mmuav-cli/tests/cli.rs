@@ -42,6 +42,35 @@ fn assert_no_broken_references(dir: &Path) -> usize {
     files
 }
 
+/// `mmuav simulate` into `out`, without images or padding: `train` and `test` sequences of
+/// `seconds` each, from `seed`.
+fn simulate_unpadded(out: &Path, train: u32, test: u32, seconds: u32, seed: u32) {
+    let (train, test, seconds, seed) = (
+        train.to_string(),
+        test.to_string(),
+        seconds.to_string(),
+        seed.to_string(),
+    );
+    let (ok, _, err) = mmuav(&[
+        "simulate",
+        "--no-images",
+        "--out",
+        s(out),
+        "--train",
+        &train,
+        "--val",
+        "0",
+        "--test",
+        &test,
+        "--seconds",
+        &seconds,
+        "--no-pad",
+        "--seed",
+        &seed,
+    ]);
+    assert!(ok, "{err}");
+}
+
 #[test]
 fn report_of_the_real_sample_renders() {
     let d = tempfile::tempdir().unwrap();
@@ -83,24 +112,7 @@ fn report_of_the_real_sample_renders() {
 fn report_of_a_simulated_split_renders_with_scores() {
     let d = tempfile::tempdir().unwrap();
     let sim = d.path().join("sim");
-    let (ok, _, err) = mmuav(&[
-        "simulate",
-        "--no-images",
-        "--out",
-        s(&sim),
-        "--train",
-        "0",
-        "--val",
-        "0",
-        "--test",
-        "2",
-        "--seconds",
-        "4",
-        "--no-pad",
-        "--seed",
-        "3",
-    ]);
-    assert!(ok, "{err}");
+    simulate_unpadded(&sim, 0, 2, 4, 3);
     let pred = d.path().join("r.csv");
     let trace = d.path().join("t.json");
     let q = sim.join("test_timestamps.csv");
@@ -300,24 +312,7 @@ fn seed_method_runs_with_built_in_or_given_weights() {
 fn train_method_judge_replaces_only_the_judge() {
     let d = tempfile::tempdir().unwrap();
     let sim = d.path().join("sim");
-    let (ok, _, err) = mmuav(&[
-        "simulate",
-        "--no-images",
-        "--out",
-        s(&sim),
-        "--train",
-        "4",
-        "--val",
-        "0",
-        "--test",
-        "0",
-        "--seconds",
-        "5",
-        "--no-pad",
-        "--seed",
-        "17",
-    ]);
-    assert!(ok, "{err}");
+    simulate_unpadded(&sim, 4, 0, 5, 17);
     let models = d.path().join("m");
     let (ok, _, err) = mmuav(&[
         "train",

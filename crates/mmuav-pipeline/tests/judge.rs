@@ -7,7 +7,8 @@ use mmuav_core::{Detection, Point, Sensor, Timestamp};
 use mmuav_learn::TrackJudge;
 use mmuav_pipeline::run::{detection_span, track_stage_judged, Judging};
 use mmuav_pipeline::{Method, PipelineConfig};
-use mmuav_track::evidence::{N_TRACK_FEATURES, TRACK_FEATURES};
+
+mod common;
 
 fn at(k: i64) -> Timestamp {
     Timestamp::from_micros(1_000_000_000 + k * 100_000)
@@ -53,18 +54,7 @@ fn detections() -> Vec<Detection> {
 
 /// A judge that only weighs coverage (column 0), by hand, by `w` per unit.
 fn coverage_judge(w: f64) -> TrackJudge {
-    let mut weights = vec![0.0; N_TRACK_FEATURES + 1];
-    weights[0] = w;
-    TrackJudge {
-        format: 1,
-        features: TRACK_FEATURES.iter().map(|s| s.to_string()).collect(),
-        mean: vec![0.5; N_TRACK_FEATURES],
-        std: vec![1.0; N_TRACK_FEATURES],
-        weights,
-        samples: 0,
-        positives: 0,
-        train_accuracy: 0.0,
-    }
+    common::one_column_judge(0, w, 0.5)
 }
 
 #[test]
@@ -150,10 +140,7 @@ fn reflector_and_glimpse() -> Vec<Detection> {
 
 /// A judge that only weighs the mean height (column 8), by `w` per metre above 9 m.
 fn height_judge(w: f64) -> TrackJudge {
-    let mut judge = coverage_judge(0.0);
-    judge.weights[8] = w;
-    judge.mean[8] = 9.0;
-    judge
+    common::one_column_judge(8, w, 9.0)
 }
 
 #[test]

@@ -8,6 +8,8 @@ use mmuav_pipeline::run::finish_scored;
 use mmuav_pipeline::stage::Scored;
 use mmuav_pipeline::{Method, PipelineConfig, PipelineModels};
 
+mod common;
+
 /// Ten seconds at 10 Hz of one object by `sensor` at `at(seconds)`, scored `score`.
 fn object(sensor: Sensor, score: f64, at: impl Fn(f64) -> Point) -> Vec<Detection> {
     (0..100)
@@ -341,22 +343,7 @@ fn a_short_pick_no_lidar_saw_gives_way_to_the_last_resorts_lidar_track() {
 /// A judge that weighs only the radar's share of a track's hits (column 7), by `w` per unit,
 /// never sure either way (at most σ(|w|/2)).
 fn radar_share_judge(w: f64) -> mmuav_learn::TrackJudge {
-    let n = mmuav_track::evidence::N_TRACK_FEATURES;
-    let mut weights = vec![0.0; n + 1];
-    weights[7] = w;
-    mmuav_learn::TrackJudge {
-        format: 1,
-        features: mmuav_track::evidence::TRACK_FEATURES
-            .iter()
-            .map(|s| s.to_string())
-            .collect(),
-        mean: vec![0.5; n],
-        std: vec![1.0; n],
-        weights,
-        samples: 0,
-        positives: 0,
-        train_accuracy: 0.0,
-    }
+    common::one_column_judge(7, w, 0.5)
 }
 
 #[test]
