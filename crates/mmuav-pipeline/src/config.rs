@@ -408,15 +408,16 @@ pub struct JudgeVeto {
 ///
 /// The shipped judge is refitted alone (`mmuav train --method judge`, stop 23) on 2413
 /// tracks over 800 sequences of the `random` world (1229 of them the UAV's, 829 from the
-/// last-resort pass); the first judge had 185, of 96 sequences. On the 43 development splits (890 sequences)
-/// and with the doubt at 0.5 as before, the new judge changed 2 sequences for the better and
-/// none for the worse; with the doubt at 0.9, 3 (`urban` seed 20261263 seq0002, a walker the
-/// Mid-360 followed 5.5 s against the UAV the Avia saw in two pieces 40 m up, 10270 -> 0.56
-/// m²; `farmland` 20262501 seq0013, a bird near the rig, 1017 -> 28; `unseen` 20261236 seq0004 53 ->
-/// 5.8), none worse, and any doubt from 0.9 to 0.99 gives the same. At 0.8/0.8 and 0.7/0.7
-/// one or two more got better, but a judge fitted on another 400 sequences then lost
-/// `degraded` 20262202 seq0020 (0.06 -> 826: the UAV seen by the Avia alone, which a judge of
-/// fused worlds doubts), so the sure verdict stays at 0.9.
+/// last-resort pass); the first judge had 185, of 96 sequences. On the 44 development splits
+/// (920 sequences), with the doubt at 0.5 as before, the new judge changed 2 sequences for
+/// the better and none for the worse; with the doubt at 0.9, 3: `urban` seed 20261263 seq0002
+/// (a bird the Avia followed 19 m up for 7 s, judged 0.71, against the UAV the radar followed
+/// 106 m out, judged 0.98: 10270 -> 0.56 m²), `farmland` 20262501 seq0013 (a bird near the
+/// rig, 1017 -> 28) and `unseen` 20261236 seq0004 (53 -> 5.8); none worse, and any doubt
+/// from 0.9 to 0.99 gives the same. At 0.8/0.8 and 0.7/0.7 one or two more got better, but
+/// a judge fitted on another 400 sequences then lost `degraded` 20262202 seq0020 (0.06 ->
+/// 826: the UAV seen by the Avia alone, which a judge of fused worlds doubts), so the sure
+/// verdict stays at 0.9.
 pub const JUDGE_VETO: JudgeVeto = JudgeVeto {
     sure: 0.9,
     doubt: 0.9,
