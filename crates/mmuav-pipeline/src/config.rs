@@ -149,7 +149,12 @@ pub const FUSED_LOW_STILL_RADAR_IS_NO_PICK: bool = true;
 /// splits (the 33 of [`FUSED_LOW_STILL_RADAR_IS_NO_PICK`], `harbour` seed 20262101 and the six
 /// of seed 20262201+k) it changes one sequence of 790 (`harbour` seq0008: a post the Mid-360
 /// saw 67 times, all vouched, at the rig's height, against the UAV the Avia followed 21 m
-/// overhead, 714 -> 0.02 m²; the split 64.7 -> 40.9).
+/// overhead, 714 -> 0.02 m²; the split 64.7 -> 40.9). Since stop 23 "still" is the radar
+/// rule's own, spread and range drift both: a pick whose measured range drifts significantly
+/// keeps its place. On the 44 development splits (920 sequences) that changed one sequence,
+/// `default` 20261261 seq0020: the UAV the radar followed 130 m out for 9.9 s, 11 m up,
+/// drifting 2.2 m in range (t 13.7) but spreading 1.3 % of its range, had given way to a bird
+/// the Avia followed 40 m up (17655 -> 0.63 m²).
 pub const FUSED_LOW_STILL_GIVES_WAY_TO_AIRBORNE_LIDAR: bool = true;
 
 /// The fused methods' [`mmuav_track::SelectionConfig::low_short_gives_way_ratio`]: a pick

@@ -12,8 +12,9 @@
 //!   significant drift of its measured range, [`SelectionConfig::radar_trend_t`]), else, when
 //!   it lies low ([`SelectionConfig::airborne_min_z_m`]), to the best such still radar-only
 //!   track higher up; a low one that none of these stands against is no pick at all where
-//!   [`SelectionConfig::low_still_radar_is_no_pick`] says so; any low still pick gives way to
-//!   a sustained moving lidar track in the air, vouched for by the classifier, where
+//!   [`SelectionConfig::low_still_radar_is_no_pick`] says so; any low still pick (neither
+//!   spread nor drifting in range) gives way to a sustained moving lidar track in the air,
+//!   vouched for by the classifier, where
 //!   [`SelectionConfig::low_still_gives_way_to_airborne_lidar`] says so.
 //! * [`stitch`]: from a seed track, repeatedly joins the confirmed fragment that starts after
 //!   the chain's last hit (or ends before its first step) within `max_gap_s`, whose boundary
@@ -113,7 +114,7 @@ where
         }
         Some(t)
             if selection.low_still_gives_way_to_airborne_lidar
-                && !selection.moves_by_share(t)
+                && !selection.radar_moves(t)
                 && selection.low(t) =>
         {
             best_airborne_lidar.or(Some(t))

@@ -162,6 +162,35 @@ fn a_far_uav_drifting_along_the_line_of_sight_is_not_still() {
 }
 
 #[test]
+fn a_low_far_uav_drifting_along_the_line_of_sight_keeps_its_place_against_a_lidar_track_in_the_air()
+{
+    // The UAV of the test above, 11 m up (low by the height rule), against the bird the Avia
+    // followed 41 m up for 4 s, with the rule that lets a low still pick give way to a moving
+    // lidar track in the air: the range drift says the UAV is not still, so it stays.
+    let uav = track(1, Sensor::Radar, 80, 200.0, |k| {
+        radar_at(130.0 - 0.031 * k as f64, 2.8, 11.0, k)
+    });
+    let bird = track(2, Sensor::Avia, 40, 170.0, |k| {
+        Point::new(-5.0 + 0.3 * k as f64, 0.1, 41.0 + 0.1 * k as f64)
+    });
+    let asked = SelectionConfig {
+        low_still_gives_way_to_airborne_lidar: true,
+        ..full_rule()
+    };
+    assert!(asked.low(&uav) && !asked.moves_by_share(&uav) && asked.radar_moves(&uav));
+    assert_eq!(
+        best_track(&[uav, bird.clone()], &asked).unwrap().id(),
+        TrackId(1)
+    );
+    // A reflector there, 11 m up, that neither spreads nor drifts, gives way to the bird.
+    let refl = track(1, Sensor::Radar, 80, 200.0, |k| {
+        radar_at(130.0, 2.8, 11.0, k)
+    });
+    assert!(!asked.radar_moves(&refl));
+    assert_eq!(best_track(&[refl, bird], &asked).unwrap().id(), TrackId(2));
+}
+
+#[test]
 fn a_fixed_reflector_stays_still_under_the_range_drift_test() {
     for az in [0.3, 1.9, 3.0, -2.2] {
         let refl = track(1, Sensor::Radar, 80, 300.0, |k| radar_at(60.0, az, 4.0, k));
