@@ -486,11 +486,6 @@ fn train_judge(
     opts: &TrainOptions,
     progress: &(dyn Fn(TrainProgress) + Sync),
 ) -> Result<(mmuav_learn::TrackJudge, JudgeReport), PipelineError> {
-    let cfg = crate::PipelineConfig {
-        track_judge: None,
-        ..crate::PipelineConfig::method(crate::Method::Full)
-    };
-    let picker_cfg = cfg.tracker_config();
     let mut all: Vec<SequenceRows> = Vec::new();
     for (k, samples) in folds.into_iter().enumerate() {
         let set = if k == 0 {
@@ -504,21 +499,13 @@ fn train_judge(
             full: fold_models,
             ..PipelineModels::default()
         };
-        let per_seq: Vec<SequenceRows> = labelled
-            .par_iter()
+        let half: Vec<&Sequence> = labelled
+            .iter()
             .enumerate()
             .filter(|(i, _)| i % 2 == k)
-            .map(|(_, s)| {
-                let r = judge_rows(s, &cfg, &picker_cfg.selection, &models, opts)
-                    .map_err(|e| e.in_sequence(&s.name));
-                progress(TrainProgress::Collected {
-                    set,
-                    sequence: s.name.clone(),
-                });
-                r
-            })
-            .collect::<Result<_, _>>()?;
-        all.extend(per_seq);
+            .map(|(_, s)| *s)
+            .collect();
+        all.extend(judge_rows_of(&half, set, &models, opts, progress)?);
     }
     fit_judge(&all)
 }
@@ -535,24 +522,35 @@ pub fn train_judge_only(
     progress: &(dyn Fn(TrainProgress) + Sync),
 ) -> Result<(mmuav_learn::TrackJudge, JudgeReport), PipelineError> {
     let labelled = labelled(seqs)?;
+    fit_judge(&judge_rows_of(&labelled, "judge", models, opts, progress)?)
+}
+
+/// The evidence rows of `seqs`, in their order, as the full method's tracker makes them with
+/// `models` and the rules alone pick (no judge), each sequence reported to `progress` under
+/// `set`.
+fn judge_rows_of(
+    seqs: &[&Sequence],
+    set: &'static str,
+    models: &PipelineModels,
+    opts: &TrainOptions,
+    progress: &(dyn Fn(TrainProgress) + Sync),
+) -> Result<Vec<SequenceRows>, PipelineError> {
     let cfg = crate::PipelineConfig {
         track_judge: None,
         ..crate::PipelineConfig::method(crate::Method::Full)
     };
     let selection = cfg.tracker_config().selection;
-    let all: Vec<SequenceRows> = labelled
-        .par_iter()
+    seqs.par_iter()
         .map(|s| {
             let r =
                 judge_rows(s, &cfg, &selection, models, opts).map_err(|e| e.in_sequence(&s.name));
             progress(TrainProgress::Collected {
-                set: "judge",
+                set,
                 sequence: s.name.clone(),
             });
             r
         })
-        .collect::<Result<_, _>>()?;
-    fit_judge(&all)
+        .collect()
 }
 
 /// Fits the judge to the sequences' rows and reports how it and the rules pick on them.
@@ -645,23 +643,23 @@ fn judge_rows(
         last_resort: 0,
         rules_right: mmuav_track::best_track(&tracks, selection).is_some_and(is_uav),
     };
-    for t in tracks.iter().filter(|t| selection.eligible(t)) {
-        out.rows
-            .push(mmuav_track::evidence::track_features(t, span).to_vec());
-        out.labels.push(is_uav(t));
-    }
+    let push = |out: &mut SequenceRows, tracks: &[mmuav_track::Track]| {
+        for t in tracks.iter().filter(|t| selection.eligible(t)) {
+            out.rows
+                .push(mmuav_track::evidence::track_features(t, span).to_vec());
+            out.labels.push(is_uav(t));
+        }
+    };
+    push(&mut out, &tracks);
     // The judge weighs the last-resort pass's tracks too (every detection, however doubted):
     // it learns them as that pass makes them, not only from the tracks the classifier kept.
     if let Some(lr) = &cfg.last_resort {
         let (all, relaxed_cfg) = crate::run::last_resort_input(&s.scored, cfg, lr);
         let airborne = crate::run::last_resort_airborne(s.ground.as_ref(), lr);
         let (relaxed, _) = crate::run::track_stage_among(&all, &relaxed_cfg, &airborne)?;
-        for t in relaxed.iter().filter(|t| selection.eligible(t)) {
-            out.rows
-                .push(mmuav_track::evidence::track_features(t, span).to_vec());
-            out.labels.push(is_uav(t));
-            out.last_resort += 1;
-        }
+        let before = out.rows.len();
+        push(&mut out, &relaxed);
+        out.last_resort = out.rows.len() - before;
     }
     Ok(out)
 }
