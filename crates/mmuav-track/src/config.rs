@@ -88,9 +88,11 @@ pub struct SelectionConfig {
     /// without the hysteresis.
     #[serde(default)]
     pub lidar_rival_min_score: f64,
-    /// Where the pick is a still track (neither spread by [`SelectionConfig::radar_still_per_m`]
-    /// nor drifting in range by [`SelectionConfig::radar_trend_t`], whatever saw it) lower than [`SelectionConfig::airborne_min_z_m`], a moving lidar track in the
-    /// air (its hits on average at least that high) with at least
+    /// Where the pick is a still track (neither spread by
+    /// [`SelectionConfig::radar_still_per_m`] nor drifting in range by
+    /// [`SelectionConfig::radar_trend_t`], whatever saw it) lower than
+    /// [`SelectionConfig::airborne_min_z_m`], a moving lidar track in the air (its hits on
+    /// average at least that high) with at least
     /// [`SelectionConfig::radar_moving_rival_min_hits`] vouched lidar hits
     /// ([`SelectionConfig::lidar_rival_min_score`]) over at least
     /// [`SelectionConfig::radar_moving_rival_min_s`] takes its place: a post or a crate that the
